@@ -1,0 +1,5 @@
+//! Formation (temporary stub while developing)
+pub mod check;
+pub mod ga;
+pub mod problem;
+mod rng;

@@ -1,0 +1,165 @@
+//! Planar geometry of the obstacles: axis-aligned rectangles and exact
+//! point-to-rectangle distances.
+
+/// An axis-aligned rectangle in the horizontal plane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    /// Smallest x, m.
+    pub x_min: f64,
+    /// Largest x, m.
+    pub x_max: f64,
+    /// Smallest y, m.
+    pub y_min: f64,
+    /// Largest y, m.
+    pub y_max: f64,
+}
+
+impl Rect {
+    /// From a centre and half sizes.
+    pub fn new(center: [f64; 2], half_size: [f64; 2]) -> Rect {
+        Rect {
+            x_min: center[0] - half_size[0],
+            x_max: center[0] + half_size[0],
+            y_min: center[1] - half_size[1],
+            y_max: center[1] + half_size[1],
+        }
+    }
+
+    /// The rectangle grown by `margin` on every side (corners stay square:
+    /// this is the box the MILP's four half-planes describe).
+    pub fn grown(&self, margin: f64) -> Rect {
+        Rect {
+            x_min: self.x_min - margin,
+            x_max: self.x_max + margin,
+            y_min: self.y_min - margin,
+            y_max: self.y_max + margin,
+        }
+    }
+
+    /// True if `p` lies strictly inside.
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        p[0] > self.x_min && p[0] < self.x_max && p[1] > self.y_min && p[1] < self.y_max
+    }
+
+    /// Euclidean distance from `p` to the rectangle; 0 inside or on it.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let dx = (self.x_min - p[0]).max(p[0] - self.x_max).max(0.0);
+        let dy = (self.y_min - p[1]).max(p[1] - self.y_max).max(0.0);
+        dx.hypot(dy)
+    }
+
+    /// Signed clearance in the MILP's sense: the largest margin by which `p`
+    /// is beyond one of the four sides (negative inside).
+    pub fn side_clearance(&self, p: [f64; 2]) -> f64 {
+        (self.x_min - p[0])
+            .max(p[0] - self.x_max)
+            .max(self.y_min - p[1])
+            .max(p[1] - self.y_max)
+    }
+
+    /// Euclidean distance from the segment `a`–`b` to the rectangle; 0 if the
+    /// segment touches or crosses it.
+    pub fn segment_distance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        if self.segment_intersects(a, b) {
+            return 0.0;
+        }
+        // Disjoint convex sets: the minimum is attained at an endpoint of the
+        // segment or at a corner of the rectangle.
+        let corners = [
+            [self.x_min, self.y_min],
+            [self.x_max, self.y_min],
+            [self.x_max, self.y_max],
+            [self.x_min, self.y_max],
+        ];
+        let mut best = self.distance(a).min(self.distance(b));
+        for c in corners {
+            best = best.min(point_segment_distance(c, a, b));
+        }
+        best
+    }
+
+    /// True if the closed segment `a`–`b` meets the closed rectangle
+    /// (Liang–Barsky clipping).
+    pub fn segment_intersects(&self, a: [f64; 2], b: [f64; 2]) -> bool {
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let mut t0: f64 = 0.0;
+        let mut t1: f64 = 1.0;
+        let checks = [
+            (-d[0], a[0] - self.x_min),
+            (d[0], self.x_max - a[0]),
+            (-d[1], a[1] - self.y_min),
+            (d[1], self.y_max - a[1]),
+        ];
+        for (p, q) in checks {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return false;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+                if t0 > t1 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Distance from point `p` to the segment `a`–`b`.
+pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * d[0]).hypot(p[1] - a[1] - t * d[1])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_outside_inside_and_corner() {
+        let r = Rect::new([0.0, 0.0], [1.0, 2.0]);
+        assert_eq!(r.distance([0.0, 0.0]), 0.0);
+        assert!((r.distance([3.0, 0.0]) - 2.0).abs() < 1e-12);
+        assert!((r.distance([4.0, 6.0]) - 5.0).abs() < 1e-12);
+        assert!((r.side_clearance([0.0, 0.0]) + 1.0).abs() < 1e-12);
+        assert!((r.side_clearance([4.0, 6.0]) - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn segment_distance_matches_dense_sampling() {
+        let r = Rect::new([0.5, -0.25], [1.0, 0.75]);
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 8.0 - 4.0
+        };
+        for _ in 0..500 {
+            let a = [next(), next()];
+            let b = [next(), next()];
+            let exact = r.segment_distance(a, b);
+            let mut sampled = f64::INFINITY;
+            for k in 0..=2000 {
+                let t = k as f64 / 2000.0;
+                let p = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+                sampled = sampled.min(r.distance(p));
+            }
+            // Sampling can only overestimate the minimum.
+            assert!(exact <= sampled + 1e-12, "{a:?} {b:?}: {exact} > {sampled}");
+            assert!(sampled - exact < 5e-3, "{a:?} {b:?}: {exact} vs {sampled}");
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! Ground station of the swarm planner.
+//!
+//! The pipeline, in the order data flows: [`scenario`] files are read and
+//! validated; [`milp`] plans the virtual leader on HiGHS; [`verify`] checks the
+//! result independently; [`corridor`] computes the safe corridor; the
+//! [`formation`] search and schedule fit the swarm through it; [`plan`] and
+//! [`svg`] write what a user and the drones receive. [`pipeline`] ties the
+//! steps together for the CLI.
+
+pub mod corridor;
+pub mod geometry;
+pub mod milp;
+pub mod pipeline;
+pub mod plan;
+pub mod scenario;
+pub mod svg;
+pub mod verify;

@@ -1,0 +1,120 @@
+//! `ground`: the ground station's command line.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use ground::milp::MilpOptions;
+use ground::pipeline::{plan_file, write_outputs, PlanError};
+
+#[derive(Parser)]
+#[command(name = "ground", version, about = "Ground station of the swarm corridor planner")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Plan the virtual leader, the corridor and the formation; write plan.json and plan.svg.
+    Plan {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// The seed's basic MILP: no d_safe term, arrival at the last waypoint.
+        #[arg(long)]
+        basic: bool,
+        /// Also write the MILP exactly as solved (MPS, or LP by extension).
+        #[arg(long, value_name = "FILE.mps")]
+        write_model: Option<PathBuf>,
+        /// Print HiGHS's own log.
+        #[arg(long)]
+        solver_log: bool,
+    },
+    /// Time the MILP on a scenario: repeated solves, one JSON line per run and a summary.
+    Bench {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Number of solves.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Plan {
+            scenario,
+            out,
+            basic,
+            write_model,
+            solver_log,
+        } => run_plan(
+            &scenario,
+            &out,
+            MilpOptions {
+                basic,
+                write_model,
+                solver_log,
+                ..MilpOptions::default()
+            },
+        ),
+        Command::Bench { scenario, runs } => run_bench(&scenario, runs),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
+}
+
+fn run_plan(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    options: MilpOptions,
+) -> Result<(), PlanError> {
+    let planned = plan_file(scenario, &options)?;
+    println!("{}", planned.summary());
+    let json = serde_json::to_string_pretty(&planned.plan_file())
+        .map_err(|e| PlanError::Output(format!("plan.json: {e}")))?;
+    let written = write_outputs(out, &[("plan.json", json), ("plan.svg", planned.svg())])?;
+    for w in written {
+        println!("wrote         {}", w.display());
+    }
+    Ok(())
+}
+
+fn run_bench(scenario: &std::path::Path, runs: usize) -> Result<(), PlanError> {
+    let mut times = Vec::new();
+    for run in 0..runs.max(1) {
+        let planned = plan_file(scenario, &MilpOptions::default())?;
+        let r = &planned.report;
+        println!(
+            "{{\"run\":{run},\"status\":\"{}\",\"solve_s\":{:.4},\"build_s\":{:.4},\"nodes\":{},\"binaries\":{},\"mip_gap\":{:.3e},\"d_safe\":{:.4},\"arrival_step\":{}}}",
+            r.status.as_str(),
+            r.solve_s,
+            r.build_s,
+            r.nodes,
+            r.binaries,
+            r.mip_gap,
+            planned.leader.d_safe,
+            planned.leader.arrival_step
+        );
+        times.push(r.solve_s + r.build_s);
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "milp median {:.4} s, min {:.4} s, max {:.4} s over {} runs (build + solve, threads from the scenario)",
+        times[times.len() / 2],
+        times[0],
+        times[times.len() - 1],
+        times.len()
+    );
+    Ok(())
+}

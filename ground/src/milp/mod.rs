@@ -1,0 +1,935 @@
+//! The virtual leader's MILP on HiGHS.
+//!
+//! Variables per waypoint i (0-based here, 1-based in the paper and in
+//! output): position p_i and velocity u_i in 3D; per interval the absolute
+//! acceleration components s_i ≥ |u_{i+1} − u_i| / t_s; the margin d_safe;
+//! arrival binaries b_j over the late window; obstacle binaries per
+//! (obstacle, segment, side). See `docs/method.md` for every place where this
+//! differs from the seed's text and why.
+
+pub mod polytope;
+pub mod reach;
+
+mod highs_ffi;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use highs::{HighsModelStatus, HighsSolutionStatus, RowProblem, Sense};
+
+use crate::geometry::Rect;
+use crate::scenario::Scenario;
+use polytope::{inscribed_facets, Facet};
+use reach::{reach, Reach, ReachInput, StateBox};
+
+/// Facet offsets are shrunk by this relative amount so that HiGHS's
+/// feasibility tolerance (1e-7 absolute) cannot push a speed or acceleration
+/// past the Euclidean limit.
+const LIMIT_SHRINK: f64 = 1e-6;
+
+/// Which formulation to build.
+#[derive(Debug, Clone, Default)]
+pub struct MilpOptions {
+    /// The seed's "basic MILP": no d_safe term, arrival at the last waypoint.
+    pub basic: bool,
+    /// Write the model as solved to this MPS file.
+    pub write_model: Option<PathBuf>,
+    /// Let HiGHS print its log to the console.
+    pub solver_log: bool,
+    /// How segments between waypoints are kept clear.
+    pub guard: SegmentGuard,
+    /// Skip the heuristic incumbent (for benchmarking its effect).
+    pub no_warm_start: bool,
+}
+
+/// A fixed choice of every binary: the arrival step and, per (obstacle,
+/// group), the side (0 left, 1 right, 2 below, 3 above) to stay beyond.
+struct Guide {
+    arrival: usize,
+    side: Box<dyn Fn(usize, usize) -> usize>,
+}
+
+type Built = (RowProblem, Columns, usize, usize);
+
+/// Fixes every binary from a straight guide path (start to goal at constant
+/// pace, then on along the goal velocity) and solves the remaining LP. The
+/// first arrival step whose LP is feasible gives the incumbent.
+fn warm_start(
+    scenario: &Scenario,
+    arrival_steps: &[usize],
+    obstacles: &[Rect],
+    shared: bool,
+    build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
+    threads: u32,
+) -> Option<Vec<f64>> {
+    let n = scenario.horizon.steps;
+    let dt = scenario.horizon.dt;
+    let (s, g, gv) = (scenario.leader.start, scenario.leader.goal, scenario.leader.goal_velocity);
+    for &j in arrival_steps.iter().take(4) {
+        let path: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                if i <= j {
+                    let f = i as f64 / j.max(1) as f64;
+                    [s[0] + f * (g[0] - s[0]), s[1] + f * (g[1] - s[1])]
+                } else {
+                    let t = (i - j) as f64 * dt;
+                    [g[0] + gv[0] * t, g[1] + gv[1] * t]
+                }
+            })
+            .collect();
+        let obstacles = obstacles.to_vec();
+        let side = move |o: usize, i: usize| -> usize {
+            let ends: &[usize] = if shared { &[i, i + 1] } else { &[i] };
+            let all = sides(&obstacles[o]);
+            (0..4)
+                .max_by(|&a, &b| {
+                    let clear = |r: usize| {
+                        ends.iter()
+                            .map(|&w| all[r].sign * path[w][all[r].axis] - all[r].bound)
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    clear(a).total_cmp(&clear(b))
+                })
+                .unwrap_or(0)
+        };
+        let guide = Guide {
+            arrival: j,
+            side: Box::new(side),
+        };
+        let Ok((pb, ..)) = build(Some(&guide)) else {
+            continue;
+        };
+        let Ok(mut model) = pb.try_optimise(Sense::Minimise) else {
+            continue;
+        };
+        model.make_quiet();
+        let _ = model.try_set_option("threads", threads as i32);
+        let Ok(solved) = model.try_solve() else {
+            continue;
+        };
+        if std::env::var("GROUND_DEBUG").is_ok() { eprintln!("warm j={j}: {:?} obj {}", solved.status(), solved.objective_value()); }
+        if solved.status() == HighsModelStatus::Optimal {
+            return Some(solved.get_solution().columns().to_vec());
+        }
+    }
+    None
+}
+
+/// How the straight segment between two waypoints is kept out of the
+/// inflated obstacles (waypoints alone can be safe while a segment clips a
+/// corner).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SegmentGuard {
+    /// Per-waypoint binaries as in the seed, plus d_safe ≥ v_max·t_s/2: a
+    /// segment (at most v_max·t_s long) whose endpoints both keep a distance
+    /// above half its length from a convex obstacle cannot meet it.
+    #[default]
+    StepMargin,
+    /// Both endpoints of every segment keep d_safe beyond one common side of
+    /// each obstacle, so the whole segment keeps d_safe.
+    SharedSides,
+}
+
+impl SegmentGuard {
+    /// Name used in output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SegmentGuard::StepMargin => "step_margin",
+            SegmentGuard::SharedSides => "shared_sides",
+        }
+    }
+}
+
+/// The planned leader trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderTrajectory {
+    /// Time step, s.
+    pub dt: f64,
+    /// Positions per waypoint, ENU m.
+    pub p: Vec<[f64; 3]>,
+    /// Velocities per waypoint, m/s.
+    pub v: Vec<[f64; 3]>,
+    /// Arrival waypoint, 1-based.
+    pub arrival_step: usize,
+    /// The margin every waypoint and segment keeps from every inflated obstacle.
+    pub d_safe: f64,
+}
+
+impl LeaderTrajectory {
+    /// Time of each waypoint, s.
+    pub fn times(&self) -> Vec<f64> {
+        (0..self.p.len()).map(|i| i as f64 * self.dt).collect()
+    }
+
+    /// Time of arrival at the goal, s.
+    pub fn arrival_time_s(&self) -> f64 {
+        (self.arrival_step - 1) as f64 * self.dt
+    }
+
+    /// Acceleration per interval, (u_{i+1} − u_i)/t_s.
+    pub fn accelerations(&self) -> Vec<[f64; 3]> {
+        self.v
+            .windows(2)
+            .map(|w| [0, 1, 2].map(|a| (w[1][a] - w[0][a]) / self.dt))
+            .collect()
+    }
+}
+
+/// How the solve ended, when it produced a trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MilpStatus {
+    /// Proven optimal within the configured relative gap.
+    Optimal,
+    /// The time limit stopped HiGHS with a feasible incumbent.
+    TimeLimit,
+}
+
+impl MilpStatus {
+    /// Lower-case name used in output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MilpStatus::Optimal => "optimal",
+            MilpStatus::TimeLimit => "time_limit",
+        }
+    }
+}
+
+/// Figures about the solve.
+#[derive(Debug, Clone)]
+pub struct MilpReport {
+    /// How the solve ended.
+    pub status: MilpStatus,
+    /// Objective value of the returned trajectory.
+    pub objective: f64,
+    /// Relative MIP gap HiGHS reported.
+    pub mip_gap: f64,
+    /// Wall-clock time of the HiGHS run, s.
+    pub solve_s: f64,
+    /// Time to build the model (reach sets, rows), s.
+    pub build_s: f64,
+    /// Binary variables in the model.
+    pub binaries: usize,
+    /// Binaries of the textbook formulation (four per obstacle and waypoint
+    /// plus the arrival window), for comparison: the reach analysis drops
+    /// those a waypoint cannot need.
+    pub textbook_binaries: usize,
+    /// How segments were kept clear in the returned solution.
+    pub guard: SegmentGuard,
+    /// Branch-and-bound nodes.
+    pub nodes: i64,
+    /// Columns and rows of the model.
+    pub cols: usize,
+    /// Rows of the model.
+    pub rows: usize,
+}
+
+/// Why no trajectory came out.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MilpError {
+    /// The goal cannot be reached in the arrival window at all.
+    GoalUnreachable {
+        /// Explanation with numbers.
+        reason: String,
+    },
+    /// A boundary velocity lies outside the inscribed speed polytope.
+    VelocityOutsidePolytope {
+        /// Which velocity.
+        field: &'static str,
+        /// Its speed.
+        speed: f64,
+        /// How far the polytope reaches in that direction.
+        usable: f64,
+    },
+    /// HiGHS proved the model infeasible.
+    Infeasible {
+        /// The likely cause, with numbers.
+        likely_cause: String,
+    },
+    /// HiGHS stopped without any feasible trajectory.
+    NoSolution {
+        /// HiGHS's model status.
+        status: String,
+    },
+    /// HiGHS rejected the model or an option.
+    Solver(String),
+    /// The MPS file could not be written.
+    WriteModel(String),
+}
+
+impl std::fmt::Display for MilpError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MilpError::GoalUnreachable { reason } => write!(f, "goal unreachable: {reason}"),
+            MilpError::VelocityOutsidePolytope {
+                field,
+                speed,
+                usable,
+            } => write!(
+                f,
+                "{field}: speed {speed:.3} m/s lies outside the inscribed speed polytope, which \
+                 reaches only {usable:.3} m/s in that direction; raise limits.v_max or \
+                 milp.speed_facets"
+            ),
+            MilpError::Infeasible { likely_cause } => {
+                write!(f, "the MILP is infeasible: {likely_cause}")
+            }
+            MilpError::NoSolution { status } => write!(
+                f,
+                "HiGHS stopped ({status}) without a feasible trajectory; raise milp.time_limit_s"
+            ),
+            MilpError::Solver(m) => write!(f, "HiGHS error: {m}"),
+            MilpError::WriteModel(m) => write!(f, "cannot write the model: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for MilpError {}
+
+/// Column indices of the model.
+struct Columns {
+    p: Vec<[highs::Col; 3]>,
+    u: Vec<[highs::Col; 3]>,
+    d_safe: highs::Col,
+    arrival: Vec<(usize, highs::Col)>,
+    total: usize,
+}
+
+/// Solves the leader MILP for `scenario`.
+///
+/// With [`SegmentGuard::StepMargin`] (the default) a corridor too tight for
+/// d_safe ≥ v_max·t_s/2 is solved again with [`SegmentGuard::SharedSides`],
+/// which needs no such margin; the report says which guard the result used.
+pub fn solve(
+    scenario: &Scenario,
+    options: &MilpOptions,
+) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
+    let guard = if options.basic {
+        SegmentGuard::SharedSides
+    } else {
+        options.guard
+    };
+    match solve_with_guard(scenario, options, guard) {
+        Err(MilpError::Infeasible { .. }) if guard == SegmentGuard::StepMargin => {
+            solve_with_guard(scenario, options, SegmentGuard::SharedSides)
+        }
+        other => other,
+    }
+}
+
+fn solve_with_guard(
+    scenario: &Scenario,
+    options: &MilpOptions,
+    guard: SegmentGuard,
+) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
+    let built_at = Instant::now();
+    let n = scenario.horizon.steps;
+    let dt = scenario.horizon.dt;
+    let lim = &scenario.limits;
+    let params = &scenario.milp;
+    let obstacles = scenario.inflated_obstacles();
+    let speed = inscribed_facets(params.speed_facets[0], params.speed_facets[1]);
+    let accel = inscribed_facets(params.accel_facets[0], params.accel_facets[1]);
+    check_boundary_velocity(
+        &speed,
+        lim.v_max,
+        "leader.start_velocity",
+        scenario.leader.start_velocity,
+    )?;
+    check_boundary_velocity(
+        &speed,
+        lim.v_max,
+        "leader.goal_velocity",
+        scenario.leader.goal_velocity,
+    )?;
+
+    let window: Vec<usize> = if options.basic {
+        vec![n - 1]
+    } else {
+        (n - scenario.horizon.arrival_window..n).collect()
+    };
+    let reach_input = ReachInput {
+        start: (scenario.leader.start, scenario.leader.start_velocity),
+        goal: (scenario.leader.goal, scenario.leader.goal_velocity),
+        v_max: lim.v_max,
+        a_max: lim.a_max,
+        dt,
+        steps: n,
+    };
+    let Reach {
+        boxes,
+        arrival_steps,
+    } = reach(&reach_input, &window).ok_or_else(|| MilpError::GoalUnreachable {
+        reason: format!(
+            "with v_max = {} m/s and a_max = {} m/s² the goal state cannot be reached at any \
+             waypoint {}..={} (t = {:.1}..{:.1} s)",
+            lim.v_max,
+            lim.a_max,
+            window[0] + 1,
+            n,
+            window[0] as f64 * dt,
+            (n - 1) as f64 * dt
+        ),
+    })?;
+    if boxes
+        .iter()
+        .any(|b| b.p.iter().chain(&b.u).any(|i| i.is_empty()))
+    {
+        return Err(MilpError::GoalUnreachable {
+            reason: "no trajectory within the limits joins the start and goal states".into(),
+        });
+    }
+
+    // d_safe is bounded by the clearance of the fixed start and goal: both are
+    // waypoints of every trajectory.
+    let d_upper = if options.basic {
+        0.0
+    } else {
+        obstacles
+            .iter()
+            .flat_map(|o| {
+                [
+                    o.side_clearance(xy(scenario.leader.start)),
+                    o.side_clearance(xy(scenario.leader.goal)),
+                ]
+            })
+            .fold(D_SAFE_CAP, f64::min)
+            .max(0.0)
+    };
+    let d_lower = match guard {
+        SegmentGuard::StepMargin => lim.v_max * dt / 2.0,
+        SegmentGuard::SharedSides => 0.0,
+    };
+    if d_lower > d_upper {
+        return Err(MilpError::Infeasible {
+            likely_cause: format!(
+                "the start or goal is closer than v_max·t_s/2 = {d_lower:.3} m to an inflated \
+                 obstacle"
+            ),
+        });
+    }
+
+    let shared = guard == SegmentGuard::SharedSides;
+    let build = |guide: Option<&Guide>| -> Result<(RowProblem, Columns, usize, usize), MilpError> {
+        let mut pb = RowProblem::default();
+        let cols = add_columns(
+            &mut pb,
+            scenario,
+            &boxes,
+            &arrival_steps,
+            (d_lower, d_upper),
+            options.basic,
+            guide,
+        );
+        add_kinematics(&mut pb, &cols, dt);
+        add_limits(&mut pb, &cols, &speed, &accel, lim.v_max, lim.a_max, dt);
+        let smooth = add_smoothness(&mut pb, &cols, dt, params.smooth_weight);
+        add_arrival(&mut pb, scenario, &cols, &boxes);
+        let obstacle_binaries = add_obstacles(
+            &mut pb, &cols, &obstacles, &boxes, d_upper, shared, guide,
+        )
+        .map_err(|(o, i)| MilpError::Infeasible {
+            likely_cause: format!(
+                "between waypoints {} and {} no side of inflated obstacles[{o}] is reachable \
+                 within the speed and acceleration limits ({})",
+                i + 1,
+                i + 2,
+                likely_infeasibility_cause(scenario)
+            ),
+        })?;
+        Ok((pb, cols, smooth, obstacle_binaries))
+    };
+    let (pb, cols, smooth, obstacle_binaries) = build(None)?;
+    let binaries = obstacle_binaries + cols.arrival.len();
+    let textbook_binaries = 4 * n * obstacles.len() + scenario.horizon.arrival_window;
+    let total_cols = cols.total + smooth + obstacle_binaries;
+    // A feasible incumbent from a cheap guide path lets HiGHS prune from the
+    // first node; it changes nothing about what is proven optimal.
+    let warm = if options.basic || options.no_warm_start {
+        None
+    } else {
+        warm_start(scenario, &arrival_steps, &obstacles, shared, &build, params.threads)
+    };
+
+    let rows = pb.num_rows();
+    let mut model = pb.try_optimise(Sense::Minimise).map_err(|s| {
+        MilpError::Solver(format!("model rejected ({s:?})"))
+    })?;
+    model.make_quiet();
+    // Developer hook for experiments: GROUND_HIGHS_OPTIONS="name=value,...".
+    if let Ok(extra) = std::env::var("GROUND_HIGHS_OPTIONS") {
+        for kv in extra.split(',').filter(|s| !s.is_empty()) {
+            let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
+            let ok = if let Ok(i) = v.parse::<i32>() {
+                model.try_set_option(k, i).is_ok()
+            } else if let Ok(f) = v.parse::<f64>() {
+                model.try_set_option(k, f).is_ok()
+            } else if let Ok(b) = v.parse::<bool>() {
+                model.try_set_option(k, b).is_ok()
+            } else {
+                model.try_set_option(k, v).is_ok()
+            };
+            if !ok {
+                return Err(MilpError::Solver(format!("GROUND_HIGHS_OPTIONS: bad option {kv}")));
+            }
+        }
+    }
+    if options.solver_log {
+        set(&mut model, "output_flag", true)?;
+        set(&mut model, "log_to_console", true)?;
+    }
+    set(&mut model, "time_limit", params.time_limit_s)?;
+    set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
+    set(&mut model, "threads", params.threads as i32)?;
+    if let Some(path) = &options.write_model {
+        highs_ffi::write_model(&mut model, path).map_err(MilpError::WriteModel)?;
+    }
+    if let Some(x) = &warm {
+        if x.len() == total_cols {
+            model
+                .try_set_solution(Some(x), None, None, None)
+                .map_err(|e| MilpError::Solver(format!("warm start rejected ({e:?})")))?;
+        }
+    }
+    let build_s = built_at.elapsed().as_secs_f64();
+
+    let started = Instant::now();
+    let solved = model
+        .try_solve()
+        .map_err(|s| MilpError::Solver(format!("run failed ({s:?})")))?;
+    let solve_s = started.elapsed().as_secs_f64();
+    let status = match solved.status() {
+        HighsModelStatus::Optimal => MilpStatus::Optimal,
+        HighsModelStatus::Infeasible => {
+            return Err(MilpError::Infeasible {
+                likely_cause: likely_infeasibility_cause(scenario),
+            })
+        }
+        HighsModelStatus::ReachedTimeLimit
+            if solved.primal_solution_status() == HighsSolutionStatus::Feasible =>
+        {
+            MilpStatus::TimeLimit
+        }
+        other => {
+            return Err(MilpError::NoSolution {
+                status: format!("{other:?}"),
+            })
+        }
+    };
+    let solution = solved.get_solution();
+    let x = solution.columns();
+    debug_assert_eq!(x.len(), total_cols);
+    let v: Vec<[f64; 3]> = cols.u.iter().map(|c| c.map(|k| x[k.index()])).collect();
+    // Re-integrate positions from the velocities so that the trapezoidal
+    // kinematics hold to rounding, not to the solver's tolerance.
+    let mut p = vec![scenario.leader.start; n];
+    for i in 1..n {
+        for a in 0..3 {
+            p[i][a] = p[i - 1][a] + (v[i - 1][a] + v[i][a]) * dt / 2.0;
+        }
+    }
+    let arrival_step = cols
+        .arrival
+        .iter()
+        .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
+        .map(|&(j, _)| j + 1)
+        .unwrap_or(n);
+    let d_safe = if options.basic {
+        min_clearance(&p, &obstacles)
+    } else {
+        x[cols.d_safe.index()]
+    };
+    let report = MilpReport {
+        status,
+        objective: solved.objective_value(),
+        mip_gap: if status == MilpStatus::Optimal && binaries == 0 {
+            0.0
+        } else {
+            solved.mip_gap()
+        },
+        solve_s,
+        build_s,
+        binaries,
+        textbook_binaries,
+        guard,
+        nodes: highs_ffi::node_count(&solved),
+        cols: total_cols,
+        rows,
+    };
+    Ok((
+        LeaderTrajectory {
+            dt,
+            p,
+            v,
+            arrival_step,
+            d_safe,
+        },
+        report,
+    ))
+}
+
+/// Upper bound on d_safe when no obstacle bounds it.
+pub const D_SAFE_CAP: f64 = 100.0;
+
+fn xy(p: [f64; 3]) -> [f64; 2] {
+    [p[0], p[1]]
+}
+
+/// Smallest side clearance of any waypoint: the d_safe a basic plan achieves.
+fn min_clearance(p: &[[f64; 3]], obstacles: &[Rect]) -> f64 {
+    p.iter()
+        .flat_map(|q| obstacles.iter().map(move |o| o.side_clearance(xy(*q))))
+        .fold(D_SAFE_CAP, f64::min)
+}
+
+fn set<V: highs::HighsOptionValue>(
+    model: &mut highs::Model,
+    name: &str,
+    value: V,
+) -> Result<(), MilpError> {
+    model
+        .try_set_option(name, value)
+        .map_err(|e| MilpError::Solver(format!("option {name}: {e:?}")))
+}
+
+fn check_boundary_velocity(
+    facets: &[Facet],
+    v_max: f64,
+    field: &'static str,
+    u: [f64; 3],
+) -> Result<(), MilpError> {
+    let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    if speed == 0.0 {
+        return Ok(());
+    }
+    let dir = u.map(|c| c / speed);
+    let usable = polytope::extent(facets, dir) * v_max * (1.0 - LIMIT_SHRINK);
+    if speed > usable {
+        return Err(MilpError::VelocityOutsidePolytope {
+            field,
+            speed,
+            usable,
+        });
+    }
+    Ok(())
+}
+
+fn add_columns(
+    pb: &mut RowProblem,
+    scenario: &Scenario,
+    boxes: &[StateBox],
+    arrival_steps: &[usize],
+    (d_lower, d_upper): (f64, f64),
+    basic: bool,
+    guide: Option<&Guide>,
+) -> Columns {
+    let n = boxes.len();
+    let mut total = 0;
+    let mut col = |pb: &mut RowProblem, cost: f64, lo: f64, hi: f64| {
+        total += 1;
+        pb.add_column(cost, lo..=hi)
+    };
+    let mut p = Vec::with_capacity(n);
+    let mut u = Vec::with_capacity(n);
+    for (i, b) in boxes.iter().enumerate() {
+        let fixed = (i == 0).then_some((scenario.leader.start, scenario.leader.start_velocity));
+        let fixed = fixed.or((basic && i == n - 1)
+            .then_some((scenario.leader.goal, scenario.leader.goal_velocity)));
+        p.push([0, 1, 2].map(|a| match fixed {
+            Some((q, _)) => col(pb, 0.0, q[a], q[a]),
+            None => col(pb, 0.0, b.p[a].lo, b.p[a].hi),
+        }));
+        u.push([0, 1, 2].map(|a| match fixed {
+            Some((_, w)) => col(pb, 0.0, w[a], w[a]),
+            None => col(pb, 0.0, b.u[a].lo, b.u[a].hi),
+        }));
+    }
+    let d_safe = col(pb, -scenario.milp.safety_weight, d_lower, d_upper);
+    let mut arrival = Vec::new();
+    if !basic {
+        for &j in arrival_steps {
+            total += 1;
+            let cost = scenario.milp.fast_weight * (j + 1) as f64;
+            let c = match guide {
+                Some(g) => {
+                    let v = if g.arrival == j { 1.0 } else { 0.0 };
+                    pb.add_integer_column(cost, v..=v)
+                }
+                None => pb.add_integer_column(cost, 0..=1),
+            };
+            arrival.push((j, c));
+        }
+    }
+    Columns {
+        p,
+        u,
+        d_safe,
+        arrival,
+        total,
+    }
+}
+
+/// p_i = p_{i−1} + (u_{i−1} + u_i)·t_s/2 for every i ≥ 1.
+fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
+    for i in 1..c.p.len() {
+        for a in 0..3 {
+            pb.add_row(
+                0.0..=0.0,
+                [
+                    (c.p[i][a], 1.0),
+                    (c.p[i - 1][a], -1.0),
+                    (c.u[i - 1][a], -dt / 2.0),
+                    (c.u[i][a], -dt / 2.0),
+                ],
+            );
+        }
+    }
+}
+
+/// Speed facets at every waypoint after the first (fixed), acceleration
+/// facets on every interval including the first.
+fn add_limits(
+    pb: &mut RowProblem,
+    c: &Columns,
+    speed: &[Facet],
+    accel: &[Facet],
+    v_max: f64,
+    a_max: f64,
+    dt: f64,
+) {
+    let n = c.p.len();
+    for i in 1..n {
+        for f in speed {
+            let terms: Vec<_> = (0..3)
+                .filter(|&a| f.normal[a] != 0.0)
+                .map(|a| (c.u[i][a], f.normal[a]))
+                .collect();
+            pb.add_row(..=f.offset * v_max * (1.0 - LIMIT_SHRINK), terms);
+        }
+    }
+    for i in 0..n - 1 {
+        for f in accel {
+            let mut terms = Vec::with_capacity(6);
+            for a in 0..3 {
+                if f.normal[a] != 0.0 {
+                    terms.push((c.u[i + 1][a], f.normal[a] / dt));
+                    terms.push((c.u[i][a], -f.normal[a] / dt));
+                }
+            }
+            pb.add_row(..=f.offset * a_max * (1.0 - LIMIT_SHRINK), terms);
+        }
+    }
+}
+
+/// s_{i,a} ≥ ±(u_{i+1,a} − u_{i,a})/t_s with cost λ_s on every interval.
+/// Returns the number of columns added.
+fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) -> usize {
+    let mut added = 0;
+    for i in 0..c.p.len() - 1 {
+        for a in 0..3 {
+            let s = pb.add_column(weight, 0.0..);
+            added += 1;
+            pb.add_row(
+                0.0..,
+                [(s, 1.0), (c.u[i + 1][a], -1.0 / dt), (c.u[i][a], 1.0 / dt)],
+            );
+            pb.add_row(
+                0.0..,
+                [(s, 1.0), (c.u[i + 1][a], 1.0 / dt), (c.u[i][a], -1.0 / dt)],
+            );
+        }
+    }
+    added
+}
+
+/// Σ b_j = 1 and b_j = 1 ⇒ (p_j, u_j) = goal, with M from the reach boxes.
+fn add_arrival(pb: &mut RowProblem, scenario: &Scenario, c: &Columns, boxes: &[StateBox]) {
+    if c.arrival.is_empty() {
+        return;
+    }
+    let one: Vec<_> = c.arrival.iter().map(|&(_, b)| (b, 1.0)).collect();
+    pb.add_row(1.0..=1.0, one);
+    let goal = (scenario.leader.goal, scenario.leader.goal_velocity);
+    for &(j, b) in &c.arrival {
+        let bx = &boxes[j];
+        for a in 0..3 {
+            for (col, target, iv) in [
+                (c.p[j][a], goal.0[a], bx.p[a]),
+                (c.u[j][a], goal.1[a], bx.u[a]),
+            ] {
+                // x − g ≤ M_up (1 − b)  ⇔  x + M_up b ≤ g + M_up
+                let m_up = (iv.hi - target).max(0.0);
+                let m_down = (target - iv.lo).max(0.0);
+                pb.add_row(..=target + m_up, [(col, 1.0), (b, m_up)]);
+                pb.add_row(target - m_down.., [(col, 1.0), (b, -m_down)]);
+            }
+        }
+    }
+}
+
+/// One side of an inflated rectangle as a half-plane the leader may use:
+/// `sign·p_axis − d_safe ≥ bound` (e.g. left side: −p_x − d ≥ −x_min).
+#[derive(Clone, Copy)]
+struct Side {
+    axis: usize,
+    sign: f64,
+    bound: f64,
+}
+
+fn sides(o: &Rect) -> [Side; 4] {
+    [
+        Side {
+            axis: 0,
+            sign: -1.0,
+            bound: -o.x_min,
+        },
+        Side {
+            axis: 0,
+            sign: 1.0,
+            bound: o.x_max,
+        },
+        Side {
+            axis: 1,
+            sign: -1.0,
+            bound: -o.y_min,
+        },
+        Side {
+            axis: 1,
+            sign: 1.0,
+            bound: o.y_max,
+        },
+    ]
+}
+
+impl Side {
+    /// Smallest and largest of `sign·p_axis` over a box.
+    fn range(&self, b: &StateBox) -> (f64, f64) {
+        let iv = b.p[self.axis];
+        if self.sign > 0.0 {
+            (iv.lo, iv.hi)
+        } else {
+            (-iv.hi, -iv.lo)
+        }
+    }
+}
+
+/// Obstacle avoidance with shared sides: for every segment (i, i+1) and
+/// obstacle, both endpoints keep d_safe beyond one common side, so the whole
+/// segment does (the half-plane is convex). Returns the number of binaries,
+/// or the (obstacle, segment) that no side can keep clear.
+fn add_obstacles(
+    pb: &mut RowProblem,
+    c: &Columns,
+    obstacles: &[Rect],
+    boxes: &[StateBox],
+    d_upper: f64,
+    shared: bool,
+    guide: Option<&Guide>,
+) -> Result<usize, (usize, usize)> {
+    let mut binaries = 0;
+    let groups = if shared { boxes.len() - 1 } else { boxes.len() };
+    for (n, o) in obstacles.iter().enumerate() {
+        for i in 0..groups {
+            let pair = [i, i + 1];
+            let ends: &[usize] = if shared { &pair } else { &pair[..1] };
+            let all = sides(o);
+            // A side that both endpoints satisfy for any point of their boxes
+            // and any d_safe makes the obstacle irrelevant for this segment.
+            let always = all.iter().any(|s| {
+                ends.iter()
+                    .all(|&w| s.range(&boxes[w]).0 - d_upper >= s.bound)
+            });
+            if always {
+                continue;
+            }
+            // Sides that an endpoint cannot reach even with d_safe = 0 are
+            // dropped; if one side is left it needs no binary.
+            let usable: Vec<(usize, Side)> = all
+                .iter()
+                .copied()
+                .enumerate()
+                .filter(|(_, s)| ends.iter().all(|&w| s.range(&boxes[w]).1 >= s.bound))
+                .collect();
+            if usable.is_empty() {
+                return Err((n, i));
+            }
+            let zs: Vec<Option<highs::Col>> = if usable.len() == 1 {
+                vec![None]
+            } else {
+                binaries += usable.len();
+                let zs: Vec<_> = usable
+                    .iter()
+                    .map(|(r, _)| match guide {
+                        Some(g) => {
+                            let v = if (g.side)(n, i) == *r { 0.0 } else { 1.0 };
+                            Some(pb.add_integer_column(0.0, v..=v))
+                        }
+                        None => Some(pb.add_integer_column(0.0, 0..=1)),
+                    })
+                    .collect();
+                let terms: Vec<_> = zs.iter().map(|z| (z.expect("binary"), 1.0)).collect();
+                pb.add_row(..=(usable.len() - 1) as f64, terms);
+                zs
+            };
+            for ((_, s), z) in usable.iter().zip(&zs) {
+                for &w in ends {
+                    let (lo, _) = s.range(&boxes[w]);
+                    if lo - d_upper >= s.bound {
+                        continue; // this endpoint satisfies the side anywhere in its box
+                    }
+                    let col = c.p[w][s.axis];
+                    match z {
+                        // sign·p − d + M z ≥ bound, with M so that z = 1
+                        // relaxes it for every point of the box.
+                        Some(z) => {
+                            let m = s.bound + d_upper - lo;
+                            pb.add_row(s.bound.., [(col, s.sign), (c.d_safe, -1.0), (*z, m)]);
+                        }
+                        None => {
+                            pb.add_row(s.bound.., [(col, s.sign), (c.d_safe, -1.0)]);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(binaries)
+}
+
+/// A human-readable guess at why the model is infeasible.
+pub fn likely_infeasibility_cause(scenario: &Scenario) -> String {
+    let raw: Vec<Rect> = scenario.obstacles.iter().map(|o| o.raw()).collect();
+    let grown = scenario.inflated_obstacles();
+    for a in 0..raw.len() {
+        for b in a + 1..raw.len() {
+            let gap = rect_gap(&raw[a], &raw[b]);
+            if gap > 0.0 && rect_gap(&grown[a], &grown[b]) <= 0.0 {
+                let need = scenario.obstacles[a].inflation
+                    + scenario.obstacles[b].inflation
+                    + 2.0 * scenario.drones.radius;
+                return format!(
+                    "the gap between obstacles[{a}] and obstacles[{b}] is {gap:.3} m, narrower \
+                     than the drone plus inflation on both sides ({need:.3} m = inflations + 2 × \
+                     drones.radius)"
+                );
+            }
+        }
+    }
+    format!(
+        "no path keeps clear of the inflated obstacles within v_max = {} m/s, a_max = {} m/s² \
+         and {} waypoints of {} s; widen the passage, raise the limits or the horizon",
+        scenario.limits.v_max, scenario.limits.a_max, scenario.horizon.steps, scenario.horizon.dt
+    )
+}
+
+/// Euclidean gap between two rectangles (0 if they touch or overlap).
+fn rect_gap(a: &Rect, b: &Rect) -> f64 {
+    let dx = (a.x_min - b.x_max).max(b.x_min - a.x_max).max(0.0);
+    let dy = (a.y_min - b.y_max).max(b.y_min - a.y_max).max(0.0);
+    dx.hypot(dy)
+}
+
+/// Convenience used by tests and the bench: load and solve.
+pub fn solve_file(path: &Path, options: &MilpOptions) -> Result<(LeaderTrajectory, MilpReport), String> {
+    let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
+    solve(&scenario, options).map_err(|e| e.to_string())
+}

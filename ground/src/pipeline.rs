@@ -1,0 +1,183 @@
+//! The `ground plan` pipeline: scenario → MILP → verification → corridor →
+//! output files, with every failure mapped to an exit code.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::corridor::corridor_radii;
+use crate::milp::{self, LeaderTrajectory, MilpError, MilpOptions, MilpReport};
+use crate::plan::PlanFile;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::svg::{render, TopView};
+use crate::verify::{verify, VerifyError, Verified};
+
+/// Everything `ground plan` computes.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// The scenario it was computed for.
+    pub scenario: Scenario,
+    /// Basic or improved formulation.
+    pub basic: bool,
+    /// The leader trajectory.
+    pub leader: LeaderTrajectory,
+    /// Solve figures.
+    pub report: MilpReport,
+    /// Independent verification figures.
+    pub verified: Verified,
+    /// d_i per waypoint.
+    pub corridor_radius: Vec<f64>,
+}
+
+/// Why `ground plan` failed; each maps to an exit code.
+#[derive(Debug)]
+pub enum PlanError {
+    /// The scenario file is bad (exit 2).
+    Scenario(ScenarioError),
+    /// The MILP has no solution or HiGHS failed (exit 3).
+    Milp(MilpError),
+    /// The solver's answer failed the independent check (exit 4).
+    Verify(VerifyError),
+    /// Output could not be written (exit 5).
+    Output(String),
+}
+
+impl PlanError {
+    /// Process exit code for this failure.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            PlanError::Scenario(_) => 2,
+            PlanError::Milp(_) => 3,
+            PlanError::Verify(_) => 4,
+            PlanError::Output(_) => 5,
+        }
+    }
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::Scenario(e) => write!(f, "{e}"),
+            PlanError::Milp(e) => write!(f, "{e}"),
+            PlanError::Verify(e) => write!(f, "{e}"),
+            PlanError::Output(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
+
+/// Runs the planning steps for a loaded scenario.
+pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanError> {
+    let (leader, report) = milp::solve(&scenario, options).map_err(PlanError::Milp)?;
+    let verified = verify(&scenario, &leader).map_err(PlanError::Verify)?;
+    let corridor_radius = corridor_radii(&leader.p, &scenario.inflated_obstacles());
+    Ok(Planned {
+        scenario,
+        basic: options.basic,
+        leader,
+        report,
+        verified,
+        corridor_radius,
+    })
+}
+
+/// Loads `path` and plans.
+pub fn plan_file(path: &Path, options: &MilpOptions) -> Result<Planned, PlanError> {
+    let scenario = Scenario::load(path).map_err(PlanError::Scenario)?;
+    plan(scenario, options)
+}
+
+impl Planned {
+    /// The plan.json content.
+    pub fn plan_file(&self) -> PlanFile {
+        PlanFile::new(
+            &self.scenario.name,
+            self.basic,
+            &self.leader,
+            &self.report,
+            &self.verified,
+            self.corridor_radius.clone(),
+        )
+    }
+
+    /// The plan.svg content.
+    pub fn svg(&self) -> String {
+        let raw: Vec<_> = self.scenario.obstacles.iter().map(|o| o.raw()).collect();
+        let inflated = self.scenario.inflated_obstacles();
+        render(&TopView {
+            title: format!(
+                "{} ({}): d_safe = {:.3} m, arrival at waypoint {} ({:.1} s)",
+                self.scenario.name,
+                if self.basic { "basic MILP" } else { "improved MILP" },
+                self.leader.d_safe,
+                self.leader.arrival_step,
+                self.leader.arrival_time_s()
+            ),
+            raw: &raw,
+            inflated: &inflated,
+            leader: self.leader.p.iter().map(|p| [p[0], p[1]]).collect(),
+            corridor_radius: &self.corridor_radius,
+            tracks: Vec::new(),
+        })
+    }
+
+    /// One-paragraph summary for the terminal.
+    pub fn summary(&self) -> String {
+        let r = &self.report;
+        format!(
+            "status        {}\n\
+             d_safe        {:.4} m\n\
+             arrival       waypoint {} at {:.2} s\n\
+             objective     {:.4}\n\
+             mip gap       {:.2e}\n\
+             binaries      {} (textbook formulation: {})\n\
+             nodes         {}\n\
+             model         {} columns, {} rows, built in {:.3} s\n\
+             solve time    {:.3} s\n\
+             verified      max speed {:.4} m/s, max accel {:.4} m/s², min clearance {:.4} m \
+             (segments {:.4} m)",
+            r.status.as_str(),
+            self.leader.d_safe,
+            self.leader.arrival_step,
+            self.leader.arrival_time_s(),
+            r.objective,
+            r.mip_gap,
+            r.binaries,
+            r.textbook_binaries,
+            r.nodes,
+            r.cols,
+            r.rows,
+            r.build_s,
+            r.solve_s,
+            self.verified.max_speed,
+            self.verified.max_accel,
+            self.verified.min_waypoint_clearance,
+            self.verified.min_segment_clearance,
+        )
+    }
+}
+
+/// Writes files into `dir` all or nothing: each is written to a temporary
+/// name first and renamed only when every one was written.
+pub fn write_outputs(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, PlanError> {
+    let out = |e: std::io::Error, p: &Path| PlanError::Output(format!("{}: {e}", p.display()));
+    std::fs::create_dir_all(dir).map_err(|e| out(e, dir))?;
+    let mut staged = Vec::new();
+    for (name, content) in files {
+        let tmp = dir.join(format!(".{name}.partial"));
+        if let Err(e) = std::fs::write(&tmp, content) {
+            for (t, _) in &staged {
+                let _ = std::fs::remove_file(t);
+            }
+            let _ = std::fs::remove_file(&tmp);
+            return Err(out(e, &tmp));
+        }
+        staged.push((tmp, dir.join(name)));
+    }
+    let mut written = Vec::new();
+    for (tmp, dest) in staged {
+        std::fs::rename(&tmp, &dest).map_err(|e| out(e, &dest))?;
+        written.push(dest);
+    }
+    Ok(written)
+}
