@@ -1,0 +1,42 @@
+//! Arbitrary sequences of plan and proposal payloads into the plan and
+//! proposal assemblers. Payloads skip the frame layer (no CRC to guess), so
+//! the fuzzer reaches the reassembly logic directly.
+//! Run: `cargo +nightly fuzz run assembler`.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+use protocol::messages::MessageId;
+use protocol::negotiation::{vector_crc, ProposalAssembler};
+use protocol::uplink::PlanAssembler;
+use protocol::Message;
+
+fuzz_target!(|data: &[u8]| {
+    let mut plans = PlanAssembler::new(7);
+    let mut props = ProposalAssembler::new(1);
+    let mut rest = data;
+    // Records: [message selector, payload length, payload...].
+    while let [sel, len, tail @ ..] = rest {
+        let len = usize::from(*len).min(tail.len());
+        let (payload, next) = tail.split_at(len);
+        rest = next;
+        let id = MessageId::ALL[usize::from(*sel) % MessageId::ALL.len()];
+        let Ok(msg) = Message::decode_payload(id, payload) else { continue };
+        match &msg {
+            Message::Proposal(p) => {
+                let _ = props.insert(p);
+                if let Some(v) = props.latest(p.sender) {
+                    assert_eq!(vector_crc(v.intervals), v.vector_crc);
+                }
+            }
+            other => {
+                let _ = plans.handle(other);
+            }
+        }
+        if let Some(plan) = plans.plan() {
+            assert!(plan.validate().is_ok(), "invalid plan handed out");
+        }
+        if let Some(ack) = plans.ack() {
+            assert_eq!(ack.plan_id, plans.plan_id());
+        }
+    }
+});
