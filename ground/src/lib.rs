@@ -8,6 +8,7 @@
 //! steps together for the CLI.
 
 pub mod corridor;
+pub mod formation;
 pub mod geometry;
 pub mod milp;
 pub mod pipeline;

@@ -81,6 +81,13 @@ fn run_plan(
 ) -> Result<(), PlanError> {
     let planned = plan_file(scenario, &options)?;
     println!("{}", planned.summary());
+    if planned.report.status == ground::milp::MilpStatus::TimeLimit {
+        eprintln!(
+            "warning: HiGHS reached milp.time_limit_s; continuing with the best trajectory found, \
+             relative gap {:.3e} (not proven optimal)",
+            planned.report.mip_gap
+        );
+    }
     let json = serde_json::to_string_pretty(&planned.plan_file())
         .map_err(|e| PlanError::Output(format!("plan.json: {e}")))?;
     let written = write_outputs(out, &[("plan.json", json), ("plan.svg", planned.svg())])?;

@@ -118,6 +118,7 @@ impl Planned {
             leader: self.leader.p.iter().map(|p| [p[0], p[1]]).collect(),
             corridor_radius: &self.corridor_radius,
             tracks: Vec::new(),
+            arrival: Some(self.leader.arrival_step - 1),
         })
     }
 

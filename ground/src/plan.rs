@@ -75,6 +75,8 @@ pub struct MilpOut {
     pub cols: usize,
     /// Rows.
     pub rows: usize,
+    /// How segments were kept clear: "step_margin" or "shared_sides".
+    pub segment_guard: &'static str,
 }
 
 /// `verification`.
@@ -126,6 +128,7 @@ impl PlanFile {
                 nodes: report.nodes,
                 cols: report.cols,
                 rows: report.rows,
+                segment_guard: report.guard.as_str(),
             },
             verification: VerificationOut {
                 max_speed: verified.max_speed,

@@ -14,9 +14,9 @@ use serde::Deserialize;
 use crate::geometry::Rect;
 
 /// Largest number of waypoints a plan may have: the onboard core's capacity.
-pub const MAX_WAYPOINTS: usize = onboard::MAX_WAYPOINTS;
+pub const MAX_WAYPOINTS: usize = 64;
 /// Largest formation the onboard core can hold.
-pub const MAX_DRONES: usize = onboard::MAX_DRONES;
+pub const MAX_DRONES: usize = 16;
 
 /// A scenario as read from its file, validated.
 #[derive(Debug, Clone, Deserialize)]
@@ -165,7 +165,7 @@ impl Default for MilpParams {
             speed_facets: [8, 4],
             accel_facets: [8, 4],
             time_limit_s: 60.0,
-            mip_rel_gap: 1e-4,
+            mip_rel_gap: 1e-6,
             threads: 2,
         }
     }

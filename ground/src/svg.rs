@@ -30,6 +30,8 @@ pub struct TopView<'a> {
     pub corridor_radius: &'a [f64],
     /// Further tracks (drone slots), drawn as dotted lines with markers.
     pub tracks: Vec<Track>,
+    /// 0-based index of the arrival waypoint: later waypoints are drawn faint.
+    pub arrival: Option<usize>,
 }
 
 struct Frame {
@@ -78,7 +80,8 @@ pub fn render(view: &TopView) -> String {
     let margin = 60.0;
     let target = 900.0;
     let scale = target / (x1 - x0).max(y1 - y0);
-    let width = (x1 - x0) * scale + 2.0 * margin;
+    let legend_w = 230.0;
+    let width = (x1 - x0) * scale + 2.0 * margin + legend_w;
     let height = (y1 - y0) * scale + 2.0 * margin;
     let f = Frame {
         x0,
@@ -99,7 +102,7 @@ pub fn render(view: &TopView) -> String {
         escape(&view.title)
     );
     // Axes with ticks.
-    let step = nice_step((x1 - x0).max(y1 - y0));
+    let step = nice_step((x1 - x0).min(y1 - y0).max(1.0) * 1.5);
     let (bx0, by0) = f.px([x0, y0]);
     let (bx1, by1) = f.px([x1, y1]);
     let _ = writeln!(
@@ -113,9 +116,10 @@ pub fn render(view: &TopView) -> String {
         let (px, _) = f.px([t, y0]);
         let _ = writeln!(
             s,
-            r##"<line x1="{px:.1}" y1="{by0:.1}" x2="{px:.1}" y2="{:.1}" stroke="#444"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{t}</text><line x1="{px:.1}" y1="{by0:.1}" x2="{px:.1}" y2="{by1:.1}" stroke="#eee"/>"##,
+            r##"<line x1="{px:.1}" y1="{by0:.1}" x2="{px:.1}" y2="{:.1}" stroke="#444"/><text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text><line x1="{px:.1}" y1="{by0:.1}" x2="{px:.1}" y2="{by1:.1}" stroke="#eee"/>"##,
             by0 + 5.0,
-            by0 + 18.0
+            by0 + 18.0,
+            tick(t)
         );
         t += step;
     }
@@ -124,10 +128,11 @@ pub fn render(view: &TopView) -> String {
         let (_, py) = f.px([x0, t]);
         let _ = writeln!(
             s,
-            r##"<line x1="{bx0:.1}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#444"/><text x="{:.1}" y="{:.1}" text-anchor="end">{t}</text><line x1="{bx0:.1}" y1="{py:.1}" x2="{bx1:.1}" y2="{py:.1}" stroke="#eee"/>"##,
+            r##"<line x1="{bx0:.1}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#444"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text><line x1="{bx0:.1}" y1="{py:.1}" x2="{bx1:.1}" y2="{py:.1}" stroke="#eee"/>"##,
             bx0 - 5.0,
             bx0 - 8.0,
-            py + 4.0
+            py + 4.0,
+            tick(t)
         );
         t += step;
     }
@@ -145,12 +150,18 @@ pub fn render(view: &TopView) -> String {
         bx0 - 42.0,
         (by0 + by1) / 2.0
     );
+    let _ = writeln!(
+        s,
+        r#"<clipPath id="plot"><rect x="{bx0:.1}" y="{by1:.1}" width="{:.1}" height="{:.1}"/></clipPath><g clip-path="url(#plot)">"#,
+        bx1 - bx0,
+        by0 - by1
+    );
     // Corridor circles under everything else.
     for (p, r) in view.leader.iter().zip(view.corridor_radius) {
         let (cx, cy) = f.px(*p);
         let _ = writeln!(
             s,
-            r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="{:.1}" fill="#4caf50" fill-opacity="0.06" stroke="#4caf50" stroke-opacity="0.5" stroke-width="0.7"/>"##,
+            r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="{:.1}" fill="#4caf50" fill-opacity="0.04" stroke="#4caf50" stroke-opacity="0.5" stroke-width="0.7"/>"##,
             r * scale
         );
     }
@@ -176,30 +187,51 @@ pub fn render(view: &TopView) -> String {
             );
         }
     }
+    let split = view.arrival.map_or(view.leader.len(), |a| (a + 1).min(view.leader.len()));
     let _ = writeln!(
         s,
         r##"<polyline points="{}" fill="none" stroke="#1565c0" stroke-width="2"/>"##,
-        points(&f, &view.leader)
+        points(&f, &view.leader[..split])
     );
-    for p in &view.leader {
-        let (cx, cy) = f.px(*p);
-        let _ = writeln!(s, r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="2.5" fill="#1565c0"/>"##);
+    if split < view.leader.len() {
+        let _ = writeln!(
+            s,
+            r##"<polyline points="{}" fill="none" stroke="#1565c0" stroke-opacity="0.35" stroke-width="1.5"/>"##,
+            points(&f, &view.leader[split - 1..])
+        );
     }
+    for (i, p) in view.leader.iter().enumerate() {
+        let (cx, cy) = f.px(*p);
+        let opacity = if i < split { 1.0 } else { 0.35 };
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="2.5" fill="#1565c0" fill-opacity="{opacity}"/>"##
+        );
+    }
+    if let Some(goal) = view.arrival.and_then(|a| view.leader.get(a)) {
+        let (cx, cy) = f.px(*goal);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{cx:.1}" cy="{cy:.1}" r="6" fill="none" stroke="#e65100" stroke-width="2"/>"##
+        );
+    }
+    s.push_str("</g>\n");
     // Legend.
-    let mut ly = 44.0;
+    let mut ly = margin + 10.0;
     let mut legend = |s: &mut String, color: &str, text: &str| {
         let _ = writeln!(
             s,
             r#"<rect x="{:.1}" y="{:.1}" width="14" height="4" fill="{color}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
-            width - margin - 190.0,
+            width - legend_w - 10.0,
             ly - 4.0,
-            width - margin - 170.0,
+            width - legend_w + 10.0,
             ly,
             escape(text)
         );
         ly += 16.0;
     };
     legend(&mut s, "#1565c0", "leader path and waypoints");
+    legend(&mut s, "#e65100", "arrival at the goal");
     legend(&mut s, "#4caf50", "safe corridor circles d_i");
     legend(&mut s, "#9e9e9e", "obstacles");
     legend(&mut s, "#c62828", "inflated obstacles");
@@ -208,6 +240,11 @@ pub fn render(view: &TopView) -> String {
     }
     s.push_str("</svg>\n");
     s
+}
+
+fn tick(t: f64) -> String {
+    let t = if t.abs() < 1e-9 { 0.0 } else { t };
+    format!("{}", (t * 1000.0).round() / 1000.0)
 }
 
 fn bounds(v: &[f64]) -> (f64, f64) {

@@ -1,0 +1,196 @@
+//! The `ground` command line: outputs, exit codes and messages for bad input.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use common::*;
+
+fn ground(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ground"))
+        .args(args)
+        .output()
+        .expect("ground runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn plan_writes_json_svg_and_model() {
+    let dir = scratch("plan");
+    let out = dir.join("out");
+    let mps = dir.join("model.mps");
+    let o = ground(&[
+        "plan",
+        reference_scenario().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--write-model",
+        mps.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    for key in ["status", "d_safe", "arrival", "objective", "mip gap", "binaries", "solve time"] {
+        assert!(stdout.contains(key), "summary lacks {key}: {stdout}");
+    }
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap();
+    let n = plan["leader"]["p"].as_array().unwrap().len();
+    assert_eq!(n, 60);
+    assert_eq!(plan["leader"]["t"].as_array().unwrap().len(), n);
+    assert_eq!(plan["leader"]["v"].as_array().unwrap().len(), n);
+    assert_eq!(plan["corridor_radius"].as_array().unwrap().len(), n);
+    assert_eq!(plan["milp"]["status"], "optimal");
+    assert_eq!(plan["dt"], 0.4);
+    let arrival = plan["leader"]["arrival_step"].as_u64().unwrap();
+    assert!(arrival == 31 || arrival == 32);
+    // Every corridor circle is clear of every inflated obstacle.
+    let s = ground::scenario::Scenario::load(&reference_scenario()).unwrap();
+    for (p, r) in plan["leader"]["p"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(plan["corridor_radius"].as_array().unwrap())
+    {
+        let q = [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()];
+        let r = r.as_f64().unwrap();
+        let nearest = s
+            .obstacles
+            .iter()
+            .map(|o| {
+                let g = o.inflation + s.drones.radius;
+                box_distance(q, o.center, [o.half_size[0] + g, o.half_size[1] + g])
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(r <= nearest + 1e-9 && r >= nearest.min(100.0) - 1e-9, "{r} vs {nearest}");
+    }
+    let svg = std::fs::read_to_string(out.join("plan.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert_eq!(svg.matches("<circle").count() >= 2 * n, true);
+    let model = std::fs::read_to_string(&mps).unwrap();
+    assert!(model.contains("ROWS") && model.contains("COLUMNS") && model.contains("MARKER"));
+    let binaries = plan["milp"]["binaries"].as_u64().unwrap();
+    assert!(binaries > 0);
+}
+
+/// Runs `ground plan` on `text` and returns (exit code, stderr, out dir).
+fn plan_text(name: &str, text: &str) -> (i32, String, std::path::PathBuf) {
+    let dir = scratch(name);
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = ground(&[
+        "plan",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    (o.status.code().unwrap_or(-1), stderr(&o), out)
+}
+
+fn assert_rejected(name: &str, text: &str, needles: &[&str]) {
+    let (code, err, out) = plan_text(name, text);
+    assert_eq!(code, 2, "{name}: exit {code}, stderr {err}");
+    assert!(err.contains(&format!("{name}.toml")), "{name}: no file name in {err}");
+    for n in needles {
+        assert!(err.contains(n), "{name}: '{n}' missing from: {err}");
+    }
+    assert!(!err.contains("panicked"), "{name}: {err}");
+    assert!(!Path::new(&out).exists(), "{name}: output written");
+}
+
+#[test]
+fn bad_scenarios_are_rejected_with_field_and_value() {
+    let r = reference_text();
+    assert_rejected("missing_field", &r.replace("a_max = 0.4\n", ""), &["a_max"]);
+    assert_rejected(
+        "mistyped",
+        &r.replace("v_max = 4.0", "v_max = \"fast\""),
+        &["v_max"],
+    );
+    assert_rejected("unknown", &r.replace("v_max = 4.0", "v_max = 4.0\nv_mx = 3"), &["v_mx"]);
+    assert_rejected("negative", &r.replace("v_max = 4.0", "v_max = -4.0"), &["limits.v_max", "-4"]);
+    assert_rejected("nan", &r.replace("dt = 0.4", "dt = nan"), &["horizon.dt", "NaN"]);
+    assert_rejected("inf", &r.replace("a_max = 0.4", "a_max = inf"), &["limits.a_max", "inf"]);
+    assert_rejected(
+        "window",
+        &r.replace("arrival_window = 30", "arrival_window = 61"),
+        &["horizon.arrival_window", "61"],
+    );
+    assert_rejected(
+        "degenerate",
+        &r.replacen("half_size = [5.0, 3.5]", "half_size = [0.0, 3.5]", 1),
+        &["obstacles[0].half_size", "degenerate"],
+    );
+    assert_rejected(
+        "start_inside",
+        &r.replace("start = [0.0, 0.0, 2.0]", "start = [-7.5, 12.5, 2.0]"),
+        &["leader.start", "obstacles[0]"],
+    );
+    assert_rejected(
+        "goal_inside",
+        &r.replace("goal = [3.0, 40.0, 5.0]", "goal = [7.5, 12.5, 5.0]"),
+        &["leader.goal", "obstacles[1]"],
+    );
+    assert_rejected(
+        "no_slots",
+        &r.replace(
+            "slots = [[-2.0, 2.0], [-2.0, 0.0], [2.0, 0.0], [2.0, 2.0]]",
+            "slots = []",
+        ),
+        &["drones.slots"],
+    );
+    assert_rejected("steps", &r.replace("steps = 60", "steps = 1"), &["horizon.steps"]);
+    assert_rejected("syntax", "name = \"x\"\n[leader\n", &["syntax_err.toml"].map(|_| "leader"));
+}
+
+#[test]
+fn integers_are_accepted_for_floats() {
+    let r = reference_text()
+        .replace("v_max = 4.0", "v_max = 4")
+        .replace("dt = 0.4", "dt = 0.4")
+        .replace("min_separation = 1.0", "min_separation = 1");
+    let s = ground::scenario::Scenario::from_toml(&r, Path::new("ints.toml")).expect("loads");
+    assert_eq!(s.limits.v_max, 4.0);
+    assert_eq!(s.drones.min_separation, 1.0);
+}
+
+#[test]
+fn a_gap_narrower_than_drone_plus_inflation_is_infeasible() {
+    // Close the first gap to 0.5 m: less than 2 × (0.2 + 0.16) = 0.72 m.
+    let r = reference_text()
+        .replacen("center = [-7.5, 12.5]", "center = [-5.25, 12.5]", 1)
+        .replacen("center = [7.5, 12.5]", "center = [5.25, 12.5]", 1);
+    let (code, err, out) = plan_text("narrow", &r);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("infeasible"), "{err}");
+    assert!(err.contains("obstacles[0]") && err.contains("obstacles[1]"), "{err}");
+    assert!(err.contains("0.500"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn unreachable_goal_is_reported() {
+    let r = reference_text().replace("goal = [3.0, 40.0, 5.0]", "goal = [3.0, 400.0, 5.0]");
+    let (code, err, _) = plan_text("far", &r);
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("goal unreachable"), "{err}");
+}
+
+#[test]
+fn time_limit_gives_incumbent_with_warning_or_clear_error() {
+    let r = reference_text().replace("[limits]", "[milp]\ntime_limit_s = 0.05\n\n[limits]");
+    let (code, err, out) = plan_text("timelimit", &r);
+    assert!(!err.contains("panicked"), "{err}");
+    match code {
+        0 => {
+            assert!(err.contains("warning") && err.contains("gap"), "{err}");
+            assert!(out.join("plan.json").exists());
+        }
+        3 => assert!(err.contains("time_limit_s") || err.contains("TimeLimit"), "{err}"),
+        other => panic!("exit {other}: {err}"),
+    }
+}

@@ -1,0 +1,106 @@
+//! The improved and basic MILP on the reference scenario, checked with code
+//! independent of the planner (tests/common).
+
+mod common;
+
+use common::*;
+use ground::milp::{solve, MilpOptions, MilpStatus, SegmentGuard};
+use ground::scenario::Scenario;
+
+/// Checks the leader trajectory from first principles and returns the smallest
+/// waypoint and segment distances to the inflated obstacles.
+fn check_leader(s: &Scenario, p: &[[f64; 3]], v: &[[f64; 3]], arrival: usize) -> (f64, f64) {
+    let dt = s.horizon.dt;
+    assert_eq!(p.len(), s.horizon.steps);
+    assert!(norm(&[p[0][0] - 0.0, p[0][1] - 0.0, p[0][2] - 2.0]) < 1e-9, "start {:?}", p[0]);
+    assert!(norm(&[v[0][0], v[0][1] - 3.5, v[0][2]]) < 1e-9, "start velocity {:?}", v[0]);
+    let g = p[arrival - 1];
+    let gv = v[arrival - 1];
+    assert!(norm(&[g[0] - 3.0, g[1] - 40.0, g[2] - 5.0]) < 1e-4, "goal {g:?}");
+    assert!(norm(&[gv[0], gv[1] - 3.5, gv[2]]) < 1e-4, "goal velocity {gv:?}");
+    for i in 0..p.len() {
+        assert!(norm(&v[i]) <= s.limits.v_max, "speed {} at {i}", norm(&v[i]));
+        if i + 1 < p.len() {
+            let a: Vec<f64> = (0..3).map(|k| (v[i + 1][k] - v[i][k]) / dt).collect();
+            assert!(norm(&a) <= s.limits.a_max, "accel {} at {i}", norm(&a));
+            for k in 0..3 {
+                let expect = p[i][k] + (v[i][k] + v[i + 1][k]) * dt / 2.0;
+                assert!((p[i + 1][k] - expect).abs() < 1e-9, "kinematics at {i}");
+            }
+        }
+    }
+    let mut min_wp = f64::INFINITY;
+    let mut min_seg = f64::INFINITY;
+    for o in &s.obstacles {
+        let grow = o.inflation + s.drones.radius;
+        let half = [o.half_size[0] + grow, o.half_size[1] + grow];
+        for i in 0..p.len() {
+            min_wp = min_wp.min(box_distance([p[i][0], p[i][1]], o.center, half));
+            if i + 1 < p.len() {
+                min_seg = min_seg.min(segment_box_distance(
+                    [p[i][0], p[i][1]],
+                    [p[i + 1][0], p[i + 1][1]],
+                    o.center,
+                    half,
+                ));
+            }
+        }
+    }
+    (min_wp, min_seg)
+}
+
+#[test]
+fn improved_milp_on_paper_corridor() {
+    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let (leader, report) = solve(&s, &MilpOptions::default()).expect("solves");
+    assert_eq!(report.status, MilpStatus::Optimal);
+    assert!(report.mip_gap <= 1e-4, "gap {}", report.mip_gap);
+    assert!(
+        leader.arrival_step == 31 || leader.arrival_step == 32,
+        "arrival at {}",
+        leader.arrival_step
+    );
+    assert!((leader.arrival_time_s() - 12.0).abs() <= 0.4 + 1e-9);
+    assert!(
+        (0.95..=1.15).contains(&leader.d_safe),
+        "d_safe {}",
+        leader.d_safe
+    );
+    let (min_wp, min_seg) = check_leader(&s, &leader.p, &leader.v, leader.arrival_step);
+    assert!(min_wp >= leader.d_safe - 1e-6, "waypoint clearance {min_wp}");
+    assert!(min_seg > 0.0, "a segment touches an inflated obstacle: {min_seg}");
+    assert_eq!(report.guard, SegmentGuard::StepMargin);
+}
+
+#[test]
+fn basic_milp_arrives_last_and_keeps_less_margin() {
+    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let (improved, _) = solve(&s, &MilpOptions::default()).expect("improved solves");
+    let basic_opts = MilpOptions {
+        basic: true,
+        ..MilpOptions::default()
+    };
+    let (basic, report) = solve(&s, &basic_opts).expect("basic solves");
+    assert_eq!(report.status, MilpStatus::Optimal);
+    assert_eq!(basic.arrival_step, s.horizon.steps);
+    let (min_wp, min_seg) = check_leader(&s, &basic.p, &basic.v, basic.arrival_step);
+    assert!(min_seg >= -1e-9, "basic segment inside an obstacle");
+    assert!(
+        min_wp < improved.d_safe,
+        "basic keeps {min_wp} m, improved {}",
+        improved.d_safe
+    );
+}
+
+#[test]
+fn shared_sides_guard_keeps_whole_segments_at_d_safe() {
+    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let opts = MilpOptions {
+        guard: SegmentGuard::SharedSides,
+        ..MilpOptions::default()
+    };
+    let (leader, report) = solve(&s, &opts).expect("solves");
+    assert_eq!(report.status, MilpStatus::Optimal);
+    let (_, min_seg) = check_leader(&s, &leader.p, &leader.v, leader.arrival_step);
+    assert!(min_seg >= leader.d_safe - 1e-3, "segment clearance {min_seg} < d_safe {}", leader.d_safe);
+}
