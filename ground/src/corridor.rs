@@ -45,7 +45,10 @@ mod tests {
             // No point of the circle is strictly inside an obstacle.
             for k in 0..720 {
                 let a = k as f64 / 720.0 * std::f64::consts::TAU;
-                let c = [q[0] + 0.999_999 * r * a.cos(), q[1] + 0.999_999 * r * a.sin()];
+                let c = [
+                    q[0] + 0.999_999 * r * a.cos(),
+                    q[1] + 0.999_999 * r * a.sin(),
+                ];
                 assert!(obstacles.iter().all(|o| !o.contains(c)));
             }
         }

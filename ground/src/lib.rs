@@ -15,4 +15,5 @@ pub mod pipeline;
 pub mod plan;
 pub mod scenario;
 pub mod svg;
+pub mod uplink;
 pub mod verify;

@@ -9,7 +9,11 @@ use ground::milp::MilpOptions;
 use ground::pipeline::{plan_file, write_outputs, PlanError};
 
 #[derive(Parser)]
-#[command(name = "ground", version, about = "Ground station of the swarm corridor planner")]
+#[command(
+    name = "ground",
+    version,
+    about = "Ground station of the swarm corridor planner"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -34,6 +38,8 @@ enum Command {
         #[arg(long)]
         solver_log: bool,
     },
+    /// Reproduce the seed's GA table (time and configuration error per row) and 32 drones.
+    BenchGa,
     /// Time the MILP on a scenario: repeated solves, one JSON line per run and a summary.
     Bench {
         /// Scenario file (TOML).
@@ -64,6 +70,11 @@ fn main() -> ExitCode {
             },
         ),
         Command::Bench { scenario, runs } => run_bench(&scenario, runs),
+        Command::BenchGa => {
+            let rows = ground::formation::bench::ga_table();
+            print!("{}", ground::formation::bench::render(&rows));
+            Ok(())
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -90,7 +101,14 @@ fn run_plan(
     }
     let json = serde_json::to_string_pretty(&planned.plan_file())
         .map_err(|e| PlanError::Output(format!("plan.json: {e}")))?;
-    let written = write_outputs(out, &[("plan.json", json), ("plan.svg", planned.svg())])?;
+    let written = write_outputs(
+        out,
+        &[
+            ("plan.json", json),
+            ("plan.svg", planned.svg()),
+            ("formation.svg", planned.formation_svg()),
+        ],
+    )?;
     for w in written {
         println!("wrote         {}", w.display());
     }

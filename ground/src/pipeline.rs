@@ -5,11 +5,17 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use crate::corridor::corridor_radii;
+use crate::formation::{self, FormationError, FormationInput, FormationPlan};
 use crate::milp::{self, LeaderTrajectory, MilpError, MilpOptions, MilpReport};
 use crate::plan::PlanFile;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::svg::{render, TopView};
-use crate::verify::{verify, VerifyError, Verified};
+use crate::svg::{render, TopView, Track};
+
+/// Colours of the drones' tracks.
+const TRACK_COLORS: [&str; 8] = [
+    "#8e24aa", "#00897b", "#f4511e", "#3949ab", "#c0ca33", "#6d4c41", "#d81b60", "#00acc1",
+];
+use crate::verify::{verify, Verified, VerifyError};
 
 /// Everything `ground plan` computes.
 #[derive(Debug, Clone)]
@@ -26,6 +32,8 @@ pub struct Planned {
     pub verified: Verified,
     /// d_i per waypoint.
     pub corridor_radius: Vec<f64>,
+    /// The formation at the narrowest point and the schedule.
+    pub formation: FormationPlan,
 }
 
 /// Why `ground plan` failed; each maps to an exit code.
@@ -39,6 +47,8 @@ pub enum PlanError {
     Verify(VerifyError),
     /// Output could not be written (exit 5).
     Output(String),
+    /// No safe formation fits the corridor, or the search failed (exit 6).
+    Formation(FormationError),
 }
 
 impl PlanError {
@@ -49,6 +59,7 @@ impl PlanError {
             PlanError::Milp(_) => 3,
             PlanError::Verify(_) => 4,
             PlanError::Output(_) => 5,
+            PlanError::Formation(_) => 6,
         }
     }
 }
@@ -60,6 +71,7 @@ impl fmt::Display for PlanError {
             PlanError::Milp(e) => write!(f, "{e}"),
             PlanError::Verify(e) => write!(f, "{e}"),
             PlanError::Output(e) => write!(f, "{e}"),
+            PlanError::Formation(e) => write!(f, "formation: {e}"),
         }
     }
 }
@@ -71,6 +83,24 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
     let (leader, report) = milp::solve(&scenario, options).map_err(PlanError::Milp)?;
     let verified = verify(&scenario, &leader).map_err(PlanError::Verify)?;
     let corridor_radius = corridor_radii(&leader.p, &scenario.inflated_obstacles());
+    let formation = formation::plan(
+        &FormationInput {
+            leader_p: &leader.p,
+            leader_v: &leader.v,
+            dt: leader.dt,
+            arrival_step: leader.arrival_step,
+            d_safe: leader.d_safe,
+            corridor_radius: &corridor_radius,
+            slots: &scenario.drones.slots,
+            min_separation: scenario.drones.min_separation,
+            radius: scenario.drones.radius,
+            max_longitudinal: scenario.drones.l_max(),
+            v_ref: None,
+            margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
+        },
+        &scenario.ga,
+    )
+    .map_err(PlanError::Formation)?;
     Ok(Planned {
         scenario,
         basic: options.basic,
@@ -78,6 +108,7 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
         report,
         verified,
         corridor_radius,
+        formation,
     })
 }
 
@@ -90,14 +121,34 @@ pub fn plan_file(path: &Path, options: &MilpOptions) -> Result<Planned, PlanErro
 impl Planned {
     /// The plan.json content.
     pub fn plan_file(&self) -> PlanFile {
-        PlanFile::new(
+        let mut file = PlanFile::new(
             &self.scenario.name,
             self.basic,
             &self.leader,
             &self.report,
             &self.verified,
             self.corridor_radius.clone(),
+        );
+        file.formation = serde_json::to_value(&self.formation).ok();
+        file.ga = serde_json::to_value(&self.formation.ga).ok();
+        file
+    }
+
+    /// The (h, l)-plane picture of S_k, G_k,min and the segments.
+    pub fn formation_svg(&self) -> String {
+        let f = &self.formation;
+        formation::svg::hl_plane_svg(
+            &f.slots,
+            &f.narrowest,
+            f.lateral_limit,
+            f.max_longitudinal,
+            f.separation_threshold,
         )
+    }
+
+    /// One plan per drone for the uplink.
+    pub fn drone_plans(&self) -> Result<Vec<protocol::DronePlan>, crate::uplink::UplinkError> {
+        crate::uplink::drone_plans(&self.scenario, &self.leader, &self.formation)
     }
 
     /// The plan.svg content.
@@ -108,7 +159,11 @@ impl Planned {
             title: format!(
                 "{} ({}): d_safe = {:.3} m, arrival at waypoint {} ({:.1} s)",
                 self.scenario.name,
-                if self.basic { "basic MILP" } else { "improved MILP" },
+                if self.basic {
+                    "basic MILP"
+                } else {
+                    "improved MILP"
+                },
                 self.leader.d_safe,
                 self.leader.arrival_step,
                 self.leader.arrival_time_s()
@@ -117,7 +172,18 @@ impl Planned {
             inflated: &inflated,
             leader: self.leader.p.iter().map(|p| [p[0], p[1]]).collect(),
             corridor_radius: &self.corridor_radius,
-            tracks: Vec::new(),
+            tracks: (0..self.formation.slots.len())
+                .map(|k| Track {
+                    label: format!("drone {k} slot Ψ(G_k,i)"),
+                    color: TRACK_COLORS[k % TRACK_COLORS.len()].to_string(),
+                    points: self
+                        .formation
+                        .positions
+                        .iter()
+                        .map(|row| [row[k][0], row[k][1]])
+                        .collect(),
+                })
+                .collect(),
             arrival: Some(self.leader.arrival_step - 1),
         })
     }
@@ -136,7 +202,7 @@ impl Planned {
              model         {} columns, {} rows, built in {:.3} s\n\
              solve time    {:.3} s\n\
              verified      max speed {:.4} m/s, max accel {:.4} m/s², min clearance {:.4} m \
-             (segments {:.4} m)",
+             (segments {:.4} m)\n{}",
             r.status.as_str(),
             self.leader.d_safe,
             self.leader.arrival_step,
@@ -154,6 +220,7 @@ impl Planned {
             self.verified.max_accel,
             self.verified.min_waypoint_clearance,
             self.verified.min_segment_clearance,
+            self.formation.summary(),
         )
     }
 }

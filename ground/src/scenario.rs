@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::formation::GaParams;
 use crate::geometry::Rect;
 
 /// Largest number of waypoints a plan may have: the onboard core's capacity.
@@ -40,7 +41,7 @@ pub struct Scenario {
     pub milp: MilpParams,
     /// Genetic search settings.
     #[serde(default)]
-    pub ga: toml::Table,
+    pub ga: GaParams,
     /// Onboard QP weights.
     #[serde(default)]
     pub qp: QpWeights,
@@ -430,6 +431,9 @@ impl Scenario {
         if m.threads == 0 {
             return Err(v.err("milp.threads", "0", "must be at least 1"));
         }
+        self.ga
+            .validate()
+            .map_err(|e| v.err(e.field, &e.value, e.rule))?;
         let q = &self.qp;
         v.nonneg("qp.track_weight", q.track_weight)?;
         v.nonneg("qp.smooth_weight", q.smooth_weight)?;
@@ -444,11 +448,7 @@ impl Scenario {
             ));
         }
         if t.max_rounds == 0 {
-            return Err(v.err(
-                "time_reallocation.max_rounds",
-                "0",
-                "must be at least 1",
-            ));
+            return Err(v.err("time_reallocation.max_rounds", "0", "must be at least 1"));
         }
         Ok(())
     }

@@ -166,7 +166,15 @@ pub fn render(view: &TopView) -> String {
         );
     }
     for r in view.inflated {
-        let _ = writeln!(s, "{}", rect(&f, r, r##"fill="none" stroke="#c62828" stroke-dasharray="5 3""##));
+        let _ = writeln!(
+            s,
+            "{}",
+            rect(
+                &f,
+                r,
+                r##"fill="none" stroke="#c62828" stroke-dasharray="5 3""##
+            )
+        );
     }
     for r in view.raw {
         let _ = writeln!(s, "{}", rect(&f, r, r##"fill="#9e9e9e" stroke="#424242""##));
@@ -187,7 +195,9 @@ pub fn render(view: &TopView) -> String {
             );
         }
     }
-    let split = view.arrival.map_or(view.leader.len(), |a| (a + 1).min(view.leader.len()));
+    let split = view
+        .arrival
+        .map_or(view.leader.len(), |a| (a + 1).min(view.leader.len()));
     let _ = writeln!(
         s,
         r##"<polyline points="{}" fill="none" stroke="#1565c0" stroke-width="2"/>"##,

@@ -33,7 +33,15 @@ fn plan_writes_json_svg_and_model() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);
-    for key in ["status", "d_safe", "arrival", "objective", "mip gap", "binaries", "solve time"] {
+    for key in [
+        "status",
+        "d_safe",
+        "arrival",
+        "objective",
+        "mip gap",
+        "binaries",
+        "solve time",
+    ] {
         assert!(stdout.contains(key), "summary lacks {key}: {stdout}");
     }
     let plan: serde_json::Value =
@@ -65,15 +73,50 @@ fn plan_writes_json_svg_and_model() {
                 box_distance(q, o.center, [o.half_size[0] + g, o.half_size[1] + g])
             })
             .fold(f64::INFINITY, f64::min);
-        assert!(r <= nearest + 1e-9 && r >= nearest.min(100.0) - 1e-9, "{r} vs {nearest}");
+        assert!(
+            r <= nearest + 1e-9 && r >= nearest.min(100.0) - 1e-9,
+            "{r} vs {nearest}"
+        );
     }
     let svg = std::fs::read_to_string(out.join("plan.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-    assert_eq!(svg.matches("<circle").count() >= 2 * n, true);
+    assert!(svg.matches("<circle").count() >= 2 * n);
     let model = std::fs::read_to_string(&mps).unwrap();
     assert!(model.contains("ROWS") && model.contains("COLUMNS") && model.contains("MARKER"));
     let binaries = plan["milp"]["binaries"].as_u64().unwrap();
     assert!(binaries > 0);
+
+    // The formation at the narrowest point: |h| = d_safe, l unchanged.
+    let d_safe = plan["d_safe"].as_f64().unwrap();
+    let slots = plan["formation"]["slots"].as_array().unwrap();
+    let narrowest = plan["formation"]["narrowest"].as_array().unwrap();
+    assert_eq!(narrowest.len(), 4);
+    for (s, g) in slots.iter().zip(narrowest) {
+        let (sh, sl) = (s[0].as_f64().unwrap(), s[1].as_f64().unwrap());
+        let (gh, gl) = (g[0].as_f64().unwrap(), g[1].as_f64().unwrap());
+        assert!(
+            (gh.abs() - d_safe).abs() < 0.02,
+            "h {gh} vs d_safe {d_safe}"
+        );
+        assert_eq!(gh.signum(), sh.signum());
+        assert!((gl - sl).abs() < 1e-9, "l moved: {sl} → {gl}");
+    }
+    let ws = plan["formation"]["waypoint_slots"].as_array().unwrap();
+    assert_eq!(ws.len(), n);
+    // Wide at the start, squeezed somewhere, wide again at the end.
+    let width = |i: usize| {
+        ws[i]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g[0].as_f64().unwrap().abs())
+            .fold(0.0, f64::max)
+    };
+    assert!((width(0) - 2.0).abs() < 1e-9 && (width(n - 1) - 2.0).abs() < 1e-9);
+    assert!((0..n).any(|i| width(i) <= d_safe + 1e-9));
+    assert!(plan["ga"]["solve_s"].as_f64().unwrap() >= 0.0);
+    let hl = std::fs::read_to_string(out.join("formation.svg")).unwrap();
+    assert!(hl.starts_with("<svg") && hl.contains("G_k,min"));
 }
 
 /// Runs `ground plan` on `text` and returns (exit code, stderr, out dir).
@@ -94,7 +137,10 @@ fn plan_text(name: &str, text: &str) -> (i32, String, std::path::PathBuf) {
 fn assert_rejected(name: &str, text: &str, needles: &[&str]) {
     let (code, err, out) = plan_text(name, text);
     assert_eq!(code, 2, "{name}: exit {code}, stderr {err}");
-    assert!(err.contains(&format!("{name}.toml")), "{name}: no file name in {err}");
+    assert!(
+        err.contains(&format!("{name}.toml")),
+        "{name}: no file name in {err}"
+    );
     for n in needles {
         assert!(err.contains(n), "{name}: '{n}' missing from: {err}");
     }
@@ -111,10 +157,26 @@ fn bad_scenarios_are_rejected_with_field_and_value() {
         &r.replace("v_max = 4.0", "v_max = \"fast\""),
         &["v_max"],
     );
-    assert_rejected("unknown", &r.replace("v_max = 4.0", "v_max = 4.0\nv_mx = 3"), &["v_mx"]);
-    assert_rejected("negative", &r.replace("v_max = 4.0", "v_max = -4.0"), &["limits.v_max", "-4"]);
-    assert_rejected("nan", &r.replace("dt = 0.4", "dt = nan"), &["horizon.dt", "NaN"]);
-    assert_rejected("inf", &r.replace("a_max = 0.4", "a_max = inf"), &["limits.a_max", "inf"]);
+    assert_rejected(
+        "unknown",
+        &r.replace("v_max = 4.0", "v_max = 4.0\nv_mx = 3"),
+        &["v_mx"],
+    );
+    assert_rejected(
+        "negative",
+        &r.replace("v_max = 4.0", "v_max = -4.0"),
+        &["limits.v_max", "-4"],
+    );
+    assert_rejected(
+        "nan",
+        &r.replace("dt = 0.4", "dt = nan"),
+        &["horizon.dt", "NaN"],
+    );
+    assert_rejected(
+        "inf",
+        &r.replace("a_max = 0.4", "a_max = inf"),
+        &["limits.a_max", "inf"],
+    );
     assert_rejected(
         "window",
         &r.replace("arrival_window = 30", "arrival_window = 61"),
@@ -143,19 +205,27 @@ fn bad_scenarios_are_rejected_with_field_and_value() {
         ),
         &["drones.slots"],
     );
-    assert_rejected("steps", &r.replace("steps = 60", "steps = 1"), &["horizon.steps"]);
-    assert_rejected("syntax", "name = \"x\"\n[leader\n", &["syntax_err.toml"].map(|_| "leader"));
+    assert_rejected(
+        "steps",
+        &r.replace("steps = 60", "steps = 1"),
+        &["horizon.steps"],
+    );
+    assert_rejected("syntax", "name = \"x\"\n[leader\n", &["line 2"]);
 }
 
 #[test]
 fn integers_are_accepted_for_floats() {
     let r = reference_text()
         .replace("v_max = 4.0", "v_max = 4")
-        .replace("dt = 0.4", "dt = 0.4")
+        .replace("a_max = 0.4", "a_max = 1")
         .replace("min_separation = 1.0", "min_separation = 1");
     let s = ground::scenario::Scenario::from_toml(&r, Path::new("ints.toml")).expect("loads");
     assert_eq!(s.limits.v_max, 4.0);
     assert_eq!(s.drones.min_separation, 1.0);
+    assert_eq!(s.limits.a_max, 1.0);
+    // The reverse is a type error: a count must be an integer.
+    let bad = reference_text().replace("steps = 60", "steps = 60.5");
+    assert!(ground::scenario::Scenario::from_toml(&bad, Path::new("f.toml")).is_err());
 }
 
 #[test]
@@ -167,7 +237,10 @@ fn a_gap_narrower_than_drone_plus_inflation_is_infeasible() {
     let (code, err, out) = plan_text("narrow", &r);
     assert_eq!(code, 3, "{err}");
     assert!(err.contains("infeasible"), "{err}");
-    assert!(err.contains("obstacles[0]") && err.contains("obstacles[1]"), "{err}");
+    assert!(
+        err.contains("obstacles[0]") && err.contains("obstacles[1]"),
+        "{err}"
+    );
     assert!(err.contains("0.500"), "{err}");
     assert!(!out.exists());
 }
@@ -190,7 +263,10 @@ fn time_limit_gives_incumbent_with_warning_or_clear_error() {
             assert!(err.contains("warning") && err.contains("gap"), "{err}");
             assert!(out.join("plan.json").exists());
         }
-        3 => assert!(err.contains("time_limit_s") || err.contains("TimeLimit"), "{err}"),
+        3 => assert!(
+            err.contains("time_limit_s") || err.contains("TimeLimit"),
+            "{err}"
+        ),
         other => panic!("exit {other}: {err}"),
     }
 }

@@ -12,14 +12,32 @@ use ground::scenario::Scenario;
 fn check_leader(s: &Scenario, p: &[[f64; 3]], v: &[[f64; 3]], arrival: usize) -> (f64, f64) {
     let dt = s.horizon.dt;
     assert_eq!(p.len(), s.horizon.steps);
-    assert!(norm(&[p[0][0] - 0.0, p[0][1] - 0.0, p[0][2] - 2.0]) < 1e-9, "start {:?}", p[0]);
-    assert!(norm(&[v[0][0], v[0][1] - 3.5, v[0][2]]) < 1e-9, "start velocity {:?}", v[0]);
+    assert!(
+        norm(&[p[0][0] - 0.0, p[0][1] - 0.0, p[0][2] - 2.0]) < 1e-9,
+        "start {:?}",
+        p[0]
+    );
+    assert!(
+        norm(&[v[0][0], v[0][1] - 3.5, v[0][2]]) < 1e-9,
+        "start velocity {:?}",
+        v[0]
+    );
     let g = p[arrival - 1];
     let gv = v[arrival - 1];
-    assert!(norm(&[g[0] - 3.0, g[1] - 40.0, g[2] - 5.0]) < 1e-4, "goal {g:?}");
-    assert!(norm(&[gv[0], gv[1] - 3.5, gv[2]]) < 1e-4, "goal velocity {gv:?}");
+    assert!(
+        norm(&[g[0] - 3.0, g[1] - 40.0, g[2] - 5.0]) < 1e-4,
+        "goal {g:?}"
+    );
+    assert!(
+        norm(&[gv[0], gv[1] - 3.5, gv[2]]) < 1e-4,
+        "goal velocity {gv:?}"
+    );
     for i in 0..p.len() {
-        assert!(norm(&v[i]) <= s.limits.v_max, "speed {} at {i}", norm(&v[i]));
+        assert!(
+            norm(&v[i]) <= s.limits.v_max,
+            "speed {} at {i}",
+            norm(&v[i])
+        );
         if i + 1 < p.len() {
             let a: Vec<f64> = (0..3).map(|k| (v[i + 1][k] - v[i][k]) / dt).collect();
             assert!(norm(&a) <= s.limits.a_max, "accel {} at {i}", norm(&a));
@@ -67,8 +85,14 @@ fn improved_milp_on_paper_corridor() {
         leader.d_safe
     );
     let (min_wp, min_seg) = check_leader(&s, &leader.p, &leader.v, leader.arrival_step);
-    assert!(min_wp >= leader.d_safe - 1e-6, "waypoint clearance {min_wp}");
-    assert!(min_seg > 0.0, "a segment touches an inflated obstacle: {min_seg}");
+    assert!(
+        min_wp >= leader.d_safe - 1e-6,
+        "waypoint clearance {min_wp}"
+    );
+    assert!(
+        min_seg > 0.0,
+        "a segment touches an inflated obstacle: {min_seg}"
+    );
     assert_eq!(report.guard, SegmentGuard::StepMargin);
 }
 
@@ -102,5 +126,9 @@ fn shared_sides_guard_keeps_whole_segments_at_d_safe() {
     let (leader, report) = solve(&s, &opts).expect("solves");
     assert_eq!(report.status, MilpStatus::Optimal);
     let (_, min_seg) = check_leader(&s, &leader.p, &leader.v, leader.arrival_step);
-    assert!(min_seg >= leader.d_safe - 1e-3, "segment clearance {min_seg} < d_safe {}", leader.d_safe);
+    assert!(
+        min_seg >= leader.d_safe - 1e-3,
+        "segment clearance {min_seg} < d_safe {}",
+        leader.d_safe
+    );
 }

@@ -242,7 +242,10 @@ mod tests {
                 d_safe: 0.88
             }
         );
-        assert!(e.to_string().contains("0.9500 m exceeds d_safe = 0.8800"), "{e}");
+        assert!(
+            e.to_string().contains("0.9500 m exceeds d_safe = 0.8800"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -8,9 +8,9 @@
 //! The result is the safe configuration of least shape change on the grid,
 //! which the benchmark uses to measure the GA's configuration error.
 
-use onboard::geometry::{distance_2d, segment_segment_distance_2d};
+use onboard::geometry::{distance_2d, point_segment_distance_2d, segment_segment_distance_2d};
 
-use super::ga::Space;
+use super::fitness::Space;
 use super::problem::{Problem, TOLERANCE};
 
 /// The optimum found by [`branch_and_bound`].
@@ -38,7 +38,15 @@ pub fn branch_and_bound(
     let space = Space::new(problem, grid_step);
     let slots = problem.slots();
     let k = slots.len();
-    // Candidates of every drone, cheapest first.
+    let threshold = problem.threshold();
+    // Candidates of every drone, cheapest first. Every segment E_j contains
+    // its slot S_j whatever G_j is, so a candidate whose segment passes too
+    // close to another drone's slot can never be part of a solution.
+    let clear_of_slots = |d: usize, g: [f64; 2]| {
+        (0..k).all(|j| {
+            j == d || point_segment_distance_2d(slots[j], slots[d], g) >= threshold - TOLERANCE
+        })
+    };
     let candidates: Vec<Vec<([f64; 2], f64)>> = (0..k)
         .map(|d| {
             let mut c: Vec<([f64; 2], f64)> = space
@@ -46,12 +54,20 @@ pub fn branch_and_bound(
                 .0
                 .iter()
                 .flat_map(|&h| space.values(d).1.iter().map(move |&l| [h, l]))
+                .filter(|&g| clear_of_slots(d, g))
                 .map(|g| (g, distance_2d(g, slots[d])))
                 .collect();
-            c.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0[0].total_cmp(&b.0[0])).then(a.0[1].total_cmp(&b.0[1])));
+            c.sort_by(|a, b| {
+                a.1.total_cmp(&b.1)
+                    .then(a.0[0].total_cmp(&b.0[0]))
+                    .then(a.0[1].total_cmp(&b.0[1]))
+            });
             c
         })
         .collect();
+    if candidates.iter().any(Vec::is_empty) {
+        return None;
+    }
     // rest[d] = Σ_{j ≥ d} cheapest candidate of j.
     let mut rest = vec![0.0; k + 1];
     for d in (0..k).rev() {
@@ -59,7 +75,7 @@ pub fn branch_and_bound(
     }
     let mut state = Bnb {
         slots,
-        threshold: problem.threshold(),
+        threshold,
         candidates: &candidates,
         rest: &rest,
         best: upper_bound.map_or(f64::INFINITY, |u| u + 1e-9),
@@ -93,6 +109,35 @@ struct Bnb<'a> {
 }
 
 impl Bnb<'_> {
+    fn compatible(&self, d: usize, g: [f64; 2]) -> bool {
+        self.current.iter().enumerate().all(|(j, gj)| {
+            segment_segment_distance_2d(self.slots[d], g, self.slots[j], *gj)
+                >= self.threshold - TOLERANCE
+        })
+    }
+
+    /// Forward check after placing drones 0..current.len(): each remaining
+    /// drone's cheapest candidate compatible with them, summed; `None` when
+    /// some drone has none left or the sum already reaches `limit`.
+    fn remaining_bound(&mut self, limit: f64) -> Option<f64> {
+        let mut total = 0.0;
+        for j in self.current.len()..self.slots.len() {
+            let mut cheapest = None;
+            for &(g, c) in &self.candidates[j] {
+                if total + c + self.rest[j + 1] >= limit {
+                    return None;
+                }
+                self.nodes += 1;
+                if self.compatible(j, g) {
+                    cheapest = Some(c);
+                    break;
+                }
+            }
+            total += cheapest?;
+        }
+        Some(total)
+    }
+
     fn descend(&mut self, cost: f64) {
         let d = self.current.len();
         if d == self.slots.len() {
@@ -110,15 +155,14 @@ impl Bnb<'_> {
             if self.nodes > self.max_nodes {
                 return;
             }
-            let compatible = self.current.iter().enumerate().all(|(j, gj)| {
-                segment_segment_distance_2d(self.slots[d], g, self.slots[j], *gj)
-                    >= self.threshold - TOLERANCE
-            });
-            if compatible {
-                self.current.push(g);
-                self.descend(cost + c);
-                self.current.pop();
+            if !self.compatible(d, g) {
+                continue;
             }
+            self.current.push(g);
+            if self.remaining_bound(self.best - cost - c).is_some() {
+                self.descend(cost + c);
+            }
+            self.current.pop();
         }
     }
 }

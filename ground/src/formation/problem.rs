@@ -306,7 +306,10 @@ mod tests {
         // The reference box holds the reference formation.
         let p = Problem::new(paper(), 0.88, 2.0, 1.0, 0.16).unwrap();
         assert!(p.capacity() >= 4);
-        assert_eq!(p.projection(), vec![[-0.88, 2.0], [-0.88, 0.0], [0.88, 0.0], [0.88, 2.0]]);
+        assert_eq!(
+            p.projection(),
+            vec![[-0.88, 2.0], [-0.88, 0.0], [0.88, 0.0], [0.88, 2.0]]
+        );
         assert!((p.shape_lower_bound() - 4.0 * 1.12).abs() < 1e-12);
     }
 
@@ -325,7 +328,10 @@ mod tests {
             }
         );
         let text = e.to_string();
-        assert!(text.contains("5 drones") && text.contains("0.600 m wide"), "{text}");
+        assert!(
+            text.contains("5 drones") && text.contains("0.600 m wide"),
+            "{text}"
+        );
         assert!(text.contains("at most 3 fit"), "{text}");
     }
 }

@@ -74,10 +74,9 @@ pub enum ScheduleError {
 impl fmt::Display for ScheduleError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            Self::RadiusCount { expected, got } => write!(
-                f,
-                "{got} corridor radii for {expected} leader waypoints"
-            ),
+            Self::RadiusCount { expected, got } => {
+                write!(f, "{got} corridor radii for {expected} leader waypoints")
+            }
             Self::BadRadius { waypoint, value } => write!(
                 f,
                 "corridor radius at waypoint {waypoint} is {value}: must be finite and ≥ 0"
@@ -108,7 +107,9 @@ pub fn longitudinal_extent(slots: &[[f64; 2]], narrowest: &[[f64; 2]]) -> (f64, 
     slots
         .iter()
         .chain(narrowest)
-        .fold((0.0, 0.0), |(lo, hi), s| (f64::min(lo, s[1]), f64::max(hi, s[1])))
+        .fold((0.0, 0.0), |(lo, hi), s| {
+            (f64::min(lo, s[1]), f64::max(hi, s[1]))
+        })
 }
 
 /// d_i,safe for every waypoint of `map`'s leader (see the module doc).
@@ -174,7 +175,11 @@ pub fn schedule(
             .zip(narrowest)
             .map(|(s, g)| scheduled_slot(*s, *g, d))
             .collect();
-        if let Some((drone, g)) = row.iter().enumerate().find(|(_, g)| g[0].abs() > d + TOLERANCE) {
+        if let Some((drone, g)) = row
+            .iter()
+            .enumerate()
+            .find(|(_, g)| g[0].abs() > d + TOLERANCE)
+        {
             return Err(ScheduleError::OutsideCorridor {
                 waypoint,
                 drone,
@@ -192,7 +197,10 @@ pub fn schedule(
 
 /// Ψ(G_k,i) at t_i = i·dt: the Cartesian target of every drone at every
 /// waypoint, `[waypoint][drone]` → [x, y, z] (m).
-pub fn cartesian_slots(map: &FrenetMap<'_>, waypoint_slots: &[Vec<[f64; 2]>]) -> Vec<Vec<[f64; 3]>> {
+pub fn cartesian_slots(
+    map: &FrenetMap<'_>,
+    waypoint_slots: &[Vec<[f64; 2]>],
+) -> Vec<Vec<[f64; 3]>> {
     let dt = map.leader().dt();
     waypoint_slots
         .iter()

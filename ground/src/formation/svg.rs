@@ -10,7 +10,7 @@ use std::fmt::Write;
 
 const PLOT: f64 = 420.0;
 const MARGIN_LEFT: f64 = 60.0;
-const MARGIN_TOP: f64 = 50.0;
+const MARGIN_TOP: f64 = 64.0;
 const MARGIN: f64 = 30.0;
 
 /// The SVG document (a complete `<svg>` element) of slots `slots` (S_k),
@@ -54,7 +54,7 @@ pub fn hl_plane_svg(
     );
     let _ = writeln!(
         s,
-        r#"<text x="{:.1}" y="18" font-size="13">Formation at the narrowest point, (h, l) plane (m): travel is up, +h is left</text>"#,
+        r#"<text x="{:.1}" y="18" font-size="13">Formation at the narrowest point, (h, l) plane</text>"#,
         MARGIN_LEFT
     );
     // Frame and ticks every metre (every 2 m for large plots).
@@ -63,7 +63,11 @@ pub fn hl_plane_svg(
         r##"<rect x="{:.1}" y="{:.1}" width="{w:.1}" height="{h:.1}" fill="none" stroke="#444"/>"##,
         MARGIN_LEFT, MARGIN_TOP
     );
-    let tick = if (h_hi - h_lo).max(l_hi - l_lo) > 16.0 { 2.0 } else { 1.0 };
+    let tick = if (h_hi - h_lo).max(l_hi - l_lo) > 16.0 {
+        2.0
+    } else {
+        1.0
+    };
     let mut v = (h_lo / tick).ceil() * tick;
     while v <= h_hi + 1e-9 {
         let x = sx(v);
@@ -162,9 +166,13 @@ pub fn hl_plane_svg(
     }
     let _ = writeln!(
         s,
-        r##"<text x="{:.1}" y="{:.1}" fill="#555">hollow: slot S_k · filled: G_k,min · dashed circle: half of {threshold:.2} m separation</text>"##,
-        MARGIN_LEFT,
-        MARGIN_TOP - 12.0
+        r##"<text x="{:.1}" y="34" fill="#555">travel is up, +h is left · hollow: slot S_k · filled: G_k,min</text>"##,
+        MARGIN_LEFT
+    );
+    let _ = writeln!(
+        s,
+        r##"<text x="{:.1}" y="48" fill="#555">lines: segments E_k · dashed circles: radius {r:.2} m (half the separation)</text>"##,
+        MARGIN_LEFT
     );
     s.push_str("</svg>\n");
     s

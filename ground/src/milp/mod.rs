@@ -64,7 +64,11 @@ fn warm_start(
 ) -> Option<Vec<f64>> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
-    let (s, g, gv) = (scenario.leader.start, scenario.leader.goal, scenario.leader.goal_velocity);
+    let (s, g, gv) = (
+        scenario.leader.start,
+        scenario.leader.goal,
+        scenario.leader.goal_velocity,
+    );
     for &j in arrival_steps.iter().take(4) {
         let path: Vec<[f64; 2]> = (0..n)
             .map(|i| {
@@ -446,13 +450,20 @@ fn solve_with_guard(
     let warm = if options.basic || options.no_warm_start {
         None
     } else {
-        warm_start(scenario, &arrival_steps, &obstacles, shared, &build, params.threads)
+        warm_start(
+            scenario,
+            &arrival_steps,
+            &obstacles,
+            shared,
+            &build,
+            params.threads,
+        )
     };
 
     let rows = pb.num_rows();
-    let mut model = pb.try_optimise(Sense::Minimise).map_err(|s| {
-        MilpError::Solver(format!("model rejected ({s:?})"))
-    })?;
+    let mut model = pb
+        .try_optimise(Sense::Minimise)
+        .map_err(|s| MilpError::Solver(format!("model rejected ({s:?})")))?;
     model.make_quiet();
     // Developer hook for experiments: GROUND_HIGHS_OPTIONS="name=value,...".
     if let Ok(extra) = std::env::var("GROUND_HIGHS_OPTIONS") {
@@ -468,7 +479,9 @@ fn solve_with_guard(
                 model.try_set_option(k, v).is_ok()
             };
             if !ok {
-                return Err(MilpError::Solver(format!("GROUND_HIGHS_OPTIONS: bad option {kv}")));
+                return Err(MilpError::Solver(format!(
+                    "GROUND_HIGHS_OPTIONS: bad option {kv}"
+                )));
             }
         }
     }
@@ -637,8 +650,9 @@ fn add_columns(
     let mut u = Vec::with_capacity(n);
     for (i, b) in boxes.iter().enumerate() {
         let fixed = (i == 0).then_some((scenario.leader.start, scenario.leader.start_velocity));
-        let fixed = fixed.or((basic && i == n - 1)
-            .then_some((scenario.leader.goal, scenario.leader.goal_velocity)));
+        let fixed = fixed
+            .or((basic && i == n - 1)
+                .then_some((scenario.leader.goal, scenario.leader.goal_velocity)));
         p.push([0, 1, 2].map(|a| match fixed {
             Some((q, _)) => col(pb, 0.0, q[a], q[a]),
             None => col(pb, 0.0, b.p[a].lo, b.p[a].hi),
@@ -934,7 +948,10 @@ fn rect_gap(a: &Rect, b: &Rect) -> f64 {
 }
 
 /// Convenience used by tests and the bench: load and solve.
-pub fn solve_file(path: &Path, options: &MilpOptions) -> Result<(LeaderTrajectory, MilpReport), String> {
+pub fn solve_file(
+    path: &Path,
+    options: &MilpOptions,
+) -> Result<(LeaderTrajectory, MilpReport), String> {
     let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
     solve(&scenario, options).map_err(|e| e.to_string())
 }

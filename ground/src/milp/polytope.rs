@@ -138,7 +138,10 @@ mod tests {
                 assert!((dot(v, v).sqrt() - 1.0).abs() < 1e-12);
                 // Every vertex satisfies every facet: the mesh is the convex hull.
                 for f in &facets {
-                    assert!(dot(f.normal, v) <= f.offset + 1e-12, "{nh}x{nv}: {f:?} cuts {v:?}");
+                    assert!(
+                        dot(f.normal, v) <= f.offset + 1e-12,
+                        "{nh}x{nv}: {f:?} cuts {v:?}"
+                    );
                 }
             }
             for f in &facets {

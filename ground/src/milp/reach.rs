@@ -132,8 +132,8 @@ pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
     let mut goal_hull: Option<Vec<StateBox>> = None;
     for &j in candidates {
         let f = fwd[j];
-        let reachable = (0..3)
-            .all(|a| f.p[a].contains(input.goal.0[a]) && f.u[a].contains(input.goal.1[a]));
+        let reachable =
+            (0..3).all(|a| f.p[a].contains(input.goal.0[a]) && f.u[a].contains(input.goal.1[a]));
         if !reachable {
             continue;
         }
@@ -141,7 +141,11 @@ pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
         let back = propagate(input, input.goal.0, input.goal.1, j, true);
         let ahead = propagate(input, input.goal.0, input.goal.1, j, false);
         let boxes: Vec<StateBox> = (0..input.steps)
-            .map(|i| back[i].or(ahead[i]).expect("every step is before or after j"))
+            .map(|i| {
+                back[i]
+                    .or(ahead[i])
+                    .expect("every step is before or after j")
+            })
             .collect();
         goal_hull = Some(match goal_hull {
             None => boxes,

@@ -1,0 +1,20 @@
+//! Onboard core of the swarm planner: what runs on each drone.
+//!
+//! The core is `no_std` without `alloc`: every buffer has a named capacity,
+//! time is passed in by the caller, and nothing here owns a clock, a socket
+//! or a random generator. The `std` feature adds the host build.
+//!
+//! Math that the ground station needs too (the leader interpolation and the
+//! Frenet map, segment geometry) lives here once and is used by both sides.
+#![cfg_attr(not(any(test, feature = "std")), no_std)]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+/// Largest number of leader waypoints a plan may have.
+pub const MAX_WAYPOINTS: usize = 64;
+/// Largest number of drones in a formation.
+pub const MAX_DRONES: usize = 16;
+
+pub mod frenet;
+pub mod geometry;
+
