@@ -17,4 +17,16 @@ pub const MAX_DRONES: usize = 16;
 
 pub mod frenet;
 pub mod geometry;
+#[cfg(feature = "std")]
+pub mod host;
+pub mod mavlink_out;
+pub mod negotiation;
+pub mod node;
+pub mod qp;
+pub mod reception;
+pub mod setpoint;
+pub mod time;
+pub mod timeline;
 
+pub use node::{Node, NodeConfig, OnboardNode, Output};
+pub use time::{Duration, Instant};

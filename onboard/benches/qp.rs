@@ -1,0 +1,138 @@
+//! Per-drone trajectory QP: our embedded solver against Clarabel on the
+//! reference corridor scenario (4 drones, N = 60, t_s = 0.4 s), in one run.
+//!
+//! `cargo bench -p onboard --features std --bench qp` (a plain `harness =
+//! false` benchmark: medians of many timed solves with `std::time`). Set
+//! `QP_BENCH_RUNS` to change the number of timed runs (default 200 for ours,
+//! a quarter of that for Clarabel).
+#![allow(clippy::needless_range_loop)]
+
+use std::time::Instant;
+
+use onboard::qp::check::{self, Candidate};
+use onboard::qp::reference::ReferenceProblem;
+use onboard::qp::synthetic::Scenario;
+use onboard::qp::{build_input, QpInput, QpSolver, Settings, Solution, Status};
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+fn max_waypoint_gap(inp: &QpInput, a: &Solution, b: &Solution) -> f64 {
+    (0..inp.n_waypoints)
+        .map(|w| {
+            let (p, q) = (a.waypoints[w], b.waypoints[w]);
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+fn main() {
+    let runs: usize = std::env::var("QP_BENCH_RUNS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(200);
+    let sc = Scenario::reference();
+    println!(
+        "per-drone QP, reference corridor: {} drones, N = {}, dt = {} s; {runs} runs (ours), {} (Clarabel)",
+        sc.n_drones(),
+        sc.leader_p.len(),
+        sc.dt,
+        (runs / 4).max(5)
+    );
+    println!(
+        "{:>5} {:>4} {:>5} {:>11} {:>11} {:>11} {:>11} {:>7} {:>9} {:>9} {:>9}",
+        "drone",
+        "vars",
+        "rows",
+        "ours[us]",
+        "warm[us]",
+        "clar[us]",
+        "clar+b[us]",
+        "speedup",
+        "dobj_rel",
+        "dwp[m]",
+        "viol"
+    );
+    let mut solver = QpSolver::new(Settings::default()).unwrap();
+    let (mut all_ours, mut all_clar) = (Vec::new(), Vec::new());
+    for k in 0..sc.n_drones() {
+        let mut inp = QpInput::empty();
+        build_input(&sc.view(k), &mut inp).unwrap();
+        let lay = inp.validate().unwrap();
+
+        // ours, cold
+        let mut t_ours = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let t = Instant::now();
+            let st = solver.solve(&inp).unwrap();
+            t_ours.push(t.elapsed().as_secs_f64() * 1e6);
+            assert_eq!(st, Status::Solved);
+        }
+        let ours = solver.solution().clone();
+        // ours, warm-started from its own solution of the same problem
+        let mut t_warm = Vec::with_capacity(runs);
+        for _ in 0..runs {
+            let t = Instant::now();
+            let st = solver.solve_warm(&inp, &ours).unwrap();
+            t_warm.push(t.elapsed().as_secs_f64() * 1e6);
+            assert!(st.is_ok());
+        }
+
+        // Clarabel: matrices built once; timed = DefaultSolver::new + solve
+        let prob = ReferenceProblem::new(&inp).unwrap();
+        let cruns = (runs / 4).max(5);
+        let (mut t_clar, mut t_clar_b) = (Vec::new(), Vec::new());
+        let mut reference = Solution::new();
+        for _ in 0..cruns {
+            let t = Instant::now();
+            reference = prob.solve(&inp, ReferenceProblem::default_settings());
+            t_clar.push(t.elapsed().as_secs_f64() * 1e6);
+            let t = Instant::now();
+            let p2 = ReferenceProblem::new(&inp).unwrap();
+            let _ = p2.solve(&inp, ReferenceProblem::default_settings());
+            t_clar_b.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        assert_eq!(reference.status, Status::Solved);
+        let (mo, mw, mc, mcb) = (
+            median(&mut t_ours),
+            median(&mut t_warm),
+            median(&mut t_clar),
+            median(&mut t_clar_b),
+        );
+        all_ours.push(mo);
+        all_clar.push(mc);
+        let cand = Candidate {
+            waypoints: &ours.waypoints,
+            speed_slack: &ours.speed_slack,
+            accel_slack: &ours.accel_slack,
+        };
+        println!(
+            "{:>5} {:>4} {:>5} {:>11.1} {:>11.1} {:>11.1} {:>11.1} {:>6.1}x {:>9.1e} {:>9.1e} {:>9.1e}",
+            k,
+            lay.n_var,
+            lay.n_lin + 4 * lay.n_slack,
+            mo,
+            mw,
+            mc,
+            mcb,
+            mc / mo,
+            (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0),
+            max_waypoint_gap(&inp, &ours, &reference),
+            check::violations(&inp, cand).max()
+        );
+        println!(
+            "      iterations: ours {} (warm {}), Clarabel {}",
+            ours.iterations,
+            solver.solution().iterations,
+            reference.iterations
+        );
+    }
+    let mo = median(&mut all_ours);
+    let mc = median(&mut all_clar);
+    println!(
+        "median over drones: ours {mo:.1} us, Clarabel {mc:.1} us, ratio {:.1}x",
+        mc / mo
+    );
+}

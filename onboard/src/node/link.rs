@@ -1,0 +1,109 @@
+//! Bytes ↔ messages for one radio endpoint: the protocol's streaming
+//! [`Decoder`] and [`Encoder`] (signed when a key is configured) with
+//! counters. Transport-agnostic: the caller moves the bytes (UDP in the host
+//! build, a simulated network in SITL, a UART on a microcontroller).
+
+use protocol::{
+    DecodeError, Decoder, EncodeError, Encoder, Frame, Message, SigningKey, Timestamp,
+    MAX_FRAME_LEN,
+};
+
+use crate::mavlink_out::MAV_COMP_ID_ONBOARD_COMPUTER;
+
+/// Byte and frame counters of a link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Bytes fed in.
+    pub bytes_in: u64,
+    /// Frames accepted.
+    pub frames_in: u32,
+    /// Candidates rejected (bad CRC, signature, replay, ...).
+    pub rejected_in: u32,
+    /// Bytes written.
+    pub bytes_out: u64,
+    /// Frames written.
+    pub frames_out: u32,
+}
+
+/// One endpoint's framing state.
+#[derive(Debug, Clone)]
+pub struct Link {
+    encoder: Encoder,
+    decoder: Decoder,
+    stats: LinkStats,
+    last_error: Option<DecodeError>,
+}
+
+impl Link {
+    /// A link for system id `sysid`; with a key every frame sent is signed
+    /// and only frames signed with it are accepted.
+    pub fn new(sysid: u8, key: Option<SigningKey>) -> Self {
+        let (encoder, decoder) = match key {
+            Some(k) => (
+                Encoder::with_signing(sysid, MAV_COMP_ID_ONBOARD_COMPUTER, k.clone(), 0),
+                Decoder::with_key(k),
+            ),
+            None => (
+                Encoder::new(sysid, MAV_COMP_ID_ONBOARD_COMPUTER),
+                Decoder::new(),
+            ),
+        };
+        Link {
+            encoder,
+            decoder,
+            stats: LinkStats {
+                bytes_in: 0,
+                frames_in: 0,
+                rejected_in: 0,
+                bytes_out: 0,
+                frames_out: 0,
+            },
+            last_error: None,
+        }
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> LinkStats {
+        self.stats
+    }
+
+    /// The last rejection seen.
+    pub fn last_error(&self) -> Option<DecodeError> {
+        self.last_error
+    }
+
+    /// Advances the replay guard's clock.
+    pub fn set_time(&mut self, now: Timestamp) {
+        self.decoder.set_time(now);
+    }
+
+    /// Feeds received bytes; calls `on_frame` for every accepted frame.
+    pub fn receive(&mut self, bytes: &[u8], mut on_frame: impl FnMut(Frame)) {
+        self.stats.bytes_in += bytes.len() as u64;
+        for event in self.decoder.feed(bytes) {
+            match event {
+                Ok(frame) => {
+                    self.stats.frames_in += 1;
+                    on_frame(frame);
+                }
+                Err(e) => {
+                    self.stats.rejected_in += 1;
+                    self.last_error = Some(e);
+                }
+            }
+        }
+    }
+
+    /// Writes `msg` as one frame into `out`; `now` stamps signed frames.
+    pub fn encode(
+        &mut self,
+        msg: &Message,
+        now: Timestamp,
+        out: &mut [u8; MAX_FRAME_LEN],
+    ) -> Result<usize, EncodeError> {
+        let n = self.encoder.encode(msg, now, out)?;
+        self.stats.frames_out += 1;
+        self.stats.bytes_out += n as u64;
+        Ok(n)
+    }
+}

@@ -1,0 +1,897 @@
+//! The drone's top-level state machine.
+//!
+//! A [`Node`] owns plan reception, the trajectory solver, the negotiation
+//! and the flight clock. The caller owns time and transport:
+//! [`Node::poll`]`(now, inbox, outbox)` consumes the messages received since
+//! the last call, emits everything due through `outbox` (radio messages
+//! with a [`Destination`], autopilot output, state changes) and returns the
+//! instant it wants to be polled next. Every state transition is in one
+//! `match` ([`Node::transition`]).
+//!
+//! States are the protocol's [`DroneState`]s, reported in a heartbeat to
+//! everyone every `heartbeat_period` and at once on every change:
+//!
+//! ```text
+//! Idle ─header─► PlanIncomplete ─complete─► Planning ─QP ok─► Negotiating ─agreed─► Ready
+//!                      │ rejected                │ QP failed       │ failed/stalled      │ Launch
+//!                      ▼                         ▼                 ▼                     ▼
+//!                 Error{0x07xx}              Error{0x06xx}     Error{0x01xx..0x05xx}   Flying ─end─► Holding
+//!  Hold: Ready/Flying → Holding; Resume: back (the flight clock pauses while holding)
+//!  Abort: any → Error{0x0800}; airborne drones hold their position and are told to land
+//!  A header of a newer plan restarts from PlanIncomplete, except while airborne on a
+//!  trajectory (Flying, or Holding mid-trajectory): that plan is kept and taken up
+//!  once the trajectory is over.
+//! ```
+
+mod link;
+mod solver;
+
+pub use link::{Link, LinkStats};
+pub use solver::{QpPlanner, SolveError, SolveReport, TrajectorySolver};
+
+use core::fmt;
+
+use protocol::{Command, CommandAction, DroneMask, DroneState, Heartbeat, Message};
+
+use crate::mavlink_out::{ned_yaw_of_enu, AutopilotFrame, CompanionStatus, PositionTargetNed};
+use crate::negotiation::{Failure, NegotiationConfig, NegotiationStats, Negotiator, Phase, Setup};
+use crate::reception::{Reception, ReceptionConfig, ReceptionEvent};
+use crate::setpoint::{self, Setpoint, DEFAULT_RATE_HZ, MIN_RATE_HZ};
+use crate::time::{earliest, Duration, Instant};
+use crate::timeline::{Limits, Timeline, Waypoints};
+
+/// Error codes carried in `DroneState::Error { code }`: category in the high
+/// byte, detail (often a drone index) in the low byte.
+pub mod error_code {
+    /// Negotiation stalled; low byte = lowest missing drone.
+    pub const STALLED: u16 = 0x0100;
+    /// Commits missing; low byte = lowest drone whose commit is missing.
+    pub const COMMIT_MISSING: u16 = 0x0200;
+    /// A drone committed another vector; low byte = that drone.
+    pub const DISAGREEMENT: u16 = 0x0300;
+    /// A neighbour reported an error while negotiating; low byte = that drone.
+    pub const PEER_FAILED: u16 = 0x0400;
+    /// No agreement within the plan's `max_rounds`.
+    pub const ROUNDS_EXCEEDED: u16 = 0x0500;
+    /// The QP failed; low byte = `SolveError::detail`.
+    pub const QP_FAILED: u16 = 0x0600;
+    /// The plan was rejected; low byte = PlanError kind (1 zero id,
+    /// 2 waypoint count, 3 drone count, 4 drone index, 5 non-finite,
+    /// 6 out of range, 7 content digest).
+    pub const PLAN_REJECTED: u16 = 0x0700;
+    /// Aborted by the ground.
+    pub const ABORTED: u16 = 0x0800;
+    /// The waypoints and t_s do not form a timeline.
+    pub const TIMELINE: u16 = 0x0900;
+}
+
+/// Where a radio message goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Destination {
+    /// The ground station (PLAN_ACK).
+    Ground,
+    /// The other drones (negotiation).
+    Peers,
+    /// Ground and drones (HEARTBEAT).
+    Everyone,
+}
+
+/// Output towards the autopilot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AutopilotOutput {
+    /// A setpoint: the ENU sample and its MAVLink numbers.
+    Setpoint {
+        /// Trajectory sample, ENU.
+        enu: Setpoint,
+        /// SET_POSITION_TARGET_LOCAL_NED fields.
+        ned: PositionTargetNed,
+    },
+    /// Time for the companion HEARTBEAT (1 Hz).
+    Heartbeat(CompanionStatus),
+    /// Ask the autopilot to land here (after an abort; repeated 3 times).
+    Land,
+}
+
+/// One item of the node's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Output<'a> {
+    /// A protocol message to send.
+    Radio {
+        /// To whom.
+        to: Destination,
+        /// What.
+        message: &'a Message,
+    },
+    /// Something for the autopilot.
+    Autopilot(AutopilotOutput),
+    /// The state changed (for logs).
+    StateChanged {
+        /// Before.
+        from: DroneState,
+        /// After.
+        to: DroneState,
+    },
+}
+
+/// A configuration value out of range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigError {
+    /// `setpoint_rate_hz` below [`MIN_RATE_HZ`] or above 1000.
+    SetpointRate,
+    /// A period or timeout is zero.
+    ZeroPeriod,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::SetpointRate => {
+                write!(f, "setpoint rate must be in {MIN_RATE_HZ}..=1000 Hz")
+            }
+            ConfigError::ZeroPeriod => f.write_str("periods and timeouts must be > 0"),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// Everything a node is configured with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NodeConfig {
+    /// MAVLink system id of this drone (plans are addressed to it).
+    pub sysid: u8,
+    /// Formation index this drone must have, if known (plans for another
+    /// index are rejected).
+    pub expected_index: Option<u8>,
+    /// Setpoint rate, Hz (default 20).
+    pub setpoint_rate_hz: u16,
+    /// Radio heartbeat period (default 1 s).
+    pub heartbeat_period: Duration,
+    /// Companion HEARTBEAT period to the autopilot (default 1 s).
+    pub autopilot_heartbeat_period: Duration,
+    /// The autopilot's local origin in plan ENU coordinates, m.
+    pub autopilot_origin_enu: [f64; 3],
+    /// Plan acknowledgement timing.
+    pub reception: ReceptionConfig,
+    /// Negotiation timing.
+    pub negotiation: NegotiationConfig,
+}
+
+impl NodeConfig {
+    /// Defaults for drone `sysid`.
+    pub fn new(sysid: u8) -> Self {
+        NodeConfig {
+            sysid,
+            expected_index: None,
+            setpoint_rate_hz: DEFAULT_RATE_HZ,
+            heartbeat_period: Duration::from_secs(1),
+            autopilot_heartbeat_period: Duration::from_secs(1),
+            autopilot_origin_enu: [0.0; 3],
+            reception: ReceptionConfig::default(),
+            negotiation: NegotiationConfig::default(),
+        }
+    }
+
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(MIN_RATE_HZ..=1000).contains(&self.setpoint_rate_hz) {
+            return Err(ConfigError::SetpointRate);
+        }
+        let periods = [
+            self.heartbeat_period,
+            self.autopilot_heartbeat_period,
+            self.reception.ack_quiet,
+            self.reception.ack_max_interval,
+            self.negotiation.retransmit,
+            self.negotiation.stall_timeout,
+        ];
+        if periods.contains(&Duration::ZERO) {
+            return Err(ConfigError::ZeroPeriod);
+        }
+        Ok(())
+    }
+}
+
+/// Counters of a node.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NodeStats {
+    /// Messages taken from the inbox.
+    pub messages_in: u32,
+    /// Radio messages emitted.
+    pub messages_out: u32,
+    /// Setpoints emitted.
+    pub setpoints: u32,
+    /// The last QP solve.
+    pub solve: Option<SolveReport>,
+    /// Negotiation counters.
+    pub negotiation: NegotiationStats,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Resume {
+    Nothing,
+    Ready,
+    Flying,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Motion {
+    None,
+    Hold([f64; 3]),
+    Track,
+}
+
+/// Storage that is either the solver's scratch (while planning) or the
+/// negotiation (from then on): the two are never needed at the same time.
+// Sharing that storage is the point; there is no heap to box into.
+#[allow(clippy::large_enum_variant)]
+enum Work<X> {
+    Idle,
+    Solving(X),
+    Negotiation(Negotiator),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Event {
+    PlanStarted,
+    PlanCompleted,
+    PlanRejected(u16),
+    Solved,
+    SolveFailed(u16),
+    Agreed,
+    NegotiationFailed(u16),
+    PeerError(u8),
+    Command(CommandAction),
+    TrajectoryDone,
+}
+
+/// The drone: plan reception, QP, negotiation, flight, setpoints.
+/// Fixed size; see [`NODE_BUDGET_BYTES`].
+pub struct Node<S: TrajectorySolver> {
+    cfg: NodeConfig,
+    solver: S,
+    reception: Reception,
+    work: Work<S::Scratch>,
+    state: DroneState,
+    resume: Resume,
+    /// The plan being planned / negotiated / flown (a copy: reception may
+    /// move on to a newer one meanwhile).
+    plan_id: u32,
+    index: Option<u8>,
+    limits: Limits,
+    frame: AutopilotFrame,
+    motion: Motion,
+    t0: Instant,
+    paused_at: Instant,
+    paused_total: Duration,
+    last_command_seq: Option<u16>,
+    heartbeat_due: bool,
+    next_heartbeat: Instant,
+    next_setpoint: Instant,
+    next_ap_heartbeat: Instant,
+    lands_left: u8,
+    next_land: Instant,
+    setup: Setup,
+    /// Set on entering Planning: the solve runs on the next poll, so the
+    /// Planning state is reported (heartbeat, state change) before the
+    /// solve takes its time.
+    solve_deferred: bool,
+    stats: NodeStats,
+}
+
+/// Memory the node needs besides the QP solver, at the maximum capacities
+/// (64 waypoints, 16 drones): the QP input's storage, which the negotiation
+/// reuses once the QP is solved (12 240 B on thumbv7em), plan reception
+/// (2 880 B) and the node's own state (~400 B). Checked at compile time on
+/// 32-bit targets such as thumbv7em, and by a test on the host.
+pub const NODE_OWN_BUDGET_BYTES: usize = 16 * 1024;
+
+/// Memory budget of the whole node with the onboard QP: the QP solver's
+/// budget plus the node's own (68 KiB with the solver's 52 KiB). The issue's
+/// target of 64 KiB is not met: the QP solver (52 464 B) and its input
+/// (12 240 B) alone are 64.7 KB; the node adds ~3.3 KB of its own. A test
+/// checks `size_of::<OnboardNode>()` against this sum.
+pub const NODE_BUDGET_BYTES: usize = crate::qp::QP_SOLVER_BUDGET_BYTES + NODE_OWN_BUDGET_BYTES;
+
+#[cfg(target_pointer_width = "32")]
+const _: () = assert!(
+    core::mem::size_of::<OnboardNode>() - core::mem::size_of::<QpPlanner>()
+        <= NODE_OWN_BUDGET_BYTES,
+    "the onboard node's own state exceeds its memory budget"
+);
+
+// The core and the wire format agree on the capacities.
+const _: () = assert!(
+    crate::MAX_WAYPOINTS == protocol::MAX_WAYPOINTS
+        && crate::MAX_DRONES == protocol::MAX_DRONES
+        && crate::timeline::MAX_INTERVALS == protocol::messages::MAX_INTERVALS
+);
+
+/// The node with the onboard QP.
+pub type OnboardNode = Node<QpPlanner>;
+
+impl<S: TrajectorySolver> Node<S> {
+    /// A node in `Idle`.
+    pub fn new(cfg: NodeConfig, solver: S) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Node {
+            cfg,
+            solver,
+            reception: Reception::new(cfg.reception, cfg.sysid, cfg.expected_index),
+            work: Work::Idle,
+            state: DroneState::Idle,
+            resume: Resume::Nothing,
+            plan_id: 0,
+            index: None,
+            limits: Limits {
+                v_max: 0.0,
+                a_max: 0.0,
+            },
+            frame: AutopilotFrame {
+                origin_enu: cfg.autopilot_origin_enu,
+                yaw: 0.0,
+            },
+            motion: Motion::None,
+            t0: Instant::ZERO,
+            paused_at: Instant::ZERO,
+            paused_total: Duration::ZERO,
+            last_command_seq: None,
+            heartbeat_due: true,
+            next_heartbeat: Instant::ZERO,
+            next_setpoint: Instant::ZERO,
+            next_ap_heartbeat: Instant::ZERO,
+            lands_left: 0,
+            next_land: Instant::ZERO,
+            setup: Setup {
+                plan_id: 0,
+                n_drones: 0,
+                own_index: 0,
+                dt: 0.0,
+                limits: Limits {
+                    v_max: 0.0,
+                    a_max: 0.0,
+                },
+                stretch_factor: 1.0,
+                max_rounds: 0,
+            },
+            solve_deferred: false,
+            stats: NodeStats::default(),
+        })
+    }
+
+    /// Current state.
+    pub fn state(&self) -> DroneState {
+        self.state
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NodeConfig {
+        &self.cfg
+    }
+
+    /// Plan reception (status, the last complete plan).
+    pub fn reception(&self) -> &Reception {
+        &self.reception
+    }
+
+    /// The negotiation (phase, round, final vector), once the QP is solved.
+    pub fn negotiator(&self) -> Option<&Negotiator> {
+        match &self.work {
+            Work::Negotiation(n) => Some(n),
+            _ => None,
+        }
+    }
+
+    fn negotiator_mut(&mut self) -> Option<&mut Negotiator> {
+        match &mut self.work {
+            Work::Negotiation(n) => Some(n),
+            _ => None,
+        }
+    }
+
+    /// The solver.
+    pub fn solver(&self) -> &S {
+        &self.solver
+    }
+
+    /// The plan this node works on (planning, negotiating or flying).
+    pub fn plan_id(&self) -> u32 {
+        self.plan_id
+    }
+
+    /// This drone's formation index, once it has a plan.
+    pub fn index(&self) -> Option<u8> {
+        self.index
+    }
+
+    /// The agreed timeline (Ready and later).
+    pub fn timeline(&self) -> Option<&Timeline> {
+        self.negotiator().and_then(Negotiator::timeline)
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> NodeStats {
+        let mut s = self.stats;
+        s.negotiation = self.negotiator().map(Negotiator::stats).unwrap_or_default();
+        s
+    }
+
+    /// Trajectory time at `now` (s since launch, holds excluded), while flying.
+    pub fn flight_time(&self, now: Instant) -> Option<f64> {
+        match self.motion {
+            Motion::Track => {
+                Some(now.saturating_since(self.t0).secs_f64() - self.paused_total.secs_f64())
+            }
+            _ => None,
+        }
+    }
+
+    /// The setpoint the autopilot should follow at `now`, if any.
+    pub fn setpoint_at(&self, now: Instant) -> Option<Setpoint> {
+        let t = self.flight_time(now).unwrap_or(0.0);
+        match self.motion {
+            Motion::None => None,
+            Motion::Hold(p) => Some(Setpoint::hold(t, p)),
+            Motion::Track => self
+                .timeline()
+                .map(|tl| setpoint::sample(tl, self.limits.a_max, t)),
+        }
+    }
+
+    fn heartbeat(&self, now: Instant) -> Heartbeat {
+        // The plan worked on, else the one being received (or rejected).
+        let plan_id = match self.plan_id {
+            0 => self.reception.current_plan_id(),
+            id => id,
+        };
+        Heartbeat {
+            state: self.state,
+            plan_id,
+            drone_index: self.index.unwrap_or(Heartbeat::NO_INDEX),
+            round: self.negotiator().map_or(0, Negotiator::round),
+            uptime_ms: now.millis() as u32,
+        }
+    }
+
+    fn command_applies(&mut self, c: &Command) -> bool {
+        let plan_ok = c.plan_id == Command::ANY_PLAN || c.plan_id == self.plan_id;
+        let target_ok = match self.index {
+            Some(k) => c.targets.contains(k),
+            None => c.targets == DroneMask::ALL,
+        };
+        if !plan_ok || !target_ok {
+            return false;
+        }
+        // Newer in wrapping order: repeats and reordered old commands are dropped.
+        let newer = match self.last_command_seq {
+            None => true,
+            Some(last) => {
+                let d = c.seq.wrapping_sub(last);
+                d != 0 && d < 0x8000
+            }
+        };
+        if newer {
+            self.last_command_seq = Some(c.seq);
+        }
+        newer
+    }
+
+    fn airborne_on_trajectory(&self) -> bool {
+        matches!(self.state, DroneState::Flying)
+            || (self.state == DroneState::Holding && self.resume == Resume::Flying)
+    }
+
+    /// Adopts the reception's complete plan: identity, limits, heading and
+    /// the negotiation parameters (all the node keeps of it).
+    fn adopt_plan(&mut self) {
+        let Some(plan) = self.reception.plan() else {
+            return;
+        };
+        self.plan_id = plan.plan_id;
+        self.index = Some(plan.drone_index);
+        self.limits = Limits::from_plan(plan.params.v_max, plan.params.a_max);
+        let v0 = plan.leader_v[0].map(f64::from);
+        self.frame.yaw = if v0[0] != 0.0 || v0[1] != 0.0 {
+            ned_yaw_of_enu(v0)
+        } else {
+            0.0
+        };
+        self.setup = Setup {
+            plan_id: plan.plan_id,
+            n_drones: plan.n_drones,
+            own_index: plan.drone_index,
+            dt: plan.dt,
+            limits: self.limits,
+            stretch_factor: f64::from(plan.params.stretch_factor),
+            max_rounds: plan.params.max_rounds,
+        };
+        self.work = Work::Solving(S::scratch());
+    }
+
+    fn failure_code(f: Failure) -> u16 {
+        let peer = u16::from(f.peer());
+        match f {
+            Failure::Stalled { .. } => error_code::STALLED | peer,
+            Failure::CommitMissing { .. } => error_code::COMMIT_MISSING | peer,
+            Failure::Disagreement { .. } => error_code::DISAGREEMENT | peer,
+            Failure::PeerFailed { .. } => error_code::PEER_FAILED | peer,
+            Failure::RoundsExceeded => error_code::ROUNDS_EXCEEDED,
+            Failure::Setup(_) => error_code::TIMELINE,
+        }
+    }
+
+    fn plan_error_code(e: protocol::PlanError) -> u16 {
+        use protocol::PlanError as E;
+        error_code::PLAN_REJECTED
+            | match e {
+                E::ZeroPlanId => 1,
+                E::WaypointCount => 2,
+                E::DroneCount => 3,
+                E::DroneIndex => 4,
+                E::NonFinite(_) => 5,
+                E::OutOfRange(_) => 6,
+                E::ContentMismatch => 7,
+            }
+    }
+
+    /// Every state transition. Side effects of entering a state are in its arm.
+    fn transition(&mut self, now: Instant, event: Event, out: &mut impl FnMut(Output<'_>)) {
+        use DroneState as S;
+        let airborne = self.airborne_on_trajectory();
+        let next = match (self.state, event) {
+            // A new plan never replaces the one being flown; it is taken up
+            // when the trajectory is over.
+            (_, Event::PlanStarted | Event::PlanCompleted | Event::PlanRejected(_)) if airborne => {
+                None
+            }
+            (_, Event::PlanStarted) => {
+                self.work = Work::Idle;
+                self.plan_id = 0;
+                self.index = None;
+                Some(S::PlanIncomplete)
+            }
+            (_, Event::PlanRejected(code)) => {
+                self.work = Work::Idle;
+                Some(S::Error { code })
+            }
+            (_, Event::PlanCompleted) => {
+                self.adopt_plan();
+                self.solve_deferred = true;
+                Some(S::Planning)
+            }
+            (S::Planning, Event::Solved) => Some(S::Negotiating),
+            (S::Planning, Event::SolveFailed(code)) => Some(S::Error { code }),
+            (S::Negotiating, Event::Agreed) => {
+                let p0 = self
+                    .timeline()
+                    .map_or([0.0; 3], |t| t.waypoints.points()[0]);
+                self.motion = Motion::Hold(p0);
+                Some(S::Ready)
+            }
+            (S::Negotiating, Event::NegotiationFailed(code)) => Some(S::Error { code }),
+            (S::Negotiating, Event::PeerError(k)) => {
+                // Name the drones still missing if there are any (the reason
+                // the peer failed too, usually), else the failed peer.
+                let missing = self
+                    .negotiator()
+                    .map_or(DroneMask::EMPTY, Negotiator::missing);
+                let failure = if missing.is_empty() {
+                    Failure::PeerFailed { peer: k }
+                } else {
+                    Failure::Stalled { missing }
+                };
+                if let Some(n) = self.negotiator_mut() {
+                    n.abort(failure);
+                }
+                Some(S::Error {
+                    code: Self::failure_code(failure),
+                })
+            }
+            (S::Ready, Event::Command(CommandAction::Launch)) => {
+                self.t0 = now;
+                self.paused_total = Duration::ZERO;
+                self.motion = Motion::Track;
+                self.next_setpoint = now;
+                Some(S::Flying)
+            }
+            (S::Ready, Event::Command(CommandAction::Hold)) => {
+                self.resume = Resume::Ready;
+                Some(S::Holding)
+            }
+            (S::Flying, Event::Command(CommandAction::Hold)) => {
+                let here = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
+                self.paused_at = now;
+                self.motion = Motion::Hold(here);
+                self.resume = Resume::Flying;
+                Some(S::Holding)
+            }
+            (S::Holding, Event::Command(CommandAction::Resume)) => match self.resume {
+                Resume::Flying => {
+                    self.paused_total = self.paused_total + now.saturating_since(self.paused_at);
+                    self.motion = Motion::Track;
+                    self.resume = Resume::Nothing;
+                    Some(S::Flying)
+                }
+                Resume::Ready => {
+                    self.resume = Resume::Nothing;
+                    Some(S::Ready)
+                }
+                Resume::Nothing => None,
+            },
+            (S::Flying, Event::TrajectoryDone) => {
+                let end = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
+                self.motion = Motion::Hold(end);
+                self.resume = Resume::Nothing;
+                Some(S::Holding)
+            }
+            (S::Error { code }, Event::Command(CommandAction::Abort))
+                if code == error_code::ABORTED =>
+            {
+                None
+            }
+            (_, Event::Command(CommandAction::Abort)) => {
+                if self.motion != Motion::None {
+                    let here = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
+                    self.motion = Motion::Hold(here);
+                    self.lands_left = 3;
+                    self.next_land = now;
+                }
+                if let Some(n) = self.negotiator_mut() {
+                    n.abort(Failure::PeerFailed { peer: 0xFF });
+                }
+                self.resume = Resume::Nothing;
+                Some(S::Error {
+                    code: error_code::ABORTED,
+                })
+            }
+            _ => None,
+        };
+        if let Some(to) = next {
+            if to != self.state {
+                let from = self.state;
+                self.state = to;
+                self.heartbeat_due = true;
+                out(Output::StateChanged { from, to });
+            }
+        }
+    }
+
+    fn on_message(&mut self, now: Instant, msg: &Message, out: &mut impl FnMut(Output<'_>)) {
+        self.stats.messages_in += 1;
+        match msg {
+            Message::PlanHeader(_) | Message::PlanChunk(_) => {
+                match self.reception.handle(now, msg) {
+                    ReceptionEvent::Nothing => {}
+                    ReceptionEvent::Started { .. } => self.transition(now, Event::PlanStarted, out),
+                    ReceptionEvent::Completed { .. } => {
+                        self.transition(now, Event::PlanCompleted, out)
+                    }
+                    ReceptionEvent::Rejected { error, .. } => {
+                        let code = Self::plan_error_code(error);
+                        self.transition(now, Event::PlanRejected(code), out)
+                    }
+                }
+            }
+            Message::Proposal(_) | Message::Commit(_) => {
+                if let Some(n) = self.negotiator_mut() {
+                    n.handle(now, msg);
+                }
+            }
+            Message::Command(c) => {
+                if self.command_applies(c) {
+                    self.transition(now, Event::Command(c.action), out);
+                }
+            }
+            Message::Heartbeat(h) => {
+                let peer = h.drone_index < self.setup.n_drones && Some(h.drone_index) != self.index;
+                if h.plan_id == self.plan_id && self.plan_id != 0 && peer {
+                    let ready = matches!(
+                        h.state,
+                        DroneState::Ready | DroneState::Flying | DroneState::Holding
+                    );
+                    if let Some(n) = self.negotiator_mut() {
+                        n.peer_ready(h.drone_index, h.plan_id, ready);
+                    }
+                    if let DroneState::Error { .. } = h.state {
+                        self.transition(now, Event::PeerError(h.drone_index), out);
+                    }
+                }
+            }
+            Message::PlanAck(_) | Message::ProposalAck(_) => {}
+        }
+    }
+
+    /// Solves the QP of the adopted plan and starts the negotiation in the
+    /// same storage.
+    fn plan_step(&mut self, now: Instant) -> Event {
+        let Some(plan) = self.reception.plan().filter(|p| p.plan_id == self.plan_id) else {
+            return Event::SolveFailed(error_code::QP_FAILED);
+        };
+        let Work::Solving(scratch) = &mut self.work else {
+            return Event::SolveFailed(error_code::QP_FAILED);
+        };
+        let mut waypoints = Waypoints::EMPTY;
+        match self.solver.solve(plan, scratch, &mut waypoints) {
+            Ok(report) => self.stats.solve = Some(report),
+            Err(e) => return Event::SolveFailed(error_code::QP_FAILED | u16::from(e.detail())),
+        }
+        let mut negotiator = Negotiator::new(self.cfg.negotiation);
+        let started = negotiator.start(now, self.setup, &waypoints);
+        self.work = Work::Negotiation(negotiator);
+        match started {
+            Ok(()) => Event::Solved,
+            Err(_) => Event::SolveFailed(error_code::TIMELINE),
+        }
+    }
+
+    /// Processes `inbox`, runs what is due at `now`, emits through `outbox`.
+    /// Returns the next instant the node wants to be polled at (`now` itself
+    /// while there is work left, e.g. right after a plan completed).
+    pub fn poll<'m>(
+        &mut self,
+        now: Instant,
+        inbox: impl IntoIterator<Item = &'m Message>,
+        outbox: &mut impl FnMut(Output<'_>),
+    ) -> Option<Instant> {
+        for msg in inbox {
+            self.on_message(now, msg, outbox);
+        }
+
+        // Work of the current state.
+        match self.state {
+            DroneState::Planning if self.solve_deferred => self.solve_deferred = false,
+            DroneState::Planning => {
+                let event = self.plan_step(now);
+                self.transition(now, event, outbox);
+            }
+            DroneState::Flying => {
+                let end = self
+                    .timeline()
+                    .map_or(0.0, |tl| setpoint::end_time(tl, self.limits.a_max));
+                if self.flight_time(now).is_some_and(|t| t >= end) {
+                    self.transition(now, Event::TrajectoryDone, outbox);
+                }
+            }
+            // A plan that completed during the flight is taken up now.
+            DroneState::Holding
+                if self.resume == Resume::Nothing
+                    && self
+                        .reception
+                        .plan()
+                        .is_some_and(|p| p.plan_id > self.plan_id) =>
+            {
+                self.transition(now, Event::PlanCompleted, outbox);
+            }
+            _ => {}
+        }
+
+        // The negotiation keeps serving peers (help, commit relays) after it agreed.
+        let mut send_peers = |m: &Message| {
+            outbox(Output::Radio {
+                to: Destination::Peers,
+                message: m,
+            })
+        };
+        let mut sent = 0u32;
+        let mut counting = |m: &Message| {
+            sent += 1;
+            send_peers(m)
+        };
+        let neg_deadline = match &mut self.work {
+            Work::Negotiation(n) => n.poll(now, &mut counting),
+            _ => None,
+        };
+        self.stats.messages_out += sent;
+        if self.state == DroneState::Negotiating {
+            match self.negotiator().map_or(Phase::Idle, Negotiator::phase) {
+                Phase::Agreed => self.transition(now, Event::Agreed, outbox),
+                Phase::Failed(f) => {
+                    self.transition(now, Event::NegotiationFailed(Self::failure_code(f)), outbox)
+                }
+                _ => {}
+            }
+        }
+
+        let mut acks = 0u32;
+        let rec_deadline = self.reception.poll(now, &mut |m: &Message| {
+            acks += 1;
+            outbox(Output::Radio {
+                to: Destination::Ground,
+                message: m,
+            })
+        });
+        self.stats.messages_out += acks;
+
+        if self.heartbeat_due || now >= self.next_heartbeat {
+            let hb = Message::Heartbeat(self.heartbeat(now));
+            outbox(Output::Radio {
+                to: Destination::Everyone,
+                message: &hb,
+            });
+            self.stats.messages_out += 1;
+            self.heartbeat_due = false;
+            self.next_heartbeat = now + self.cfg.heartbeat_period;
+        }
+
+        if now >= self.next_ap_heartbeat {
+            let status = match self.state {
+                DroneState::Flying | DroneState::Holding => CompanionStatus::Active,
+                DroneState::Error { .. } => CompanionStatus::Critical,
+                _ => CompanionStatus::Standby,
+            };
+            outbox(Output::Autopilot(AutopilotOutput::Heartbeat(status)));
+            self.next_ap_heartbeat = now + self.cfg.autopilot_heartbeat_period;
+        }
+
+        let period = Duration::from_micros(1_000_000 / u64::from(self.cfg.setpoint_rate_hz));
+        let setpoint_deadline = if self.motion == Motion::None {
+            None
+        } else {
+            if now >= self.next_setpoint {
+                if let Some(enu) = self.setpoint_at(now) {
+                    let ned =
+                        PositionTargetNed::from_setpoint(&enu, &self.frame, now.millis() as u32);
+                    outbox(Output::Autopilot(AutopilotOutput::Setpoint { enu, ned }));
+                    self.stats.setpoints += 1;
+                }
+                // Keep the cadence; skip ticks missed by a late poll.
+                self.next_setpoint = self.next_setpoint + period;
+                if self.next_setpoint <= now {
+                    self.next_setpoint = now + period;
+                }
+            }
+            Some(self.next_setpoint)
+        };
+
+        let land_deadline = if self.lands_left > 0 {
+            if now >= self.next_land {
+                outbox(Output::Autopilot(AutopilotOutput::Land));
+                self.lands_left -= 1;
+                self.next_land = now + Duration::from_secs(1);
+            }
+            (self.lands_left > 0).then_some(self.next_land)
+        } else {
+            None
+        };
+
+        let state_work = match self.state {
+            DroneState::Planning => Some(now),
+            DroneState::Flying => Some(self.next_setpoint),
+            _ => None,
+        };
+        [
+            neg_deadline,
+            rec_deadline,
+            Some(self.next_heartbeat),
+            Some(self.next_ap_heartbeat),
+            setpoint_deadline,
+            land_deadline,
+            state_work,
+        ]
+        .into_iter()
+        .fold(None, earliest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_node_fits_its_memory_budget() {
+        let size = core::mem::size_of::<OnboardNode>();
+        let qp = core::mem::size_of::<QpPlanner>();
+        std::println!(
+            "Node {size} B: QpPlanner {qp} B, QpInput {} B (shared with Negotiator {} B), Reception {} B",
+            core::mem::size_of::<crate::qp::QpInput>(),
+            core::mem::size_of::<Negotiator>(),
+            core::mem::size_of::<Reception>(),
+        );
+        let own = size - qp;
+        assert!(own <= NODE_OWN_BUDGET_BYTES, "node's own state is {own} B");
+        assert!(
+            size <= NODE_BUDGET_BYTES,
+            "Node is {size} B, budget {NODE_BUDGET_BYTES} B (QP solver {qp} B of it)"
+        );
+    }
+}

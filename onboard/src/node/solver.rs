@@ -1,0 +1,182 @@
+//! The seam between the node and the trajectory QP: [`TrajectorySolver`]
+//! turns a plan into this drone's waypoints. [`QpPlanner`] is the real one
+//! (the plan's f32 data widened to f64, `qp::build_input`, `QpSolver`);
+//! tests can plug in stand-ins.
+
+use core::fmt;
+
+use protocol::DronePlan;
+
+use crate::qp::{
+    build_input, BuildError, DronePlanView, QpInput, QpSolver, Settings, SettingsError, SetupError,
+    Status, Weights,
+};
+use crate::timeline::{TimelineError, Waypoints};
+use crate::{MAX_DRONES, MAX_WAYPOINTS};
+
+/// Why no waypoints came out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolveError {
+    /// The plan could not be turned into a QP.
+    Build(BuildError),
+    /// The solver refused the QP.
+    Setup(SetupError),
+    /// The solver ran but did not converge.
+    NotConverged(Status),
+    /// The solution is not a usable trajectory.
+    Trajectory(TimelineError),
+}
+
+impl SolveError {
+    /// Low byte of the node's error code.
+    pub fn detail(&self) -> u8 {
+        match self {
+            SolveError::Build(_) => 1,
+            SolveError::Setup(_) => 2,
+            SolveError::NotConverged(s) => 0x10 + *s as u8,
+            SolveError::Trajectory(_) => 3,
+        }
+    }
+}
+
+impl fmt::Display for SolveError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SolveError::Build(e) => write!(f, "QP build: {e}"),
+            SolveError::Setup(e) => write!(f, "QP setup: {e:?}"),
+            SolveError::NotConverged(s) => write!(f, "QP: {s}"),
+            SolveError::Trajectory(e) => write!(f, "QP solution: {e}"),
+        }
+    }
+}
+
+impl core::error::Error for SolveError {}
+
+/// Figures of one solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SolveReport {
+    /// Solver iterations.
+    pub iterations: u32,
+    /// Objective value.
+    pub objective: f64,
+}
+
+/// Plans one drone's waypoints P_0..P_{N−1} (ENU, m) from its plan.
+pub trait TrajectorySolver {
+    /// Working storage the node lends for one solve; the node reuses the
+    /// same memory for the negotiation afterwards.
+    type Scratch;
+
+    /// Fresh scratch storage.
+    fn scratch() -> Self::Scratch;
+
+    /// Writes the waypoints for `plan.drone_index` into `out`.
+    fn solve(
+        &mut self,
+        plan: &DronePlan,
+        scratch: &mut Self::Scratch,
+        out: &mut Waypoints,
+    ) -> Result<SolveReport, SolveError>;
+}
+
+/// The onboard QP: `qp::QpSolver`, building its `qp::QpInput` in the node's
+/// scratch storage. The plan is widened to f64 in stack buffers that live
+/// only while the input is built, not during the solve.
+#[derive(Clone)]
+pub struct QpPlanner {
+    solver: QpSolver,
+}
+
+impl QpPlanner {
+    /// A planner with the given solver settings.
+    pub fn new(settings: Settings) -> Result<Self, SettingsError> {
+        Ok(QpPlanner {
+            solver: QpSolver::new(settings)?,
+        })
+    }
+
+    /// The solver (and its last solution).
+    pub fn solver(&self) -> &QpSolver {
+        &self.solver
+    }
+}
+
+/// Builds drone `plan.drone_index`'s QP into `input` (f64 copies on the stack).
+pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<(), BuildError> {
+    let n = plan.waypoints().min(MAX_WAYPOINTS);
+    let m = plan.drones().min(MAX_DRONES);
+    let mut leader_p = [[0.0; 3]; MAX_WAYPOINTS];
+    let mut leader_v = [[0.0; 3]; MAX_WAYPOINTS];
+    let mut corridor = [0.0; MAX_WAYPOINTS];
+    let mut segments = [[0.0; 4]; MAX_DRONES];
+    for i in 0..n {
+        leader_p[i] = widen(plan.leader_p[i]);
+        leader_v[i] = widen(plan.leader_v[i]);
+        corridor[i] = f64::from(plan.corridor[i]);
+    }
+    for (dst, src) in segments.iter_mut().zip(&plan.segments[..m]) {
+        *dst = widen(*src);
+    }
+    let q = &plan.params;
+    let view = DronePlanView {
+        drone_index: usize::from(plan.drone_index),
+        dt: f64::from(plan.dt),
+        v_max: f64::from(q.v_max),
+        a_max: f64::from(q.a_max),
+        weights: Weights {
+            track: f64::from(q.track_weight),
+            smooth: f64::from(q.smooth_weight),
+            speed_slack: f64::from(q.speed_slack_weight),
+            accel_slack: f64::from(q.accel_slack_weight),
+        },
+        min_separation: f64::from(q.min_separation),
+        v_ref: f64::from(q.v_ref),
+        start: widen(plan.start),
+        leader_p: &leader_p[..n],
+        leader_v: &leader_v[..n],
+        corridor: &corridor[..n],
+        segments: &segments[..m],
+    };
+    build_input(&view, input).map(|_| ())
+}
+
+fn widen<const K: usize>(v: [f32; K]) -> [f64; K] {
+    v.map(f64::from)
+}
+
+impl TrajectorySolver for QpPlanner {
+    type Scratch = QpInput;
+
+    fn scratch() -> QpInput {
+        QpInput::empty()
+    }
+
+    fn solve(
+        &mut self,
+        plan: &DronePlan,
+        input: &mut QpInput,
+        out: &mut Waypoints,
+    ) -> Result<SolveReport, SolveError> {
+        build_qp(plan, input).map_err(SolveError::Build)?;
+        // Warm-started from the previous solution when N matches.
+        let status = self.solver.resolve(input).map_err(SolveError::Setup)?;
+        if !status.is_ok() {
+            return Err(SolveError::NotConverged(status));
+        }
+        let sol = self.solver.solution();
+        let n = plan.waypoints().min(MAX_WAYPOINTS);
+        *out = Waypoints::from_fn(n, |w| {
+            let xy = if w == 0 {
+                input.start
+            } else {
+                sol.waypoints[w]
+            };
+            [xy[0], xy[1], input.altitude[w]]
+        })
+        .map_err(SolveError::Trajectory)?;
+        Ok(SolveReport {
+            iterations: sol.iterations,
+            objective: sol.objective,
+        })
+    }
+}

@@ -1,0 +1,74 @@
+//! The per-drone trajectory QP and the embedded solver that runs it.
+//!
+//! Each drone turns its plan into a [`QpInput`] (horizontal waypoints to
+//! choose, targets Ψ(G_k,i), a lateral strip per waypoint, half-planes that
+//! keep it clear of the other drones, soft speed and acceleration limits)
+//! and solves it with [`QpSolver`], a primal-dual interior-point method on
+//! fixed buffers that exploits the problem's banded structure. Nothing here
+//! allocates or panics on bad data: a malformed input is a [`SetupError`],
+//! non-convergence is a [`Status`]. With the `std` feature, [`reference`]
+//! builds the very same conic program for Clarabel.
+//!
+//! Layers: `problem` (the data and its conic form), `builder` (plan data →
+//! input, through the Frenet map), `cones` and `banded` (the algebra),
+//! `kkt` (workspace and Newton systems), `solver` (the iteration), `check`
+//! (objective and constraint violations evaluated independently, for tests
+//! and for the caller's own acceptance checks).
+
+// Index loops mirror the formulas (rows, stages, cone components) and
+// often touch several arrays at the same index; iterator chains would hide
+// that.
+#![allow(clippy::needless_range_loop)]
+
+mod banded;
+pub mod builder;
+pub mod check;
+mod cones;
+mod kkt;
+pub mod problem;
+#[cfg(feature = "std")]
+pub mod reference;
+mod settings;
+mod solver;
+#[cfg(feature = "std")]
+pub mod synthetic;
+
+pub use banded::{BandError, BandedCholesky};
+pub use builder::{build_input, BuildError, BuildReport, DronePlanView, PlanF64};
+pub use kkt::Workspace;
+pub use problem::{
+    HalfPlane, Lateral, QpInput, SetupError, Weights, MAX_HALF_PLANES, MAX_NEIGHBOURS, MAX_VARS,
+};
+pub use settings::{Settings, SettingsError};
+pub use solver::{QpSolver, Solution, Status};
+
+/// Memory budget of one [`QpSolver`] (settings, workspace and solution) at
+/// the maximum capacities (64 waypoints, 4 half-planes per waypoint); a
+/// test pins `size_of::<QpSolver>()` (52 464 B) below it. The workspace's
+/// iterate and direction (s, z, Δz of 503 rows and 125 cones: 28 KB), its
+/// n-vectors (5 × 251: 10 KB), the per-cone scaling and corrector caches
+/// (9 KB) and the banded factor (7 KB) make it up.
+pub const QP_SOLVER_BUDGET_BYTES: usize = 52 * 1024;
+/// Memory budget of one [`QpInput`] at the maximum capacities (12 248 B;
+/// the 252 half-planes are 8 KB of it). The input is only read during a
+/// solve, so the caller may build it in storage it reuses afterwards.
+pub const QP_INPUT_BUDGET_BYTES: usize = 12 * 1024;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::size_of;
+
+    #[test]
+    fn solver_and_input_fit_their_memory_budgets() {
+        let solver = size_of::<QpSolver>();
+        let workspace = size_of::<Workspace>();
+        let input = size_of::<QpInput>();
+        std::eprintln!(
+            "QpSolver {solver} B (workspace {workspace} B, solution {} B), QpInput {input} B",
+            size_of::<Solution>()
+        );
+        assert!(solver <= QP_SOLVER_BUDGET_BYTES, "QpSolver is {solver} B");
+        assert!(input <= QP_INPUT_BUDGET_BYTES, "QpInput is {input} B");
+    }
+}

@@ -1,0 +1,393 @@
+//! The time-reallocation negotiation over a seeded simulated network: loss
+//! 0–30 %, duplication, delay and jitter (reordering), complete / ring /
+//! line topologies; all drones must end with bit-identical intervals that
+//! meet the limits, and a cut-off drone must lead to the documented safe
+//! outcome (every affected drone fails with the missing peer; nobody holds a
+//! different agreed vector), without hanging.
+#![cfg(feature = "std")]
+
+mod common;
+
+use common::{plan_for, LinkModel, Rng, SimNet, Topology};
+use onboard::negotiation::{Failure, NegotiationConfig, Negotiator, Phase, Setup};
+use onboard::node::{QpPlanner, TrajectorySolver};
+use onboard::qp::synthetic::Scenario;
+use onboard::qp::Settings;
+use onboard::timeline::{Limits, Timeline, Waypoints};
+use onboard::{Duration, Instant};
+use protocol::{DroneState, Heartbeat, Message};
+
+const LIMITS: Limits = Limits {
+    v_max: 4.0,
+    a_max: 0.4,
+};
+
+/// Waypoints along y at ~3.5 m/s with random step lengths (some too fast)
+/// and lateral wiggles (some accelerations too high).
+fn random_waypoints(rng: &mut Rng, n: usize, k: usize) -> Waypoints {
+    let mut pts = vec![[0.0; 3]; n];
+    let mut y = 0.0;
+    for (i, p) in pts.iter_mut().enumerate() {
+        let x = 2.0 * k as f64 + if i > 0 { rng.range(-0.08, 0.08) } else { 0.0 };
+        *p = [x, y, 2.0 + 0.01 * i as f64];
+        y += 1.4 * rng.range(0.8, 1.2);
+    }
+    Waypoints::from_points(&pts).unwrap()
+}
+
+struct Outcome {
+    phases: Vec<Phase>,
+    finals: Vec<Option<Vec<u32>>>,
+    agreed: Vec<Option<Timeline>>,
+    rounds: u16,
+    messages: u64,
+    bytes: u64,
+    end_us: u64,
+}
+
+fn setup(n: usize, k: usize, dt: f32) -> Setup {
+    Setup {
+        plan_id: 7,
+        n_drones: n as u8,
+        own_index: k as u8,
+        dt,
+        limits: LIMITS,
+        stretch_factor: 1.0001,
+        max_rounds: 50,
+    }
+}
+
+fn payload_len(m: &Message) -> u64 {
+    let mut buf = [0u8; 255];
+    m.encode_payload(&mut buf).unwrap() as u64 + 12
+}
+
+/// Runs the negotiation of `waypoints` (one per drone) to the end.
+fn run(
+    waypoints: &[Waypoints],
+    topology: Topology,
+    model: LinkModel,
+    seed: u64,
+    cut: &[(usize, u64)],
+) -> Outcome {
+    let n = waypoints.len();
+    let mut cfg = NegotiationConfig::default();
+    if let Ok(ms) = std::env::var("NEG_STALL_MS") {
+        cfg.stall_timeout = Duration::from_millis(ms.parse().unwrap());
+    }
+    let mut drones: Vec<Negotiator> = (0..n).map(|_| Negotiator::new(cfg)).collect();
+    let mut net: SimNet<Message> = SimNet::new(n, topology, model, seed);
+    for &(k, at) in cut {
+        net.cut[k] = Some(at);
+    }
+    let mut bytes = 0u64;
+    // Drones start at slightly different times, as their QPs finish.
+    let mut rng = Rng::new(seed ^ 0xABCD);
+    let starts: Vec<u64> = (0..n).map(|_| (rng.unit() * 50_000.0) as u64).collect();
+    let mut started = vec![false; n];
+    let mut deadline = vec![Some(0u64); n];
+    let mut next_hb = vec![0u64; n];
+    let mut now = 0u64;
+    let limit = 120_000_000; // 120 s of simulated time: a hang fails the test
+    loop {
+        for k in 0..n {
+            if !started[k] && now >= starts[k] {
+                started[k] = true;
+                let _ = drones[k].start(Instant::from_micros(now), setup(n, k, 0.4), &waypoints[k]);
+            }
+        }
+        for (to, _from, msg) in net.due(now) {
+            if !started[to] {
+                continue;
+            }
+            match &msg {
+                Message::Heartbeat(h) => {
+                    let ready = matches!(h.state, DroneState::Ready);
+                    drones[to].peer_ready(h.drone_index, h.plan_id, ready)
+                }
+                m => drones[to].handle(Instant::from_micros(now), m),
+            }
+            deadline[to] = Some(now);
+        }
+        for k in 0..n {
+            if !started[k] || deadline[k].is_none_or(|d| d > now) {
+                continue;
+            }
+            let mut outbox = Vec::new();
+            deadline[k] = drones[k]
+                .poll(Instant::from_micros(now), &mut |m: &Message| {
+                    outbox.push(m.clone())
+                })
+                .map(|t| t.micros().max(now + 1));
+            if now >= next_hb[k] {
+                let state = match drones[k].phase() {
+                    Phase::Agreed => DroneState::Ready,
+                    Phase::Failed(_) => DroneState::Error { code: 1 },
+                    _ => DroneState::Negotiating,
+                };
+                outbox.push(Message::Heartbeat(Heartbeat {
+                    state,
+                    plan_id: 7,
+                    drone_index: k as u8,
+                    round: drones[k].round(),
+                    uptime_ms: (now / 1000) as u32,
+                }));
+                next_hb[k] = now + 1_000_000;
+            }
+            for m in &outbox {
+                bytes += payload_len(m);
+                net.broadcast(now, k, m);
+            }
+        }
+        let done = (0..n)
+            .all(|k| started[k] && matches!(drones[k].phase(), Phase::Agreed | Phase::Failed(_)));
+        if done || now > limit {
+            break;
+        }
+        let mut next = now + 1_000_000;
+        if let Some(t) = net.next_at() {
+            next = next.min(t);
+        }
+        for k in 0..n {
+            if !started[k] {
+                next = next.min(starts[k]);
+            }
+            if let Some(d) = deadline[k] {
+                next = next.min(d);
+            }
+            next = next.min(next_hb[k]);
+        }
+        now = next.max(now + 1);
+    }
+    assert!(now <= limit, "negotiation did not end within {limit} µs");
+    Outcome {
+        phases: drones.iter().map(|d| d.phase()).collect(),
+        finals: drones
+            .iter()
+            .map(|d| d.final_intervals().map(|v| v.codes().to_vec()))
+            .collect(),
+        agreed: drones.iter().map(|d| d.timeline().copied()).collect(),
+        rounds: {
+            if std::env::var("NEG_DEBUG").is_ok() {
+                for d in &drones {
+                    println!("round {} stats {:?}", d.round(), d.stats());
+                }
+            }
+            drones.iter().map(|d| d.stats().rounds).max().unwrap_or(0)
+        },
+        messages: net.sent,
+        bytes,
+        end_us: now,
+    }
+}
+
+fn assert_agreed(o: &Outcome, what: &str) {
+    for (k, p) in o.phases.iter().enumerate() {
+        assert_eq!(*p, Phase::Agreed, "{what}: drone {k} ended {p:?}");
+    }
+    let first = o.finals[0].as_ref().unwrap();
+    for (k, f) in o.finals.iter().enumerate() {
+        assert_eq!(
+            f.as_ref().unwrap(),
+            first,
+            "{what}: drone {k} holds other intervals"
+        );
+    }
+    for (k, tl) in o.agreed.iter().enumerate() {
+        let c = tl.as_ref().unwrap().check(LIMITS);
+        assert!(c.ok(), "{what}: drone {k} violates the limits: {c:?}");
+        assert!(c.max_speed <= LIMITS.v_max && c.max_accel <= LIMITS.a_max);
+        assert!(c.max_second_difference <= LIMITS.a_max);
+    }
+}
+
+/// No two drones may hold different final vectors, whatever happened.
+fn assert_never_split(o: &Outcome, what: &str) {
+    let finals: Vec<&Vec<u32>> = o.finals.iter().flatten().collect();
+    for f in &finals {
+        assert_eq!(*f, finals[0], "{what}: two different final vectors");
+    }
+}
+
+fn random_swarm(n: usize, n_wp: usize, seed: u64) -> Vec<Waypoints> {
+    let mut rng = Rng::new(seed);
+    (0..n)
+        .map(|k| random_waypoints(&mut rng, n_wp, k))
+        .collect()
+}
+
+#[test]
+fn perfect_network_agrees_in_few_rounds() {
+    for (n, topo) in [
+        (4, Topology::Complete),
+        (4, Topology::Ring),
+        (4, Topology::Line),
+    ] {
+        let w = random_swarm(n, 60, 1);
+        let o = run(&w, topo, LinkModel::PERFECT, 1, &[]);
+        assert_agreed(&o, &format!("{topo:?}"));
+        println!(
+            "{n} drones {topo:?}: {} rounds, {} messages, {} bytes, {:.3} s",
+            o.rounds,
+            o.messages,
+            o.bytes,
+            o.end_us as f64 * 1e-6
+        );
+        assert!(o.rounds <= 6, "{} rounds", o.rounds);
+    }
+}
+
+#[test]
+fn lossy_networks_agree_bit_for_bit() {
+    let mut worst_rounds = 0;
+    for topo in [Topology::Complete, Topology::Ring, Topology::Line] {
+        for loss in [0.0, 0.1, 0.2, 0.3] {
+            for seed in 1..=4u64 {
+                let n = 3 + (seed as usize % 4) * 2; // 5, 7, 9, 3 drones
+                let w = random_swarm(n, 20 + 11 * seed as usize, seed);
+                let o = run(&w, topo, LinkModel::lossy(loss), seed * 31 + 7, &[]);
+                let what = format!("{n} drones, {topo:?}, loss {loss}, seed {seed}");
+                assert_agreed(&o, &what);
+                worst_rounds = worst_rounds.max(o.rounds);
+                if seed == 1 {
+                    println!(
+                        "{what}: {} rounds, {} messages, {} bytes, {:.2} s",
+                        o.rounds,
+                        o.messages,
+                        o.bytes,
+                        o.end_us as f64 * 1e-6
+                    );
+                }
+            }
+        }
+    }
+    assert!(worst_rounds <= 8, "worst {worst_rounds} rounds");
+}
+
+#[test]
+fn sixteen_drones_on_a_line_agree() {
+    // Diameter 15: the flooding needs relays through every drone.
+    let w = random_swarm(16, 64, 9);
+    let loss = std::env::var("NEG_LOSS").map_or(0.2, |l| l.parse().unwrap());
+    let o = run(&w, Topology::Line, LinkModel::lossy(loss), 9, &[]);
+    for (k, p) in o.phases.iter().enumerate() {
+        println!("drone {k}: {p:?} final {}", o.finals[k].is_some());
+    }
+    assert_agreed(&o, "16 drones, line, 20 % loss");
+    println!(
+        "16 drones line 20 % loss: {} rounds, {} messages, {} bytes, {:.2} s",
+        o.rounds,
+        o.messages,
+        o.bytes,
+        o.end_us as f64 * 1e-6
+    );
+}
+
+#[test]
+fn qp_trajectories_of_the_corridor_agree() {
+    let sc = Scenario::reference();
+    let mut planner = QpPlanner::new(Settings::default()).unwrap();
+    let mut w = Vec::new();
+    let mut input = Box::new(QpPlanner::scratch());
+    for k in 0..sc.n_drones() {
+        let plan = plan_for(&sc, k, 7);
+        let mut wp = Waypoints::EMPTY;
+        planner
+            .solve(&plan, &mut input, &mut wp)
+            .expect("QP solves");
+        w.push(wp);
+    }
+    let before: Vec<_> = w
+        .iter()
+        .map(|wp| {
+            let base = onboard::timeline::Intervals::uniform(wp.len() - 1, 0.4).unwrap();
+            Timeline::new(*wp, base).unwrap().check(LIMITS)
+        })
+        .collect();
+    let o = run(&w, Topology::Ring, LinkModel::lossy(0.2), 3, &[]);
+    assert_agreed(&o, "corridor ring 20 %");
+    let tl = o.agreed[0].unwrap();
+    println!(
+        "corridor: violations before {:?}; after {} rounds duration {:.3} s (nominal {:.3} s), {} messages",
+        before
+            .iter()
+            .map(|c| (c.speed_violations, c.accel_violations))
+            .collect::<Vec<_>>(),
+        o.rounds,
+        tl.duration(),
+        0.4 * (tl.waypoints.len() - 1) as f64,
+        o.messages
+    );
+}
+
+#[test]
+fn cut_off_drone_stalls_everyone_safely() {
+    for topo in [Topology::Complete, Topology::Ring, Topology::Line] {
+        let w = random_swarm(4, 40, 5);
+        let o = run(&w, topo, LinkModel::lossy(0.1), 5, &[(3, 0)]);
+        for (k, p) in o.phases.iter().enumerate() {
+            match p {
+                Phase::Failed(Failure::Stalled { missing }) => {
+                    if k != 3 {
+                        assert!(
+                            missing.contains(3),
+                            "{topo:?}: drone {k} missing {missing:?}"
+                        );
+                    }
+                }
+                // On a line the far side fails for the same reason.
+                other => panic!("{topo:?}: drone {k} ended {other:?}"),
+            }
+        }
+        let stall = NegotiationConfig::default().stall_timeout;
+        assert!(
+            o.end_us < stall.micros() + 1_000_000,
+            "took {} µs",
+            o.end_us
+        );
+    }
+}
+
+#[test]
+fn drone_cut_off_at_any_moment_never_splits_the_swarm() {
+    // Cut drone 2 at many moments during and after the negotiation: every
+    // drone ends Agreed (all with the same vector) or Failed, never two
+    // different vectors, and those that agreed checked the limits.
+    let w = random_swarm(4, 30, 11);
+    let mut outcomes = [0usize; 2];
+    for (i, at) in (0..40u64).map(|i| (i, i * 15_000)) {
+        let o = run(
+            &w,
+            Topology::Ring,
+            LinkModel::lossy(0.15),
+            100 + i,
+            &[(2, at)],
+        );
+        assert_never_split(&o, &format!("cut at {at} µs"));
+        for (k, p) in o.phases.iter().enumerate() {
+            match p {
+                Phase::Agreed => {
+                    outcomes[0] += 1;
+                    assert!(o.agreed[k].unwrap().check(LIMITS).ok());
+                }
+                Phase::Failed(_) => outcomes[1] += 1,
+                other => panic!("drone {k} ended {other:?}"),
+            }
+        }
+    }
+    println!(
+        "cut-off sweep: {} drone outcomes agreed, {} failed",
+        outcomes[0], outcomes[1]
+    );
+    assert!(outcomes[1] > 0, "the sweep should include failures");
+}
+
+#[test]
+fn single_drone_agrees_alone() {
+    let w = random_swarm(1, 20, 2);
+    let mut d = Negotiator::new(NegotiationConfig::default());
+    d.start(Instant::ZERO, setup(1, 0, 0.4), &w[0]).unwrap();
+    assert_eq!(d.phase(), Phase::Agreed);
+    assert!(d.timeline().unwrap().check(LIMITS).ok());
+    let _ = Duration::ZERO;
+}

@@ -1,0 +1,401 @@
+//! Whole drones: a ground uplinks each drone's plan as signed frames over a
+//! lossy simulated network, the drones solve their QPs, negotiate over a
+//! ring, report Ready, launch and stream setpoints; plus commands, a bad
+//! plan and a silent drone.
+#![cfg(feature = "std")]
+
+mod common;
+
+use common::{plan_for, LinkModel, SimNet, Topology};
+use onboard::node::{
+    error_code, AutopilotOutput, Destination, Link, Node, NodeConfig, Output, QpPlanner,
+};
+use onboard::qp::synthetic::Scenario;
+use onboard::qp::Settings;
+use onboard::setpoint::Setpoint;
+use onboard::{Duration, Instant};
+use protocol::{
+    Command, CommandAction, DroneMask, DronePlan, DroneState, Encoder, Message, PlanAck,
+    PlanUplink, SigningKey, Timestamp, MAX_FRAME_LEN,
+};
+
+const KEY: [u8; 32] = [0x5A; 32];
+
+/// A drone with its radio.
+struct Drone {
+    node: Box<Node<QpPlanner>>,
+    link: Link,
+    states: Vec<DroneState>,
+    setpoints: Vec<Setpoint>,
+    deadline: u64,
+}
+
+struct World {
+    drones: Vec<Drone>,
+    radio: SimNet<Vec<u8>>,  // between drones
+    uplink: SimNet<Vec<u8>>, // index n is the ground, linked to every drone
+    ground: Encoder,
+    ground_rx: Link,
+    plans: Vec<DronePlan>,
+    acks: Vec<Option<PlanAck>>,
+    states: Vec<Option<DroneState>>,
+    cmd_seq: u16,
+    now: u64,
+}
+
+fn ts(now: u64) -> Timestamp {
+    Timestamp::from_ticks(1_000_000 + now / 10)
+}
+
+impl World {
+    fn new(plans: Vec<DronePlan>, topology: Topology, model: LinkModel, seed: u64) -> World {
+        let n = plans.len();
+        let drones = (0..n)
+            .map(|k| {
+                let mut cfg = NodeConfig::new(k as u8 + 1);
+                cfg.expected_index = Some(k as u8);
+                Drone {
+                    node: Box::new(
+                        Node::new(cfg, QpPlanner::new(Settings::default()).unwrap()).unwrap(),
+                    ),
+                    link: Link::new(k as u8 + 1, Some(SigningKey::new(KEY))),
+                    states: vec![DroneState::Idle],
+                    setpoints: Vec::new(),
+                    deadline: 0,
+                }
+            })
+            .collect();
+        World {
+            drones,
+            radio: SimNet::new(n, topology, model, seed),
+            // The ground's radio link keeps frames in order (a serial telemetry
+            // radio does): with signing, a frame overtaken by a later one of the
+            // same sender is dropped as a replay, see docs/method.md.
+            uplink: SimNet::new(
+                n + 1,
+                Topology::Complete,
+                LinkModel {
+                    jitter_us: 0,
+                    ..model
+                },
+                seed + 1,
+            ),
+            ground: Encoder::with_signing(255, 190, SigningKey::new(KEY), 0),
+            ground_rx: Link::new(255, Some(SigningKey::new(KEY))),
+            acks: vec![None; n],
+            states: vec![None; n],
+            plans,
+            cmd_seq: 0,
+            now: 0,
+        }
+    }
+
+    fn ground_send(&mut self, to: Option<usize>, msg: &Message) {
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        let len = self.ground.encode(msg, ts(self.now), &mut buf).unwrap();
+        let n = self.drones.len();
+        match to {
+            Some(k) => self.uplink.unicast(self.now, n, k, &buf[..len].to_vec()),
+            None => self.uplink.broadcast(self.now, n, &buf[..len].to_vec()),
+        }
+    }
+
+    fn uplink_plans(&mut self) {
+        for k in 0..self.plans.len() {
+            let plan = self.plans[k].clone();
+            let up = PlanUplink::new(&plan, k as u8 + 1).unwrap();
+            for i in up.to_send(self.acks[k].as_ref()) {
+                let m = up.message(i).unwrap();
+                self.ground_send(Some(k), &m);
+            }
+        }
+    }
+
+    fn command(&mut self, action: CommandAction) {
+        self.cmd_seq += 1;
+        let c = Message::Command(Command {
+            plan_id: 0,
+            targets: DroneMask::ALL,
+            seq: self.cmd_seq,
+            action,
+        });
+        for _ in 0..3 {
+            self.ground_send(None, &c);
+        }
+    }
+
+    /// Advances simulated time to `until` µs, driving every drone.
+    fn run_until(&mut self, until: u64, mut ground_tick: impl FnMut(&mut World)) {
+        let n = self.drones.len();
+        let mut next_ground = self.now;
+        while self.now < until {
+            let now = self.now;
+            if now >= next_ground {
+                ground_tick(self);
+                next_ground = now + 300_000;
+            }
+            let mut inboxes: Vec<Vec<Message>> = vec![Vec::new(); n];
+            for (to, _from, bytes) in self.radio.due(now).into_iter().chain(self.uplink.due(now)) {
+                if to == n {
+                    let (acks, states) = (&mut self.acks, &mut self.states);
+                    self.ground_rx.receive(&bytes, |f| match f.message {
+                        Message::PlanAck(a) => acks[usize::from(f.sysid) - 1] = Some(a),
+                        Message::Heartbeat(h) if h.drone_index != 0xFF => {
+                            states[usize::from(h.drone_index)] = Some(h.state)
+                        }
+                        _ => {}
+                    });
+                    continue;
+                }
+                let d = &mut self.drones[to];
+                d.link.receive(&bytes, |f| inboxes[to].push(f.message));
+            }
+            for (k, inbox) in inboxes.into_iter().enumerate() {
+                let d = &mut self.drones[k];
+                if inbox.is_empty() && d.deadline > now {
+                    continue;
+                }
+                let mut radio_out: Vec<(Destination, Vec<u8>)> = Vec::new();
+                let (link, states, setpoints) = (&mut d.link, &mut d.states, &mut d.setpoints);
+                let next = d
+                    .node
+                    .poll(Instant::from_micros(now), inbox.iter(), &mut |o| match o {
+                        Output::Radio { to, message } => {
+                            let mut buf = [0u8; MAX_FRAME_LEN];
+                            let len = link.encode(message, ts(now), &mut buf).unwrap();
+                            radio_out.push((to, buf[..len].to_vec()));
+                        }
+                        Output::StateChanged { to, .. } => states.push(to),
+                        Output::Autopilot(AutopilotOutput::Setpoint { enu, .. }) => {
+                            setpoints.push(enu)
+                        }
+                        Output::Autopilot(_) => {}
+                    });
+                d.deadline = next.map_or(now + 100_000, |t| t.micros().max(now + 1));
+                for (to, bytes) in radio_out {
+                    if matches!(to, Destination::Peers | Destination::Everyone) {
+                        self.radio.broadcast(now, k, &bytes);
+                    }
+                    if matches!(to, Destination::Ground | Destination::Everyone) {
+                        self.uplink.unicast(now, k, n, &bytes);
+                    }
+                }
+            }
+            let mut next = (now + 100_000).min(next_ground).min(until);
+            for d in &self.drones {
+                next = next.min(d.deadline);
+            }
+            for t in [self.radio.next_at(), self.uplink.next_at()]
+                .into_iter()
+                .flatten()
+            {
+                next = next.min(t);
+            }
+            self.now = next.max(now + 1);
+        }
+    }
+}
+
+fn corridor_plans(plan_id: u32) -> Vec<DronePlan> {
+    let sc = Scenario::reference();
+    (0..sc.n_drones())
+        .map(|k| plan_for(&sc, k, plan_id))
+        .collect()
+}
+
+fn uplink_until_acknowledged(w: &mut World) {
+    let done = w.acks.iter().zip(&w.plans).all(|(a, p)| {
+        a.is_some_and(|a| a.plan_id == p.plan_id && a.status == protocol::AckStatus::Complete)
+    });
+    if !done {
+        w.uplink_plans();
+    }
+}
+
+#[test]
+fn swarm_plans_negotiates_launches_and_flies_within_limits() {
+    for (seed, topology) in [
+        (42, Topology::Ring),
+        (43, Topology::Line),
+        (44, Topology::Complete),
+    ] {
+        fly_swarm(seed, topology);
+    }
+}
+
+fn fly_swarm(seed: u64, topology: Topology) {
+    let mut w = World::new(corridor_plans(3), topology, LinkModel::lossy(0.2), seed);
+    w.run_until(15_000_000, |w| {
+        uplink_until_acknowledged(w);
+    });
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(
+            d.node.state(),
+            DroneState::Ready,
+            "drone {k}: {:?}",
+            d.states
+        );
+        assert_eq!(
+            d.states[..5],
+            [
+                DroneState::Idle,
+                DroneState::PlanIncomplete,
+                DroneState::Planning,
+                DroneState::Negotiating,
+                DroneState::Ready,
+            ],
+            "drone {k}"
+        );
+    }
+    assert!(
+        w.states.iter().all(|s| *s == Some(DroneState::Ready)),
+        "ground sees {:?}",
+        w.states
+    );
+    let first = *w.drones[0].node.timeline().unwrap();
+    for d in &w.drones {
+        let tl = d.node.timeline().unwrap();
+        assert_eq!(
+            tl.intervals.codes(),
+            first.intervals.codes(),
+            "identical timelines"
+        );
+        assert!(tl
+            .check(onboard::timeline::Limits {
+                v_max: 4.0,
+                a_max: 0.4
+            })
+            .ok());
+    }
+    let t_launch = w.now;
+    w.command(CommandAction::Launch);
+    let duration = first.duration() + 12.0;
+    w.run_until(t_launch + (duration * 1e6) as u64, |_| {});
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(
+            d.node.state(),
+            DroneState::Holding,
+            "drone {k} after the flight"
+        );
+        let flying: Vec<&Setpoint> = d.setpoints.iter().filter(|s| s.t > 0.0).collect();
+        let rate = flying.len() as f64 / flying.last().unwrap().t;
+        assert!(rate >= 19.0, "setpoint rate {rate} Hz");
+        for s in &d.setpoints {
+            let n = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            assert!(
+                n(s.velocity) <= 4.0 + 1e-9,
+                "drone {k} speed {} at t={}",
+                n(s.velocity),
+                s.t
+            );
+            assert!(
+                n(s.acceleration) <= 0.4 + 1e-9,
+                "drone {k} accel {} at t={}",
+                n(s.acceleration),
+                s.t
+            );
+        }
+    }
+    let s = w.drones[0].node.stats();
+    println!(
+        "flight: QP {} iterations, {} negotiation rounds, {} proposals, {} commits, {} setpoints, radio {} frames",
+        s.solve.unwrap().iterations,
+        s.negotiation.rounds,
+        s.negotiation.proposals_sent,
+        s.negotiation.commits_sent,
+        s.setpoints,
+        w.drones[0].link.stats().frames_out
+    );
+}
+
+#[test]
+fn hold_pauses_the_flight_clock_and_resume_continues() {
+    let mut w = World::new(corridor_plans(4), Topology::Complete, LinkModel::PERFECT, 7);
+    w.run_until(5_000_000, uplink_until_acknowledged);
+    assert!(w.drones.iter().all(|d| d.node.state() == DroneState::Ready));
+    w.command(CommandAction::Launch);
+    w.run_until(w.now + 3_000_000, |_| {});
+    w.command(CommandAction::Hold);
+    w.run_until(w.now + 2_000_000, |_| {});
+    let d = &w.drones[0];
+    assert_eq!(d.node.state(), DroneState::Holding);
+    let held = *d.setpoints.last().unwrap();
+    assert_eq!(held.velocity, [0.0; 3]);
+    let t_held = d.node.flight_time(Instant::from_micros(w.now));
+    assert!(t_held.is_none(), "clock paused while holding");
+    w.command(CommandAction::Resume);
+    w.run_until(w.now + 1_000_000, |_| {});
+    let d = &w.drones[0];
+    assert_eq!(d.node.state(), DroneState::Flying);
+    let t = d.node.flight_time(Instant::from_micros(w.now)).unwrap();
+    assert!(
+        (3.5..4.5).contains(&t),
+        "flight time {t} s after 3 s + 1 s of flight"
+    );
+    w.command(CommandAction::Abort);
+    w.run_until(w.now + 500_000, |_| {});
+    for d in &w.drones {
+        assert_eq!(
+            d.node.state(),
+            DroneState::Error {
+                code: error_code::ABORTED
+            }
+        );
+        assert_eq!(
+            d.setpoints.last().unwrap().velocity,
+            [0.0; 3],
+            "holds after abort"
+        );
+    }
+}
+
+#[test]
+fn plan_for_another_index_is_rejected_and_reported() {
+    let mut plans = corridor_plans(5);
+    plans.truncate(2);
+    plans[1].drone_index = 0; // drone 2 (sysid 2) expects index 1
+    let mut w = World::new(plans, Topology::Complete, LinkModel::PERFECT, 3);
+    w.run_until(2_000_000, uplink_until_acknowledged);
+    let d = &w.drones[1];
+    assert_eq!(
+        d.node.state(),
+        DroneState::Error {
+            code: error_code::PLAN_REJECTED | 4
+        }
+    );
+    assert!(matches!(
+        w.acks[1],
+        Some(PlanAck {
+            status: protocol::AckStatus::Rejected(protocol::PlanError::DroneIndex),
+            ..
+        })
+    ));
+    // Its peer never hears a contribution from it: stalls, and names it.
+    w.run_until(w.now + 5_000_000, |_| {});
+    let code = match w.drones[0].node.state() {
+        DroneState::Error { code } => code,
+        s => panic!("drone 0 is {s:?}"),
+    };
+    assert!(
+        code == error_code::PEER_FAILED | 1 || code == error_code::STALLED | 1,
+        "drone 0 error {code:#06x}"
+    );
+}
+
+#[test]
+fn silent_drone_leaves_everyone_in_error_naming_it() {
+    let mut w = World::new(corridor_plans(6), Topology::Ring, LinkModel::lossy(0.1), 9);
+    w.radio.cut[2] = Some(0);
+    w.run_until(8_000_000, uplink_until_acknowledged);
+    for (k, d) in w.drones.iter().enumerate() {
+        let DroneState::Error { code } = d.node.state() else {
+            panic!("drone {k} is {:?}", d.node.state());
+        };
+        assert_eq!(code & 0xFF00, error_code::STALLED, "drone {k}: {code:#06x}");
+        if k != 2 {
+            assert_eq!(code & 0xFF, 2, "drone {k} names drone 2");
+        }
+        assert!(d.setpoints.is_empty(), "nobody streams a trajectory");
+    }
+    let _ = Duration::ZERO;
+}
