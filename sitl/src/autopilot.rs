@@ -1,0 +1,350 @@
+//! The simulated autopilot: a MAVLink 2 byte stream in (parsed by the
+//! `mavlink` crate's reader, exactly as a real link would be), a point mass
+//! out, flown by a position + velocity tracking controller with
+//! feed-forward acceleration and acceleration saturation.
+//!
+//! Controller, per physics step (`rate_hz`, ≥ 100):
+//! a = a_ff + k_p (p_sp − p) + k_d (v_sp − v), clipped to ‖a‖ ≤ a_sat,
+//! then v += a·h, p += v·h (semi-implicit Euler). Between setpoints the last
+//! one is extrapolated with its own velocity and acceleration (as a
+//! trajectory, not a step); when none has arrived for `setpoint_timeout_s`
+//! the autopilot fails safe: it holds where it is (what PX4 does when the
+//! offboard stream stops) and counts the event.
+//!
+//! Only SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, addressed to
+//! this system, with a type_mask that uses position and velocity (the
+//! acceleration is the feed-forward unless its bits say ignore; FORCE_SET
+//! is refused; yaw bits do not matter to a point mass), is obeyed; anything
+//! else is counted and ignored.
+
+use std::collections::VecDeque;
+use std::io::Read;
+
+use mavlink::dialects::common::{MavFrame, MavMessage};
+use mavlink::{MavlinkReader, MavlinkVersion};
+
+use crate::mav::{self, ned_to_enu};
+
+/// Controller and physics settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutopilotParams {
+    /// Physics and control rate, Hz (≥ 100).
+    pub rate_hz: f64,
+    /// Position gain k_p, 1/s².
+    pub kp: f64,
+    /// Velocity gain k_d, 1/s.
+    pub kd: f64,
+    /// Acceleration saturation a_sat, m/s².
+    pub a_sat: f64,
+    /// Fail-safe hold after this long without a setpoint, s.
+    pub setpoint_timeout_s: f64,
+    /// LOCAL_POSITION_NED report rate, Hz.
+    pub report_hz: f64,
+}
+
+impl Default for AutopilotParams {
+    fn default() -> Self {
+        // ω = 2 rad/s, critically damped.
+        AutopilotParams {
+            rate_hz: 200.0,
+            kp: 4.0,
+            kd: 4.0,
+            a_sat: 3.0,
+            setpoint_timeout_s: 0.5,
+            report_hz: 50.0,
+        }
+    }
+}
+
+/// Bytes waiting for the reader: `read` returns what is there, 0 when empty.
+#[derive(Debug, Default)]
+pub struct ByteQueue(VecDeque<u8>);
+
+impl Read for ByteQueue {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = buf.len().min(self.0.len());
+        for (i, b) in self.0.drain(..n).enumerate() {
+            buf[i] = b;
+        }
+        Ok(n)
+    }
+}
+
+/// What the autopilot counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct AutopilotStats {
+    /// Setpoints obeyed.
+    pub setpoints: u64,
+    /// HEARTBEATs from the onboard computer.
+    pub heartbeats: u64,
+    /// Other messages, or setpoints with another frame, mask or target.
+    pub ignored: u64,
+    /// Fail-safe holds entered.
+    pub failsafes: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Setpoint {
+    t: f64,
+    p: [f64; 3],
+    v: [f64; 3],
+    a: [f64; 3],
+}
+
+/// One simulated vehicle.
+pub struct Autopilot {
+    sysid: u8,
+    params: AutopilotParams,
+    reader: MavlinkReader<ByteQueue>,
+    /// Simulated time, s.
+    pub t: f64,
+    /// Position, ENU m.
+    pub p: [f64; 3],
+    /// Velocity, ENU m/s.
+    pub v: [f64; 3],
+    /// Acceleration of the last step, ENU m/s².
+    pub a: [f64; 3],
+    setpoint: Option<Setpoint>,
+    hold: Option<[f64; 3]>,
+    spawned: bool,
+    seq: u8,
+    next_report: f64,
+    next_heartbeat: f64,
+    /// Counters.
+    pub stats: AutopilotStats,
+}
+
+impl Autopilot {
+    /// A vehicle with MAVLink system id `sysid`, on the ground (not
+    /// simulated) until [`spawn`](Self::spawn).
+    pub fn new(sysid: u8, params: AutopilotParams) -> Autopilot {
+        assert!(
+            params.rate_hz >= 100.0,
+            "the autopilot runs at 100 Hz or faster"
+        );
+        Autopilot {
+            sysid,
+            params,
+            reader: MavlinkReader::new(ByteQueue::default()),
+            t: 0.0,
+            p: [0.0; 3],
+            v: [0.0; 3],
+            a: [0.0; 3],
+            setpoint: None,
+            hold: None,
+            spawned: false,
+            seq: 0,
+            next_report: 0.0,
+            next_heartbeat: 0.0,
+            stats: AutopilotStats::default(),
+        }
+    }
+
+    /// The physics step, s.
+    pub fn step_s(&self) -> f64 {
+        1.0 / self.params.rate_hz
+    }
+
+    /// Places the vehicle in the air at time `t` (a flying start: the
+    /// scenario's start velocity is the formation's speed as it enters the
+    /// planning horizon).
+    pub fn spawn(&mut self, t: f64, p: [f64; 3], v: [f64; 3]) {
+        self.t = t;
+        self.p = p;
+        self.v = v;
+        self.spawned = true;
+        self.next_report = t;
+    }
+
+    /// Whether the vehicle is simulated.
+    pub fn is_flying(&self) -> bool {
+        self.spawned
+    }
+
+    /// Bytes from the onboard computer's link; parsed at once.
+    pub fn receive(&mut self, now: f64, bytes: &[u8]) {
+        self.reader.get_mut().0.extend(bytes);
+        loop {
+            match self.reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+                Ok((_header, msg)) => self.handle(now, msg),
+                Err(e) if is_eof(&e) => break,
+                // A bad candidate: the reader resumes after it.
+                Err(_) => self.stats.ignored += 1,
+            }
+        }
+    }
+
+    fn handle(&mut self, now: f64, msg: MavMessage) {
+        match msg {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
+                // Position and velocity must be used, and the acceleration
+                // must not be a force; yaw is irrelevant to a point mass.
+                let bits = d.type_mask.bits();
+                if d.target_system != self.sysid
+                    || d.coordinate_frame != MavFrame::MAV_FRAME_LOCAL_NED
+                    || bits & 0x023F != 0
+                {
+                    self.stats.ignored += 1;
+                    return;
+                }
+                self.stats.setpoints += 1;
+                self.hold = None;
+                self.setpoint = Some(Setpoint {
+                    t: now,
+                    p: ned_to_enu([d.x, d.y, d.z]),
+                    v: ned_to_enu([d.vx, d.vy, d.vz]),
+                    a: if bits & 0x01C0 == 0 {
+                        ned_to_enu([d.afx, d.afy, d.afz])
+                    } else {
+                        [0.0; 3]
+                    },
+                });
+            }
+            MavMessage::HEARTBEAT(_) => self.stats.heartbeats += 1,
+            _ => self.stats.ignored += 1,
+        }
+    }
+
+    /// Runs physics steps up to `until` (s). Returns the MAVLink bytes the
+    /// autopilot sends back meanwhile (state reports, heartbeats).
+    pub fn advance(&mut self, until: f64, out: &mut Vec<u8>) {
+        let h = self.step_s();
+        if !self.spawned {
+            self.t = until;
+            return;
+        }
+        while self.t + h <= until + 1e-12 {
+            self.physics_step(h);
+            if self.t >= self.next_report {
+                self.next_report += 1.0 / self.params.report_hz;
+                let msg = mav::local_position((self.t * 1e3) as u32, self.p, self.v);
+                mav::encode(out, self.sysid, mav::AUTOPILOT_COMPID, &mut self.seq, &msg);
+            }
+            if self.t >= self.next_heartbeat {
+                self.next_heartbeat = self.t + 1.0;
+                mav::encode(
+                    out,
+                    self.sysid,
+                    mav::AUTOPILOT_COMPID,
+                    &mut self.seq,
+                    &mav::autopilot_heartbeat(),
+                );
+            }
+        }
+    }
+
+    fn physics_step(&mut self, h: f64) {
+        let (p_sp, v_sp, a_ff) = match (self.setpoint, self.hold) {
+            (_, Some(hold)) => (hold, [0.0; 3], [0.0; 3]),
+            (Some(s), None) if self.t - s.t <= self.params.setpoint_timeout_s => {
+                let tau = self.t - s.t;
+                let mut p = [0.0; 3];
+                let mut v = [0.0; 3];
+                for c in 0..3 {
+                    p[c] = s.p[c] + s.v[c] * tau + 0.5 * s.a[c] * tau * tau;
+                    v[c] = s.v[c] + s.a[c] * tau;
+                }
+                (p, v, s.a)
+            }
+            _ => {
+                self.stats.failsafes += 1;
+                self.hold = Some(self.p);
+                (self.p, [0.0; 3], [0.0; 3])
+            }
+        };
+        let mut a = [0.0; 3];
+        for c in 0..3 {
+            a[c] = a_ff[c]
+                + self.params.kp * (p_sp[c] - self.p[c])
+                + self.params.kd * (v_sp[c] - self.v[c]);
+        }
+        let n = crate::trajectory::norm(a);
+        if n > self.params.a_sat {
+            for x in &mut a {
+                *x *= self.params.a_sat / n;
+            }
+        }
+        for ((v, p), a) in self.v.iter_mut().zip(&mut self.p).zip(&a) {
+            *v += a * h;
+            *p += *v * h;
+        }
+        self.a = a;
+        self.t += h;
+    }
+}
+
+fn is_eof(e: &mavlink::error::MessageReadError) -> bool {
+    matches!(e, mavlink::error::MessageReadError::Io(io) if io.kind() == std::io::ErrorKind::UnexpectedEof)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frames(msgs: &[MavMessage]) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut seq = 0;
+        for m in msgs {
+            mav::encode(&mut out, 3, mav::ONBOARD_COMPID, &mut seq, m);
+        }
+        out
+    }
+
+    #[test]
+    fn parses_bytes_in_any_chunking_and_ignores_garbage() {
+        let sp = mav::setpoint(0, 3, [1.0, 2.0, 3.0], [0.0, 3.5, 0.0], [0.0; 3]);
+        let mut bytes = vec![0xFD, 0x07, 0x00, 0x55];
+        bytes.extend(frames(&[mav::onboard_heartbeat(), sp.clone(), sp]));
+        for chunk in [1, 3, 7, 64] {
+            let mut ap = Autopilot::new(3, AutopilotParams::default());
+            for c in bytes.chunks(chunk) {
+                ap.receive(0.0, c);
+            }
+            assert_eq!(ap.stats.setpoints, 2, "chunk {chunk}");
+            assert_eq!(ap.stats.heartbeats, 1, "chunk {chunk}");
+        }
+    }
+
+    #[test]
+    fn other_target_or_frame_is_ignored() {
+        let mut ap = Autopilot::new(3, AutopilotParams::default());
+        let other = mav::setpoint(0, 4, [0.0; 3], [0.0; 3], [0.0; 3]);
+        let mut body = mav::setpoint(0, 3, [0.0; 3], [0.0; 3], [0.0; 3]);
+        if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) = &mut body {
+            d.coordinate_frame = MavFrame::MAV_FRAME_BODY_FRD;
+        }
+        ap.receive(0.0, &frames(&[other, body]));
+        assert_eq!((ap.stats.setpoints, ap.stats.ignored), (0, 2));
+    }
+
+    #[test]
+    fn tracks_a_constant_velocity_setpoint_stream() {
+        let mut ap = Autopilot::new(1, AutopilotParams::default());
+        ap.spawn(0.0, [0.5, 0.0, 2.0], [0.0, 3.0, 0.0]);
+        let mut out = Vec::new();
+        for i in 0..200 {
+            let t = i as f64 * 0.05;
+            let sp = mav::setpoint(0, 1, [0.0, 3.0 * t, 2.0], [0.0, 3.0, 0.0], [0.0; 3]);
+            let mut b = Vec::new();
+            mav::encode(&mut b, 1, mav::ONBOARD_COMPID, &mut 0, &sp);
+            ap.receive(t, &b);
+            ap.advance(t + 0.05, &mut out);
+        }
+        let err = ((ap.p[0]).powi(2) + (ap.p[1] - 3.0 * 10.0).powi(2)).sqrt();
+        assert!(err < 0.2, "tracking error {err}");
+        assert!(!out.is_empty());
+        assert_eq!(ap.stats.failsafes, 0);
+    }
+
+    #[test]
+    fn holds_when_the_stream_stops() {
+        let mut ap = Autopilot::new(1, AutopilotParams::default());
+        ap.spawn(0.0, [0.0; 3], [0.0, 1.0, 0.0]);
+        let sp = frames(&[mav::setpoint(0, 1, [0.0; 3], [0.0, 1.0, 0.0], [0.0; 3])]);
+        ap.receive(0.0, &sp);
+        let mut out = Vec::new();
+        ap.advance(5.0, &mut out);
+        assert_eq!(ap.stats.failsafes, 1);
+        assert!(crate::trajectory::norm(ap.v) < 0.05);
+    }
+}

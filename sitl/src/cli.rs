@@ -1,0 +1,424 @@
+//! The command line (`sitl run`, `sitl bench`), callable in-process so that
+//! tests run exactly what a user runs.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::net::{NetworkConfig, Topology};
+use crate::runner::{self, Outcome, RunOptions};
+use crate::{flight, metrics, plans, report};
+
+#[derive(Parser)]
+#[command(
+    name = "sitl",
+    version,
+    about = "Software in the loop: plan, uplink, negotiate and fly the whole swarm on one machine"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Args, Clone, Default)]
+struct NetArgs {
+    /// Seed of the simulated network (default 1, or [network] seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Per-link loss probability, [0, 1).
+    #[arg(long)]
+    loss: Option<f64>,
+    /// Mean one-way delay, ms.
+    #[arg(long)]
+    delay_ms: Option<f64>,
+    /// Uniform jitter ± ms.
+    #[arg(long)]
+    jitter_ms: Option<f64>,
+    /// Duplication probability.
+    #[arg(long)]
+    duplicate: Option<f64>,
+    /// Reordering probability.
+    #[arg(long)]
+    reorder: Option<f64>,
+    /// complete | ring | line | edges:0-1,1-2,...
+    #[arg(long)]
+    topology: Option<String>,
+    /// Drones whose every link is dead (comma-separated indices).
+    #[arg(long, value_delimiter = ',')]
+    cut_off: Option<Vec<usize>>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Plan, uplink, negotiate, fly; write flight.json and report.html.
+    Run {
+        /// Scenario file (TOML; an optional [network] section).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        #[command(flatten)]
+        net: NetArgs,
+        /// Run every onboard instance as its own OS process over UDP on 127.0.0.1.
+        #[arg(long)]
+        processes: bool,
+        /// Also stream every drone's MAVLink to udpout:HOST:PORT (drone k on PORT + k), in real time.
+        #[arg(long, value_name = "udpout:HOST:PORT")]
+        mavlink: Option<String>,
+        /// Setpoint rate, Hz.
+        #[arg(long, default_value_t = 20.0)]
+        setpoint_hz: f64,
+        /// Print only the summary.
+        #[arg(long)]
+        quiet: bool,
+        /// Onboard implementation in thread mode: `local` (sitl's stand-in, default until
+        /// the onboard node's negotiation is final) or `onboard` (`onboard::OnboardNode`).
+        #[arg(long, default_value = "local")]
+        node: String,
+    },
+    /// (internal) One drone as a process, driven by `sitl run --processes`.
+    #[command(hide = true)]
+    Node {
+        /// The harness's UDP address.
+        #[arg(long)]
+        harness: String,
+        /// MAVLink system id (drone k → k + 1).
+        #[arg(long)]
+        sysid: u8,
+        /// Setpoint rate, Hz.
+        #[arg(long)]
+        setpoint_hz: f64,
+        /// Negotiation timeout, s.
+        #[arg(long)]
+        negotiation_timeout_s: f64,
+        /// Signing timestamp of shared-clock 0.
+        #[arg(long)]
+        clock_base: u64,
+        /// Radio key, 64 hex digits.
+        #[arg(long)]
+        key_hex: String,
+        /// `local` or `onboard`.
+        #[arg(long)]
+        node: String,
+    },
+    /// Time every phase in one run; print one JSON line.
+    Bench {
+        /// Scenario file.
+        scenario: PathBuf,
+        #[command(flatten)]
+        net: NetArgs,
+    },
+}
+
+fn network(file: &plans::ScenarioFile, a: &NetArgs) -> Result<NetworkConfig, String> {
+    let mut c = NetworkConfig::default();
+    if let Some(t) = &file.network {
+        c = c.apply_table(t)?;
+    }
+    if let Some(v) = a.seed {
+        c.seed = v;
+    }
+    if let Some(v) = a.loss {
+        c.loss = v;
+    }
+    if let Some(v) = a.delay_ms {
+        c.delay_ms = v;
+    }
+    if let Some(v) = a.jitter_ms {
+        c.jitter_ms = v;
+    }
+    if let Some(v) = a.duplicate {
+        c.duplicate = v;
+    }
+    if let Some(v) = a.reorder {
+        c.reorder = v;
+    }
+    if let Some(t) = &a.topology {
+        c.topology = Topology::parse(t)?;
+    }
+    if let Some(v) = &a.cut_off {
+        c.cut_off = v.clone();
+    }
+    c.validate(file.scenario.drones.slots.len())?;
+    Ok(c)
+}
+
+fn parse_mavlink(s: &str) -> Result<(String, u16), String> {
+    let rest = s
+        .strip_prefix("udpout:")
+        .ok_or_else(|| format!("--mavlink {s}: expected udpout:HOST:PORT"))?;
+    let (host, port) = rest
+        .rsplit_once(':')
+        .ok_or_else(|| format!("--mavlink {s}: expected udpout:HOST:PORT"))?;
+    let port = port
+        .parse()
+        .map_err(|_| format!("--mavlink {s}: bad port"))?;
+    Ok((host.to_string(), port))
+}
+
+/// Runs the command line `args` (the first item is the program name) and
+/// returns the process exit code.
+pub fn main_with<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    let result = match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            net,
+            processes,
+            mavlink,
+            setpoint_hz,
+            quiet,
+            node,
+        } => run(
+            &scenario,
+            &out,
+            &net,
+            processes,
+            mavlink.as_deref(),
+            setpoint_hz,
+            quiet,
+            &node,
+        ),
+        Command::Bench { scenario, net } => bench(&scenario, &net),
+        Command::Node {
+            harness,
+            sysid,
+            setpoint_hz,
+            negotiation_timeout_s,
+            clock_base,
+            key_hex,
+            node,
+        } => node_process(
+            &harness,
+            sysid,
+            setpoint_hz,
+            negotiation_timeout_s,
+            clock_base,
+            &key_hex,
+            &node,
+        ),
+    };
+    match result {
+        Ok(code) => code,
+        Err((code, e)) => {
+            eprintln!("error: {e}");
+            code
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)] // one per command-line option
+fn run(
+    path: &Path,
+    out: &Path,
+    net: &NetArgs,
+    processes: bool,
+    mavlink: Option<&str>,
+    setpoint_hz: f64,
+    quiet: bool,
+    node: &str,
+) -> Result<i32, (i32, String)> {
+    let backend = backend(node)?;
+    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
+    let network = network(&file, net).map_err(|e| (2, e))?;
+    let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
+    if !(setpoint_hz > 2.0 && setpoint_hz <= 200.0) {
+        return Err((2, format!("--setpoint-hz {setpoint_hz}: must be in (2, 200] (PX4 and ArduPilot need more than 2 Hz)")));
+    }
+    let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
+    let opts = RunOptions {
+        network,
+        mavlink_out,
+        setpoint_hz,
+        verbose: !quiet,
+        backend,
+        processes,
+        ..RunOptions::default()
+    };
+    let result = runner::run(ground, &opts).map_err(|e| (5, e))?;
+    let m = (result.outcome == Outcome::Flown).then(|| metrics::compute(&result));
+    let f = flight::build(
+        &result,
+        if processes { "processes" } else { "threads" },
+        m.clone(),
+    );
+    let json = serde_json::to_string(&f).map_err(|e| (5, e.to_string()))?;
+    let html = report::render(&f);
+    let written =
+        ground::pipeline::write_outputs(out, &[("flight.json", json), ("report.html", html)])
+            .map_err(|e| (5, e.to_string()))?;
+    if let Some(m) = &m {
+        println!("{}", summary(&f, m));
+    }
+    for w in written {
+        println!("wrote {}", w.display());
+    }
+    if result.outcome != Outcome::Flown {
+        eprintln!("error: {}", result.outcome.message());
+    }
+    Ok(result.outcome.exit_code())
+}
+
+fn backend(node: &str) -> Result<runner::Backend, (i32, String)> {
+    match node {
+        "onboard" => Ok(runner::Backend::Onboard),
+        "local" => Ok(runner::Backend::Local),
+        other => Err((2, format!("--node {other}: expected onboard or local"))),
+    }
+}
+
+fn node_process(
+    harness: &str,
+    sysid: u8,
+    setpoint_hz: f64,
+    negotiation_timeout_s: f64,
+    clock_base: u64,
+    key_hex: &str,
+    node: &str,
+) -> Result<i32, (i32, String)> {
+    let key = crate::process::parse_key(key_hex).map_err(|e| (2, e))?;
+    let cfg = crate::node::NodeConfig {
+        sysid,
+        setpoint_hz,
+        heartbeat_s: 0.25,
+        resend_s: 0.1,
+        ack_s: 0.2,
+        negotiation_timeout_s,
+        launch_grid_s: 1.0,
+        key,
+        clock_base_ticks: clock_base,
+    };
+    crate::process::child_main(harness, cfg, backend(node)?)
+        .map_err(|e| (5, format!("drone {}: {e}", sysid.wrapping_sub(1))))?;
+    Ok(0)
+}
+
+fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {
+    let mut s = String::new();
+    s.push_str(&format!("{:<34} {:>12} {:>12}\n", "metric", "ours", "seed"));
+    let row = |s: &mut String, name: &str, ours: String, seed: &str| {
+        s.push_str(&format!("{name:<34} {ours:>12} {seed:>12}\n"))
+    };
+    row(
+        &mut s,
+        "formation error (m²)",
+        format!("{:.3}", m.formation_error_m2),
+        "70.943",
+    );
+    row(
+        &mut s,
+        "  vector field / DMPC (m²)",
+        String::new(),
+        "96.756 / 79.402",
+    );
+    row(
+        &mut s,
+        "arrival time (s)",
+        format!("{:.3}", m.arrival_time_s),
+        "12.0",
+    );
+    row(
+        &mut s,
+        "min clearance, inflated (m)",
+        format!("{:.3}", m.min_obstacle_clearance_m),
+        "",
+    );
+    row(
+        &mut s,
+        "min clearance, raw body (m)",
+        format!("{:.3}", m.min_raw_obstacle_clearance_m),
+        "",
+    );
+    row(
+        &mut s,
+        "min inter-drone distance (m)",
+        format!("{:.3}", m.min_inter_drone_m),
+        "",
+    );
+    row(&mut s, "collisions", m.collisions.to_string(), "");
+    row(
+        &mut s,
+        "max speed flown / agreed (m/s)",
+        format!("{:.3} / {:.3}", m.max_speed, m.agreed_max_speed),
+        &format!("≤ {}", m.v_max),
+    );
+    row(
+        &mut s,
+        "max accel flown / agreed (m/s²)",
+        format!("{:.3} / {:.3}", m.max_accel, m.agreed_max_accel),
+        &format!("≤ {}", m.a_max),
+    );
+    row(
+        &mut s,
+        "tracking error max / rms (m)",
+        format!(
+            "{:.3} / {:.3}",
+            m.tracking_error_max_m, m.tracking_error_rms_m
+        ),
+        "",
+    );
+    let qp: Vec<String> = f.timing.qp_ms.iter().map(|x| format!("{x:.2}")).collect();
+    row(&mut s, "QP per drone (ms)", qp.join(" "), "~10");
+    row(
+        &mut s,
+        "negotiation rounds / msgs / bytes",
+        format!(
+            "{} / {} / {}",
+            f.negotiation.rounds, f.negotiation.messages, f.negotiation.bytes
+        ),
+        "20 rounds",
+    );
+    row(
+        &mut s,
+        "MILP / GA (s)",
+        format!("{:.3} / {:.4}", f.timing.milp_s, f.timing.ga_s),
+        "5.2 / 1.5",
+    );
+    s
+}
+
+fn bench(path: &Path, net: &NetArgs) -> Result<i32, (i32, String)> {
+    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
+    let network = network(&file, net).map_err(|e| (2, e))?;
+    let t0 = std::time::Instant::now();
+    let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
+    let (qp, clarabel) = runner::bench_qp(&ground.drone_plans).map_err(|e| (5, e))?;
+    let planned_s = t0.elapsed().as_secs_f64();
+    let (milp_s, ga_s) = (ground.milp_s, ground.ga_s);
+    let opts = RunOptions {
+        network,
+        verbose: false,
+        ..RunOptions::default()
+    };
+    let result = runner::run(ground, &opts).map_err(|e| (5, e))?;
+    let neg = flight::negotiation(&result);
+    let wall_to_first_setpoint = result
+        .phases
+        .iter()
+        .find(|p| p.name == "negotiation")
+        .map_or(f64::NAN, |p| p.wall_s);
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "{{\"milp_s\":{milp_s:.4},\"ga_s\":{ga_s:.6},\"qp_ms_median\":{:.4},\"qp_clarabel_ms_median\":{:.4},\"negotiation_ms\":{:.1},\"negotiation_rounds\":{},\"total_s\":{:.4},\"planning_s\":{planned_s:.4}}}",
+        median(qp),
+        median(clarabel),
+        neg.duration_ms,
+        neg.rounds,
+        milp_s + ga_s + wall_to_first_setpoint,
+    );
+    Ok(0)
+}

@@ -1,0 +1,26 @@
+//! Software in the loop: fly the whole swarm on one machine.
+//!
+//! `sitl run` plans on the ground ([`plans`]), uplinks every drone's plan in
+//! `protocol` frames over a seeded simulated network ([`net`]), runs one
+//! onboard instance per drone on its own thread ([`node`]), feeds each
+//! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
+//! records what every drone flew, measures it ([`metrics`]) and writes
+//! `flight.json` ([`flight`]) and `report.html` ([`report`]).
+//! [`runner`] ties it together.
+
+// `u64::is_multiple_of` is newer than the workspace's rust-version (1.81).
+#![allow(clippy::manual_is_multiple_of)]
+
+pub mod autopilot;
+pub mod cli;
+pub mod flight;
+pub mod mav;
+pub mod metrics;
+pub mod net;
+pub mod node;
+pub mod onboard_node;
+pub mod plans;
+pub mod process;
+pub mod report;
+pub mod runner;
+pub mod trajectory;

@@ -1,0 +1,241 @@
+//! The real onboard node (`onboard::OnboardNode`, the code a drone flies)
+//! behind the same poll interface as [`crate::node::Node`], so the harness
+//! can run either. Bytes ↔ messages through `onboard::node::Link` (the
+//! protocol's signed encoder and decoder); the node's autopilot numbers are
+//! framed as MAVLink 2 with the `mavlink` crate (the host build's encoder is
+//! in `onboard::host`, which talks to sockets; here the bytes go to the
+//! simulated autopilot).
+
+use std::time::Instant as WallClock;
+
+use onboard::node::{AutopilotOutput, Destination, Link, QpPlanner};
+use onboard::qp::Settings;
+use onboard::{Duration, Instant, NodeConfig as OnboardConfig, OnboardNode, Output as NodeOutput};
+use protocol::{DroneState, Message, Timestamp, MAX_FRAME_LEN};
+
+use mavlink::dialects::common::{
+    MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
+
+use crate::mav;
+use crate::node::{Input, NegotiationReport, NodeConfig, NodeReport, NodeState, Output, QpReport};
+use crate::trajectory::Trajectory;
+
+/// Where a radio frame goes.
+pub use onboard::node::Destination as RadioDestination;
+
+/// One drone running `onboard::OnboardNode`.
+pub struct OnboardAdapter {
+    cfg: NodeConfig,
+    node: OnboardNode,
+    link: Link,
+    mav_seq: u8,
+    report: NodeReport,
+    last_state: DroneState,
+    planning_ms: f64,
+    neg_bytes: u64,
+    neg_frames: u64,
+    lands: u64,
+}
+
+fn error_text(code: u16) -> String {
+    use onboard::node::error_code as e;
+    let (what, low) = (code & 0xFF00, code & 0x00FF);
+    let s = match what {
+        e::STALLED => format!("negotiation stalled: nothing from drone {low}"),
+        e::COMMIT_MISSING => format!("commit of drone {low} missing"),
+        e::DISAGREEMENT => format!("drone {low} committed another vector"),
+        e::PEER_FAILED => format!("drone {low} reported an error while negotiating"),
+        e::ROUNDS_EXCEEDED => "no agreement within max_rounds".into(),
+        e::QP_FAILED => format!("QP failed (detail {low})"),
+        e::PLAN_REJECTED => format!("plan rejected (kind {low})"),
+        e::ABORTED => "aborted by the ground".into(),
+        e::TIMELINE => "waypoints and t_s do not form a timeline".into(),
+        _ => "unknown".into(),
+    };
+    format!("onboard error 0x{code:04x}: {s}; holding at the start")
+}
+
+impl OnboardAdapter {
+    /// A drone in `Idle`.
+    pub fn new(cfg: NodeConfig) -> Result<OnboardAdapter, String> {
+        let mut oc = OnboardConfig::new(cfg.sysid);
+        oc.expected_index = Some(cfg.sysid - 1);
+        oc.setpoint_rate_hz = cfg.setpoint_hz.round() as u16;
+        oc.heartbeat_period = Duration::from_micros((cfg.heartbeat_s * 1e6) as u64);
+        let solver = QpPlanner::new(Settings::default()).map_err(|e| format!("{e:?}"))?;
+        let node = OnboardNode::new(oc, solver).map_err(|e| e.to_string())?;
+        let link = Link::new(cfg.sysid, Some(cfg.key.clone()));
+        Ok(OnboardAdapter {
+            cfg,
+            node,
+            link,
+            mav_seq: 0,
+            report: NodeReport {
+                state: NodeState::WaitingPlan,
+                qp: None,
+                negotiation: NegotiationReport::default(),
+                trajectory: None,
+                qp_waypoints: Vec::new(),
+                launch_at: None,
+                plan_at: None,
+            },
+            last_state: DroneState::Idle,
+            planning_ms: 0.0,
+            neg_bytes: 0,
+            neg_frames: 0,
+            lands: 0,
+        })
+    }
+
+    /// The latest report.
+    pub fn report(&self) -> &NodeReport {
+        &self.report
+    }
+
+    fn stamp(&self, now: f64) -> Timestamp {
+        Timestamp::from_ticks(self.cfg.clock_base_ticks + (now.max(0.0) * 1e5) as u64)
+    }
+
+    /// One poll of the node at shared-clock time `now`.
+    pub fn poll(&mut self, now: f64, inbox: Vec<Input>, out: &mut Vec<Output>) {
+        let ts = self.stamp(now);
+        self.link.set_time(ts);
+        let mut msgs: Vec<Message> = Vec::new();
+        for i in inbox {
+            if let Input::Radio(bytes) = i {
+                self.link.receive(&bytes, |f| msgs.push(f.message));
+            }
+        }
+        let before = self.node.state();
+        let t0 = WallClock::now();
+        let link = &mut self.link;
+        let seq = &mut self.mav_seq;
+        let sysid = self.cfg.sysid;
+        let (mut neg_bytes, mut neg_frames, mut lands) = (0u64, 0u64, 0u64);
+        let mut outbox = |o: NodeOutput<'_>| match o {
+            NodeOutput::Radio { to, message } => {
+                let mut frame = [0u8; MAX_FRAME_LEN];
+                if let Ok(n) = link.encode(message, ts, &mut frame) {
+                    if to == Destination::Peers {
+                        neg_bytes += n as u64;
+                        neg_frames += 1;
+                    }
+                    out.push(Output::Radio(frame[..n].to_vec()));
+                }
+            }
+            NodeOutput::Autopilot(AutopilotOutput::Setpoint { ned, .. }) => {
+                let msg =
+                    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+                        time_boot_ms: (now * 1e3) as u32,
+                        x: ned.position[0],
+                        y: ned.position[1],
+                        z: ned.position[2],
+                        vx: ned.velocity[0],
+                        vy: ned.velocity[1],
+                        vz: ned.velocity[2],
+                        afx: ned.acceleration[0],
+                        afy: ned.acceleration[1],
+                        afz: ned.acceleration[2],
+                        yaw: ned.yaw,
+                        yaw_rate: ned.yaw_rate,
+                        type_mask: PositionTargetTypemask::from_bits_truncate(ned.type_mask),
+                        target_system: sysid,
+                        target_component: mav::AUTOPILOT_COMPID,
+                        coordinate_frame: if ned.coordinate_frame == 1 {
+                            MavFrame::MAV_FRAME_LOCAL_NED
+                        } else {
+                            MavFrame::MAV_FRAME_BODY_FRD
+                        },
+                    });
+                let mut b = Vec::new();
+                mav::encode(&mut b, sysid, mav::ONBOARD_COMPID, seq, &msg);
+                out.push(Output::Autopilot(b));
+            }
+            NodeOutput::Autopilot(AutopilotOutput::Heartbeat(_)) => {
+                let mut b = Vec::new();
+                mav::encode(
+                    &mut b,
+                    sysid,
+                    mav::ONBOARD_COMPID,
+                    seq,
+                    &mav::onboard_heartbeat(),
+                );
+                out.push(Output::Autopilot(b));
+            }
+            NodeOutput::Autopilot(AutopilotOutput::Land) => lands += 1,
+            NodeOutput::StateChanged { .. } => {}
+        };
+        self.node.poll(
+            Instant::from_micros((now * 1e6).round() as u64),
+            msgs.iter(),
+            &mut outbox,
+        );
+        let elapsed_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.neg_bytes += neg_bytes;
+        self.neg_frames += neg_frames;
+        self.lands += lands;
+        if self.report.qp.is_none()
+            && (before == DroneState::Planning || self.node.stats().solve.is_some())
+        {
+            // The polls up to and including the one that finished the QP.
+            self.planning_ms += elapsed_ms;
+        }
+        self.update_report(now, before);
+    }
+
+    fn update_report(&mut self, now: f64, before: DroneState) {
+        let state = self.node.state();
+        let stats = self.node.stats();
+        if matches!(before, DroneState::Idle | DroneState::PlanIncomplete)
+            && !matches!(state, DroneState::Idle | DroneState::PlanIncomplete)
+        {
+            self.report.plan_at = Some(now);
+        }
+        if let (Some(s), None) = (stats.solve, &self.report.qp) {
+            self.report.qp = Some(QpReport {
+                ms: self.planning_ms,
+                status: "solved".into(),
+                iterations: s.iterations,
+                objective: s.objective,
+            });
+        }
+        let n = &mut self.report.negotiation;
+        n.rounds = stats.negotiation.rounds;
+        n.messages = self.neg_frames;
+        n.bytes = self.neg_bytes;
+        if state == DroneState::Ready && n.committed_at.is_none() {
+            n.committed_at = Some(now);
+            n.all_committed = true;
+        }
+        let agreed = matches!(
+            state,
+            DroneState::Ready | DroneState::Flying | DroneState::Holding
+        );
+        if agreed && self.report.trajectory.is_none() {
+            if let Some(tl) = self.node.timeline() {
+                let codes = tl.intervals.codes();
+                n.intervals = codes.iter().map(|&c| f32::from_bits(c)).collect();
+                n.vector_crc = tl.intervals.digest();
+                let p = tl.waypoints.points().to_vec();
+                self.report.qp_waypoints = p.clone();
+                let dt = n.intervals.iter().map(|&x| f64::from(x)).collect();
+                self.report.trajectory = Some(Trajectory::new(p, dt));
+            }
+        }
+        if state == DroneState::Flying && self.report.launch_at.is_none() {
+            self.report.launch_at = Some(now);
+        }
+        self.report.state = match state {
+            DroneState::Idle | DroneState::PlanIncomplete => NodeState::WaitingPlan,
+            DroneState::Planning | DroneState::Negotiating => NodeState::Negotiating,
+            DroneState::Ready => NodeState::Ready,
+            DroneState::Flying => NodeState::Flying,
+            // The end of the trajectory: holding its last point.
+            DroneState::Holding if self.report.launch_at.is_some() => NodeState::Flying,
+            DroneState::Holding => NodeState::Holding("holding (ordered by the ground)".into()),
+            DroneState::Error { code } => NodeState::Holding(error_text(code)),
+        };
+        self.last_state = state;
+    }
+}

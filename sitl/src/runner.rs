@@ -1,0 +1,921 @@
+//! The SITL run in thread mode: a lockstep loop on a shared simulated clock.
+//!
+//! Every tick (`tick_s`, 5 ms by default, also the autopilots' physics
+//! step) the harness delivers what the network has due, hands each drone's
+//! thread its inbox and the time, collects what every drone sends, steps
+//! the ground station and the autopilots, and records the flown states.
+//! Each onboard instance lives on its own thread with its own endpoint
+//! (node number k + 1 on the network), and only talks through its inbox
+//! and outbox, so the run is deterministic for a given seed however the
+//! threads are scheduled.
+
+use std::net::UdpSocket;
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+use protocol::uplink::PlanUplink;
+use protocol::{
+    AckStatus, Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, PlanAck,
+    SigningKey, Timestamp, MAX_FRAME_LEN,
+};
+
+use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
+use crate::net::{drone_node, Network, NetworkConfig, GROUND};
+use crate::node::{Input, Node, NodeConfig, NodeReport, NodeState, Output};
+use crate::plans::GroundPlan;
+
+/// Ground station's MAVLink system id.
+pub const GROUND_SYSID: u8 = 255;
+/// Signing timestamp of shared-clock 0 in thread mode (2026-01-01, fixed so runs repeat).
+pub const CLOCK_BASE_TICKS: u64 = 34_712_640_000_000;
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The network.
+    pub network: NetworkConfig,
+    /// Lockstep tick and autopilot physics step, s.
+    pub tick_s: f64,
+    /// Autopilot settings (its `rate_hz` must be 1 / `tick_s`).
+    pub autopilot: AutopilotParams,
+    /// Setpoint rate, Hz.
+    pub setpoint_hz: f64,
+    /// Recording rate of the flown states, Hz.
+    pub record_hz: f64,
+    /// The ground names drones that have not confirmed their plan by then, s.
+    pub uplink_timeout_s: f64,
+    /// Drones give up negotiating this long after their QP, s.
+    pub negotiation_timeout_s: f64,
+    /// Mirror every drone's MAVLink stream to UDP `host:port + k` (and pace the run in real time).
+    pub mavlink_out: Option<(String, u16)>,
+    /// Print progress.
+    pub verbose: bool,
+    /// Which onboard implementation each drone runs.
+    pub backend: Backend,
+    /// Run every drone as its own OS process (`sitl node`), talking UDP on 127.0.0.1.
+    pub processes: bool,
+}
+
+/// The onboard implementation of the drone threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Backend {
+    /// `onboard::OnboardNode`, the code a drone flies.
+    Onboard,
+    /// sitl's own stand-in ([`crate::node`]); the default until the onboard
+    /// node's negotiation gives sane intervals (see the module docs of
+    /// [`crate::onboard_node`]).
+    Local,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        RunOptions {
+            network: NetworkConfig::default(),
+            tick_s: 0.005,
+            autopilot: AutopilotParams::default(),
+            setpoint_hz: 20.0,
+            record_hz: 50.0,
+            uplink_timeout_s: 10.0,
+            negotiation_timeout_s: 15.0,
+            mavlink_out: None,
+            verbose: true,
+            backend: Backend::Local,
+            processes: false,
+        }
+    }
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Every drone flew the agreed trajectory.
+    Flown,
+    /// These drones never confirmed their plan: nobody flew (an abort was sent).
+    UplinkFailed(Vec<usize>),
+    /// Negotiation did not complete: nobody flew; per drone what it reported.
+    NegotiationFailed(Vec<(usize, String)>),
+    /// The launch was sent but these drones did not start (or never
+    /// produced an agreed trajectory) within 5 s: hold sent to everyone.
+    LaunchFailed(Vec<usize>),
+}
+
+impl Outcome {
+    /// Process exit code of `sitl run`.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Outcome::Flown => 0,
+            Outcome::UplinkFailed(_) => 6,
+            Outcome::NegotiationFailed(_) => 7,
+            Outcome::LaunchFailed(_) => 8,
+        }
+    }
+
+    /// One line for the terminal.
+    pub fn message(&self) -> String {
+        match self {
+            Outcome::Flown => "every drone flew the agreed trajectory".into(),
+            Outcome::UplinkFailed(d) => format!(
+                "drone(s) {d:?} never confirmed the plan: launch cancelled, abort sent, every drone holds at its start (safe outcome)"
+            ),
+            Outcome::LaunchFailed(d) => format!(
+                "drone(s) {d:?} did not start within 5 s of the launch command: hold sent to every drone (safe outcome)"
+            ),
+            Outcome::NegotiationFailed(d) => {
+                let mut s = String::from("time reallocation did not complete: launch cancelled, every drone holds at its start (safe outcome)");
+                for (k, why) in d {
+                    s.push_str(&format!("\n  drone {k}: {why}"));
+                }
+                s
+            }
+        }
+    }
+}
+
+/// What one drone did.
+#[derive(Debug, Clone)]
+pub struct DroneRun {
+    /// The onboard instance's final report.
+    pub report: NodeReport,
+    /// Shared-clock times of the flown samples, s.
+    pub flown_t: Vec<f64>,
+    /// Flown positions, ENU m.
+    pub flown_p: Vec<[f64; 3]>,
+    /// Flown velocities, m/s.
+    pub flown_v: Vec<[f64; 3]>,
+    /// Flown accelerations (commanded, after saturation), m/s².
+    pub flown_a: Vec<[f64; 3]>,
+    /// The autopilot's counters.
+    pub autopilot: AutopilotStats,
+    /// The drone's start, ENU m.
+    pub start: [f64; 3],
+}
+
+/// A phase and when it ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Phase {
+    /// Name.
+    pub name: String,
+    /// Shared-clock time at its end, s.
+    pub sim_s: f64,
+    /// Wall-clock time since the start of the run, s.
+    pub wall_s: f64,
+}
+
+/// Uplink figures.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UplinkStats {
+    /// Frames sent by the ground (first copies and resends).
+    pub frames: u64,
+    /// Of which resends.
+    pub resent: u64,
+    /// Bytes sent.
+    pub bytes: u64,
+    /// When the last drone confirmed, s.
+    pub complete_s: Option<f64>,
+}
+
+/// Everything a run produced.
+pub struct RunResult {
+    /// The ground's plan.
+    pub ground: GroundPlan,
+    /// Per drone.
+    pub drones: Vec<DroneRun>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The phases, in order.
+    pub phases: Vec<Phase>,
+    /// Uplink figures.
+    pub uplink: UplinkStats,
+    /// Network counters.
+    pub net: crate::net::NetStats,
+    /// The network configuration used.
+    pub ground_network: NetworkConfig,
+    /// Launch time on the shared clock, s (if launched).
+    pub launch_s: Option<f64>,
+    /// Wall time of the whole run, s.
+    pub wall_s: f64,
+}
+
+/// Harness → drone, once per tick (over a channel, or as JSON in a UDP
+/// datagram to a drone process).
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub enum ToDrone {
+    /// Poll at this shared-clock time with these inputs.
+    Tick(f64, Vec<Input>),
+    /// Send the final report and stop.
+    Finish,
+}
+
+/// Drone → harness, the answer to every [`ToDrone`].
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+pub struct FromDrone {
+    /// What the drone sent.
+    pub outputs: Vec<Output>,
+    /// Its report, when it changed (always on `Finish`).
+    pub report: Option<NodeReport>,
+}
+
+fn key_of(r: &NodeReport) -> ReportKey {
+    (
+        format!("{:?}", r.state),
+        r.negotiation.rounds,
+        r.launch_at.map(f64::to_bits),
+        r.negotiation.committed_at.is_some(),
+        r.negotiation.all_committed,
+    )
+}
+
+enum Drone {
+    Local(Box<Node>),
+    Onboard(Box<crate::onboard_node::OnboardAdapter>),
+}
+
+impl Drone {
+    fn poll(&mut self, now: f64, inbox: Vec<Input>, out: &mut Vec<Output>) {
+        match self {
+            Drone::Local(n) => n.poll(now, inbox, out),
+            Drone::Onboard(n) => n.poll(now, inbox, out),
+        }
+    }
+    fn report(&self) -> &NodeReport {
+        match self {
+            Drone::Local(n) => n.report(),
+            Drone::Onboard(n) => n.report(),
+        }
+    }
+}
+
+/// A drone as the harness sees it: its inbox, its answers, its thread.
+pub type DroneHandle = (
+    mpsc::Sender<ToDrone>,
+    mpsc::Receiver<FromDrone>,
+    thread::JoinHandle<()>,
+);
+
+fn spawn_drone(cfg: NodeConfig, backend: Backend, processes: bool) -> Result<DroneHandle, String> {
+    if processes {
+        crate::process::spawn(cfg, backend)
+    } else {
+        spawn_thread(cfg, backend)
+    }
+}
+
+/// Key of the report fields whose change is worth sending.
+pub type ReportKey = (String, u16, Option<u64>, bool, bool);
+
+/// One onboard instance of either [`Backend`].
+pub struct DroneInstance(Drone);
+
+impl DroneInstance {
+    /// A drone in its initial state.
+    pub fn new(cfg: NodeConfig, backend: Backend) -> Result<DroneInstance, String> {
+        Ok(DroneInstance(match backend {
+            Backend::Local => Drone::Local(Box::new(Node::new(cfg))),
+            Backend::Onboard => {
+                Drone::Onboard(Box::new(crate::onboard_node::OnboardAdapter::new(cfg)?))
+            }
+        }))
+    }
+
+    /// Answers one harness message; `last` remembers the last report sent.
+    pub fn answer(&mut self, msg: ToDrone, last: &mut Option<ReportKey>) -> FromDrone {
+        match msg {
+            ToDrone::Tick(now, inbox) => {
+                let mut outputs = Vec::new();
+                self.0.poll(now, inbox, &mut outputs);
+                let k = key_of(self.0.report());
+                let report = (last.as_ref() != Some(&k)).then(|| self.0.report().clone());
+                *last = Some(k);
+                FromDrone { outputs, report }
+            }
+            ToDrone::Finish => FromDrone {
+                outputs: Vec::new(),
+                report: Some(self.0.report().clone()),
+            },
+        }
+    }
+}
+
+fn spawn_thread(cfg: NodeConfig, backend: Backend) -> Result<DroneHandle, String> {
+    let (tx, rx) = mpsc::channel::<ToDrone>();
+    let (btx, brx) = mpsc::channel::<FromDrone>();
+    let name = format!("drone-{}", cfg.sysid - 1);
+    let mut node = DroneInstance::new(cfg, backend)?;
+    let handle = thread::Builder::new()
+        .name(name)
+        .spawn(move || {
+            let mut last = None;
+            while let Ok(msg) = rx.recv() {
+                let finish = matches!(msg, ToDrone::Finish);
+                if btx.send(node.answer(msg, &mut last)).is_err() || finish {
+                    return;
+                }
+            }
+        })
+        .map_err(|e| format!("cannot start a drone thread: {e}"))?;
+    Ok((tx, brx, handle))
+}
+
+/// The run's signing key (a SITL key; a real swarm reads its key from configuration).
+pub fn sitl_key(seed: u64) -> SigningKey {
+    let mut k = [0u8; 32];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = (seed.rotate_left(i as u32 * 7) as u8) ^ (0x5A + i as u8);
+    }
+    SigningKey::new(k)
+}
+
+fn progress(
+    verbose: bool,
+    phases: &mut Vec<Phase>,
+    wall0: Instant,
+    name: &str,
+    sim: f64,
+    detail: &str,
+) {
+    let wall = wall0.elapsed().as_secs_f64();
+    if verbose {
+        eprintln!("[{wall:>7.3} s wall | t = {sim:>7.3} s] {name:<13} {detail}");
+    }
+    phases.push(Phase {
+        name: name.to_string(),
+        sim_s: sim,
+        wall_s: wall,
+    });
+}
+
+/// Flies `ground`'s plan.
+pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
+    let wall0 = Instant::now();
+    let k_count = ground.drone_plans.len();
+    opts.network.validate(k_count)?;
+    let worst_delay = 3.0 * opts.network.delay_ms + 2.0 * opts.network.jitter_ms + 1.0;
+    if worst_delay >= 500.0 {
+        return Err(format!(
+            "network delay {} ms with jitter {} ms: the launch command's copies could arrive more than 0.5 s late (keep 3·delay + 2·jitter < 500 ms)",
+            opts.network.delay_ms, opts.network.jitter_ms
+        ));
+    }
+    let mut ap_params = opts.autopilot;
+    ap_params.rate_hz = 1.0 / opts.tick_s;
+    let key = sitl_key(opts.network.seed);
+    let mut phases = Vec::new();
+    progress(
+        opts.verbose,
+        &mut phases,
+        wall0,
+        "plan",
+        0.0,
+        &format!(
+            "MILP {:.3} s (d_safe {:.3} m, arrival waypoint {}), formation {:.1} ms",
+            ground.milp_s,
+            ground.planned.leader.d_safe,
+            ground.planned.leader.arrival_step,
+            ground.ga_s * 1e3
+        ),
+    );
+
+    let mut net = Network::new(opts.network.clone(), k_count);
+    let mut drones = Vec::new();
+    for k in 0..k_count {
+        drones.push(spawn_drone(
+            NodeConfig {
+                sysid: (k + 1) as u8,
+                setpoint_hz: opts.setpoint_hz,
+                heartbeat_s: 0.25,
+                resend_s: 0.1,
+                ack_s: 0.2,
+                negotiation_timeout_s: opts.negotiation_timeout_s,
+                launch_grid_s: 1.0,
+                key: key.clone(),
+                clock_base_ticks: CLOCK_BASE_TICKS,
+            },
+            opts.backend,
+            opts.processes,
+        )?);
+    }
+    let mut autopilots: Vec<Autopilot> = (0..k_count)
+        .map(|k| Autopilot::new((k + 1) as u8, ap_params))
+        .collect();
+    let mut ap_to_node: Vec<Vec<u8>> = vec![Vec::new(); k_count];
+    let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
+    let mut runs: Vec<DroneRun> = (0..k_count)
+        .map(|k| DroneRun {
+            report: crate::node::Node::new(NodeConfig {
+                sysid: 1,
+                setpoint_hz: 1.0,
+                heartbeat_s: 1.0,
+                resend_s: 1.0,
+                ack_s: 1.0,
+                negotiation_timeout_s: 1.0,
+                launch_grid_s: 1.0,
+                key: key.clone(),
+                clock_base_ticks: 0,
+            })
+            .report()
+            .clone(),
+            flown_t: Vec::new(),
+            flown_p: Vec::new(),
+            flown_v: Vec::new(),
+            flown_a: Vec::new(),
+            autopilot: AutopilotStats::default(),
+            start: crate::plans::start_position(&ground.formation, k),
+        })
+        .collect();
+    let udp = match &opts.mavlink_out {
+        Some(_) => Some(
+            UdpSocket::bind("0.0.0.0:0")
+                .map_err(|e| format!("--mavlink: cannot open a UDP socket: {e}"))?,
+        ),
+        None => None,
+    };
+
+    // Ground station state.
+    let uplinks: Vec<PlanUplink<'_>> = ground
+        .drone_plans
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            PlanUplink::new(p, (k + 1) as u8).map_err(|e| format!("drone {k}: plan invalid: {e}"))
+        })
+        .collect::<Result<_, _>>()?;
+    let plan_id = ground.drone_plans[0].plan_id;
+    let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
+    let mut dec = Decoder::with_key(key.clone());
+    let mut last_ack: Vec<Option<PlanAck>> = vec![None; k_count];
+    let mut confirmed = vec![false; k_count];
+    let mut next_resend = vec![0.0f64; k_count];
+    let mut last_send = vec![f64::NEG_INFINITY; k_count];
+    let mut first_sent = vec![false; k_count];
+    let mut states: Vec<Option<DroneState>> = vec![None; k_count];
+    let mut uplink = UplinkStats::default();
+    let mut outcome = None;
+    let mut launch_cmd_at: Option<f64> = None;
+    let mut launch_copies = 0;
+    let mut launch_s: Option<f64> = None;
+    let mut qp_reported = false;
+    let mut neg_reported = false;
+    let mut end_at: Option<f64> = None;
+    let mut cmd_seq: u16 = 0;
+    let stamp = |now: f64| Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
+    let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
+    let hard_end = 600.0;
+
+    let mut pace0: Option<Instant> = None;
+    let mut tick: u64 = 0;
+    loop {
+        let now = tick as f64 * opts.tick_s;
+        let now_us = (now * 1e6).round() as u64;
+        if now > hard_end {
+            let longest = reports
+                .iter()
+                .filter_map(|r| r.as_ref()?.trajectory.as_ref().map(|t| t.duration()))
+                .fold(0.0, f64::max);
+            return Err(format!(
+                "the run exceeded {hard_end} s of simulated time (longest agreed trajectory: {longest:.1} s)"
+            ));
+        }
+        // 1. Ground station: uplink, resend, launch.
+        let mut ground_out: Vec<(usize, Message)> = Vec::new();
+        if outcome.is_none() {
+            for k in 0..k_count {
+                if confirmed[k] || now < next_resend[k] {
+                    continue;
+                }
+                let set = uplinks[k].to_send(last_ack[k].as_ref());
+                for i in set {
+                    if let Some(m) = uplinks[k].message(i) {
+                        if first_sent[k] {
+                            uplink.resent += 1;
+                        }
+                        ground_out.push((k, m));
+                    }
+                }
+                first_sent[k] = true;
+                last_send[k] = now;
+                next_resend[k] = now + 0.3;
+            }
+            if !confirmed.iter().all(|&c| c) && now >= opts.uplink_timeout_s {
+                let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
+                outcome = Some(Outcome::UplinkFailed(missing));
+                for k in 0..k_count {
+                    ground_out.push((k, abort(plan_id, &mut cmd_seq)));
+                }
+                end_at = Some(now + 0.5);
+            }
+        }
+        if let (Some(done), None, None) = (uplink.complete_s, launch_cmd_at, &outcome) {
+            if now > done + opts.negotiation_timeout_s + 10.0 {
+                let why: Vec<(usize, String)> = (0..k_count)
+                    .filter(|&k| states[k] != Some(DroneState::Ready))
+                    .map(|k| {
+                        (
+                            k,
+                            format!(
+                                "not ready after {:.1} s (last heartbeat state: {:?})",
+                                now - done,
+                                states[k]
+                            ),
+                        )
+                    })
+                    .collect();
+                outcome = Some(Outcome::NegotiationFailed(why));
+                end_at = Some(now + 0.5);
+            }
+        }
+        if launch_cmd_at.is_none()
+            && outcome.is_none()
+            && states.iter().all(|s| *s == Some(DroneState::Ready))
+        {
+            // First whole second at least 0.2 s ahead: copies go out in [T, T + 0.5).
+            launch_cmd_at = Some((now + 0.2).ceil());
+        }
+        if let Some(t) = launch_cmd_at {
+            if launch_copies < 5 && now + 1e-9 >= t + 0.1 * launch_copies as f64 {
+                launch_copies += 1;
+                cmd_seq = cmd_seq.wrapping_add(1);
+                for k in 0..k_count {
+                    ground_out.push((
+                        k,
+                        Message::Command(Command {
+                            plan_id,
+                            targets: DroneMask::ALL,
+                            seq: cmd_seq,
+                            action: CommandAction::Launch,
+                        }),
+                    ));
+                }
+                if launch_copies == 1 {
+                    progress(
+                        opts.verbose,
+                        &mut phases,
+                        wall0,
+                        "launch",
+                        now,
+                        "launch command sent to every drone",
+                    );
+                    launch_s = Some(t + 1.0);
+                }
+            }
+        }
+        for (k, m) in ground_out {
+            let mut frame = [0u8; MAX_FRAME_LEN];
+            if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
+                if matches!(m, Message::PlanHeader(_) | Message::PlanChunk(_)) {
+                    uplink.frames += 1;
+                    uplink.bytes += n as u64;
+                }
+                net.send(now_us, GROUND, drone_node(k), &frame[..n]);
+            }
+        }
+
+        // 2. Deliver the network.
+        let mut inboxes: Vec<Vec<Input>> = vec![Vec::new(); k_count];
+        dec.set_time(stamp(now));
+        for d in net.deliver(now_us) {
+            if d.to == GROUND {
+                for ev in dec.feed(&d.bytes) {
+                    let Ok(frame) = ev else { continue };
+                    let k = usize::from(frame.sysid).wrapping_sub(1);
+                    if k >= k_count {
+                        continue;
+                    }
+                    match frame.message {
+                        Message::PlanAck(a) if a.plan_id == plan_id => {
+                            if a.status == AckStatus::Complete && !confirmed[k] {
+                                confirmed[k] = true;
+                                if confirmed.iter().all(|&c| c) {
+                                    uplink.complete_s = Some(now);
+                                    progress(
+                                        opts.verbose,
+                                        &mut phases,
+                                        wall0,
+                                        "uplink",
+                                        now,
+                                        &format!(
+                                            "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
+                                            uplink.frames, uplink.resent, uplink.bytes
+                                        ),
+                                    );
+                                }
+                            } else if !confirmed[k] {
+                                let resend_now = last_ack[k] != Some(a);
+                                last_ack[k] = Some(a);
+                                // What the ack reports missing goes again, but not
+                                // before copies sent 0.1 s ago have had time to land.
+                                if resend_now {
+                                    next_resend[k] = next_resend[k].min(last_send[k] + 0.1);
+                                }
+                            }
+                        }
+                        Message::Heartbeat(h) if h.plan_id == plan_id => states[k] = Some(h.state),
+                        _ => {}
+                    }
+                }
+            } else {
+                inboxes[d.to - 1].push(Input::Radio(d.bytes));
+            }
+        }
+        for k in 0..k_count {
+            if !ap_to_node[k].is_empty() {
+                inboxes[k].push(Input::Autopilot(std::mem::take(&mut ap_to_node[k])));
+            }
+        }
+
+        // 3. Drones: one tick each, in lockstep.
+        for (k, inbox) in inboxes.into_iter().enumerate() {
+            drones[k]
+                .0
+                .send(ToDrone::Tick(now, inbox))
+                .map_err(|_| format!("drone {k}'s thread stopped"))?;
+        }
+        for k in 0..k_count {
+            let reply = drones[k]
+                .1
+                .recv()
+                .map_err(|_| format!("drone {k}'s thread stopped"))?;
+            if let Some(r) = reply.report {
+                reports[k] = Some(r);
+            }
+            for o in reply.outputs {
+                match o {
+                    Output::Radio(bytes) => {
+                        net.send(now_us, drone_node(k), GROUND, &bytes);
+                        for n in net.drone_neighbours(drone_node(k)) {
+                            net.send(now_us, drone_node(k), n, &bytes);
+                        }
+                    }
+                    Output::Autopilot(bytes) => {
+                        autopilots[k].receive(now, &bytes);
+                        if let (Some(sock), Some((host, port))) = (&udp, &opts.mavlink_out) {
+                            let _ = sock.send_to(&bytes, (host.as_str(), port + k as u16));
+                        }
+                    }
+                }
+            }
+        }
+
+        // Phase reports from the drones' state.
+        if !qp_reported
+            && reports
+                .iter()
+                .all(|r| r.as_ref().is_some_and(|r| r.qp.is_some()))
+        {
+            qp_reported = true;
+            let ms: Vec<String> = reports
+                .iter()
+                .map(|r| format!("{:.2}", r.as_ref().unwrap().qp.as_ref().unwrap().ms))
+                .collect();
+            progress(
+                opts.verbose,
+                &mut phases,
+                wall0,
+                "qp",
+                now,
+                &format!(
+                    "every drone solved its QP (ms per drone: {})",
+                    ms.join(", ")
+                ),
+            );
+        }
+        if !neg_reported
+            && reports.iter().all(|r| {
+                r.as_ref()
+                    .is_some_and(|r| r.negotiation.committed_at.is_some())
+            })
+        {
+            neg_reported = true;
+            let rounds = reports
+                .iter()
+                .map(|r| r.as_ref().unwrap().negotiation.rounds)
+                .max()
+                .unwrap_or(0);
+            progress(
+                opts.verbose,
+                &mut phases,
+                wall0,
+                "negotiation",
+                now,
+                &format!("every drone committed the same intervals ({rounds} rounds)"),
+            );
+        }
+        if outcome.is_none() {
+            let failed: Vec<(usize, String)> = reports
+                .iter()
+                .enumerate()
+                .filter_map(|(k, r)| match r.as_ref().map(|r| &r.state) {
+                    Some(NodeState::Holding(why)) => Some((k, why.clone())),
+                    _ => None,
+                })
+                .collect();
+            if !failed.is_empty() && launch_cmd_at.is_none() {
+                outcome = Some(Outcome::NegotiationFailed(failed));
+                cmd_seq = cmd_seq.wrapping_add(1);
+                for k in 0..k_count {
+                    let m = Message::Command(Command {
+                        plan_id,
+                        targets: DroneMask::ALL,
+                        seq: cmd_seq,
+                        action: CommandAction::Hold,
+                    });
+                    let mut frame = [0u8; MAX_FRAME_LEN];
+                    if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
+                        net.send(now_us, GROUND, drone_node(k), &frame[..n]);
+                    }
+                }
+                end_at = Some(now + 0.5);
+            }
+        }
+
+        if std::env::var_os("SITL_DEBUG").is_some() && tick % 200 == 0 {
+            let st: Vec<String> = reports
+                .iter()
+                .map(|r| {
+                    r.as_ref().map_or("-".into(), |r| {
+                        format!("{:?} launch {:?}", r.state, r.launch_at)
+                    })
+                })
+                .collect();
+            eprintln!("t = {now:.2}: ground sees {states:?}; drones {st:?}");
+        }
+        // 4. Autopilots.
+        let next = now + opts.tick_s;
+        for k in 0..k_count {
+            if let Some(r) = &reports[k] {
+                if let (Some(l), Some(tr), false) =
+                    (r.launch_at, &r.trajectory, autopilots[k].is_flying())
+                {
+                    if next + 1e-9 >= l {
+                        let (p, v, _) = tr.sample(0.0);
+                        autopilots[k].spawn(l, p, v);
+                        runs[k].flown_t.push(l);
+                        runs[k].flown_p.push(p);
+                        runs[k].flown_v.push(v);
+                        runs[k].flown_a.push([0.0; 3]);
+                    }
+                }
+            }
+            let mut back = Vec::new();
+            autopilots[k].advance(next, &mut back);
+            ap_to_node[k].extend(back);
+            if autopilots[k].is_flying() && (tick + 1) % record_every == 0 {
+                let ap = &autopilots[k];
+                runs[k].flown_t.push(ap.t);
+                runs[k].flown_p.push(ap.p);
+                runs[k].flown_v.push(ap.v);
+                runs[k].flown_a.push(ap.a);
+            }
+        }
+        if let (Some(_), None) = (launch_s, end_at) {
+            let launched = reports.iter().all(|r| {
+                r.as_ref()
+                    .is_some_and(|r| r.trajectory.is_some() && r.launch_at.is_some())
+            });
+            if launched {
+                let end = reports
+                    .iter()
+                    .map(|r| {
+                        let r = r.as_ref().unwrap();
+                        r.launch_at.unwrap() + r.trajectory.as_ref().unwrap().duration()
+                    })
+                    .fold(0.0, f64::max);
+                if std::env::var_os("SITL_DEBUG").is_some() {
+                    let r = reports[0].as_ref().unwrap();
+                    eprintln!("end at {end}: intervals {:?}", r.negotiation.intervals);
+                    eprintln!(
+                        "drone 0 waypoints {:?}",
+                        &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
+                    );
+                }
+                end_at = Some(end);
+            }
+        }
+        if let (Some(t), None, None) = (launch_cmd_at, end_at, &outcome) {
+            if now > t + 5.0 {
+                let late: Vec<usize> = (0..k_count)
+                    .filter(|&k| {
+                        !reports[k]
+                            .as_ref()
+                            .is_some_and(|r| r.launch_at.is_some() && r.trajectory.is_some())
+                    })
+                    .collect();
+                outcome = Some(Outcome::LaunchFailed(late));
+                cmd_seq = cmd_seq.wrapping_add(1);
+                for k in 0..k_count {
+                    let m = Message::Command(Command {
+                        plan_id,
+                        targets: DroneMask::ALL,
+                        seq: cmd_seq,
+                        action: CommandAction::Hold,
+                    });
+                    let mut frame = [0u8; MAX_FRAME_LEN];
+                    if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
+                        net.send(now_us, GROUND, drone_node(k), &frame[..n]);
+                    }
+                }
+                end_at = Some(now + 0.5);
+            }
+        }
+        if let Some(e) = end_at {
+            if next > e + 1e-9 {
+                break;
+            }
+        }
+        if opts.mavlink_out.is_some() && launch_cmd_at.is_some() {
+            let target = Duration::from_secs_f64((next - launch_cmd_at.unwrap_or(0.0)).max(0.0));
+            let pace0 = *pace0.get_or_insert_with(Instant::now);
+            let elapsed = pace0.elapsed();
+            if target > elapsed {
+                thread::sleep(target - elapsed);
+            }
+        }
+        tick += 1;
+    }
+    let launches: Vec<f64> = reports
+        .iter()
+        .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
+        .collect();
+    let launch_s = launch_s.and(launches.iter().copied().reduce(f64::min));
+    if let (None, Some(l)) = (&outcome, launch_s) {
+        let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
+        progress(
+            opts.verbose,
+            &mut phases,
+            wall0,
+            "flight",
+            tick as f64 * opts.tick_s,
+            &format!(
+                "{:.2} s flown by {k_count} drones (launch at t = {l:.3} s, skew {:.0} ms)",
+                tick as f64 * opts.tick_s - l,
+                skew * 1e3
+            ),
+        );
+    }
+    for (k, d) in drones.into_iter().enumerate() {
+        let _ = d.0.send(ToDrone::Finish);
+        if let Ok(FromDrone {
+            report: Some(r), ..
+        }) = d.1.recv()
+        {
+            runs[k].report = r;
+        }
+        let _ = d.2.join();
+        runs[k].autopilot = autopilots[k].stats;
+    }
+    Ok(RunResult {
+        ground,
+        drones: runs,
+        outcome: outcome.unwrap_or(Outcome::Flown),
+        phases,
+        uplink,
+        net: net.stats,
+        ground_network: opts.network.clone(),
+        launch_s,
+        wall_s: wall0.elapsed().as_secs_f64(),
+    })
+}
+
+fn abort(plan_id: u32, seq: &mut u16) -> Message {
+    *seq = seq.wrapping_add(1);
+    Message::Command(Command {
+        plan_id,
+        targets: DroneMask::ALL,
+        seq: *seq,
+        action: CommandAction::Abort,
+    })
+}
+
+/// Times every drone's QP with our solver and with Clarabel on the same
+/// input, in the same process: (ours ms, Clarabel ms) per drone.
+pub fn bench_qp(plans: &[protocol::DronePlan]) -> Result<(Vec<f64>, Vec<f64>), String> {
+    use onboard::qp::{QpInput, QpSolver, Settings};
+    let mut ours = Vec::new();
+    let mut theirs = Vec::new();
+    for (k, p) in plans.iter().enumerate() {
+        let mut input = QpInput::empty();
+        crate::node::qp_input(p, &mut input).map_err(|e| format!("drone {k}: {e}"))?;
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t = Instant::now();
+            let mut solver = QpSolver::new(Settings::default()).map_err(|e| format!("{e:?}"))?;
+            let _ = solver.solve(&input).map_err(|e| format!("{e:?}"))?;
+            best = best.min(t.elapsed().as_secs_f64() * 1e3);
+        }
+        ours.push(best);
+        #[cfg(feature = "reference")]
+        {
+            let mut best = f64::INFINITY;
+            for _ in 0..5 {
+                let t = Instant::now();
+                let _ = onboard::qp::reference::solve_reference(&input)
+                    .map_err(|e| format!("{e:?}"))?;
+                best = best.min(t.elapsed().as_secs_f64() * 1e3);
+            }
+            theirs.push(best);
+        }
+        #[cfg(not(feature = "reference"))]
+        theirs.push(f64::NAN);
+    }
+    Ok((ours, theirs))
+}
