@@ -48,6 +48,10 @@ pub struct Scenario {
     /// Cooperative time reallocation settings.
     #[serde(default)]
     pub time_reallocation: TimeReallocation,
+    /// The simulated network of `sitl` (`[network]`); the ground station
+    /// does not use it, and `sitl` validates it.
+    #[serde(default)]
+    pub network: Option<toml::Table>,
 }
 
 /// Start and goal of the virtual leader (ENU, metres and m/s).
