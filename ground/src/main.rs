@@ -5,6 +5,15 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// Prints a line to stdout; a closed pipe (`ground plan … | head`) is not an
+/// error worth a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 use ground::milp::MilpOptions;
 use ground::pipeline::{plan_file, write_outputs, PlanError};
 
@@ -72,7 +81,7 @@ fn main() -> ExitCode {
         Command::Bench { scenario, runs } => run_bench(&scenario, runs),
         Command::BenchGa => {
             let rows = ground::formation::bench::ga_table();
-            print!("{}", ground::formation::bench::render(&rows));
+            say!("{}", ground::formation::bench::render(&rows).trim_end());
             Ok(())
         }
     };
@@ -91,7 +100,7 @@ fn run_plan(
     options: MilpOptions,
 ) -> Result<(), PlanError> {
     let planned = plan_file(scenario, &options)?;
-    println!("{}", planned.summary());
+    say!("{}", planned.summary());
     if planned.report.status == ground::milp::MilpStatus::TimeLimit {
         eprintln!(
             "warning: HiGHS reached milp.time_limit_s; continuing with the best trajectory found, \
@@ -110,7 +119,7 @@ fn run_plan(
         ],
     )?;
     for w in written {
-        println!("wrote         {}", w.display());
+        say!("wrote         {}", w.display());
     }
     Ok(())
 }
@@ -120,7 +129,7 @@ fn run_bench(scenario: &std::path::Path, runs: usize) -> Result<(), PlanError> {
     for run in 0..runs.max(1) {
         let planned = plan_file(scenario, &MilpOptions::default())?;
         let r = &planned.report;
-        println!(
+        say!(
             "{{\"run\":{run},\"status\":\"{}\",\"solve_s\":{:.4},\"build_s\":{:.4},\"nodes\":{},\"binaries\":{},\"mip_gap\":{:.3e},\"d_safe\":{:.4},\"arrival_step\":{}}}",
             r.status.as_str(),
             r.solve_s,
@@ -134,7 +143,7 @@ fn run_bench(scenario: &std::path::Path, runs: usize) -> Result<(), PlanError> {
         times.push(r.solve_s + r.build_s);
     }
     times.sort_by(f64::total_cmp);
-    println!(
+    say!(
         "milp median {:.4} s, min {:.4} s, max {:.4} s over {} runs (build + solve, threads from the scenario)",
         times[times.len() / 2],
         times[0],

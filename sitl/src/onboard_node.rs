@@ -218,6 +218,9 @@ impl OnboardAdapter {
                 n.intervals = codes.iter().map(|&c| f32::from_bits(c)).collect();
                 n.vector_crc = tl.intervals.digest();
                 let p = tl.waypoints.points().to_vec();
+                if std::env::var("SITL_DUMP").is_ok() {
+                    eprintln!("DUMP {} {:?} {:?}", self.cfg.sysid, p, n.intervals);
+                }
                 self.report.qp_waypoints = p.clone();
                 let dt = n.intervals.iter().map(|&x| f64::from(x)).collect();
                 self.report.trajectory = Some(Trajectory::new(p, dt));
