@@ -1,6 +1,8 @@
 //! Planar geometry of the obstacles: axis-aligned rectangles and exact
 //! point-to-rectangle distances.
 
+use onboard::geometry::point_segment_distance_2d as point_segment_distance;
+
 /// An axis-aligned rectangle in the horizontal plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rect {
@@ -109,18 +111,6 @@ impl Rect {
         }
         true
     }
-}
-
-/// Distance from point `p` to the segment `a`–`b`.
-pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let d = [b[0] - a[0], b[1] - a[1]];
-    let len2 = d[0] * d[0] + d[1] * d[1];
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * d[0]).hypot(p[1] - a[1] - t * d[1])
 }
 
 #[cfg(test)]
