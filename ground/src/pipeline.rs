@@ -83,14 +83,18 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
     let (leader, report) = milp::solve(&scenario, options).map_err(PlanError::Milp)?;
     let verified = verify(&scenario, &leader).map_err(PlanError::Verify)?;
     let corridor_radius = corridor_radii(&leader.p, &scenario.inflated_obstacles());
+    // The formation is squeezed into the corridor less a margin (see
+    // `drones.lateral_margin`); plan.json keeps the true radii.
+    let margin = scenario.drones.lateral_margin;
+    let usable_radius: Vec<f64> = corridor_radius.iter().map(|r| r - margin).collect();
     let formation = formation::plan(
         &FormationInput {
             leader_p: &leader.p,
             leader_v: &leader.v,
             dt: leader.dt,
             arrival_step: leader.arrival_step,
-            d_safe: leader.d_safe,
-            corridor_radius: &corridor_radius,
+            d_safe: leader.d_safe - margin,
+            corridor_radius: &usable_radius,
             slots: &scenario.drones.slots,
             min_separation: scenario.drones.min_separation,
             radius: scenario.drones.radius,

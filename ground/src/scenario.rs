@@ -103,6 +103,16 @@ pub struct Drones {
     /// l_max for the formation search; defaults to the largest l among the slots.
     #[serde(default)]
     pub max_longitudinal: Option<f64>,
+    /// Lateral room kept back from the corridor when the formation is
+    /// squeezed, m: the slots use d − margin instead of the corridor's d, so
+    /// that the straight pieces between a drone's waypoints and its tracking
+    /// error stay clear of the inflated obstacles.
+    #[serde(default = "default_lateral_margin")]
+    pub lateral_margin: f64,
+}
+
+fn default_lateral_margin() -> f64 {
+    0.1
 }
 
 impl Drones {
@@ -357,6 +367,13 @@ impl Scenario {
                     "l (longitudinal, behind the leader) must be ≥ 0",
                 ));
             }
+        }
+        if !(d.lateral_margin.is_finite() && d.lateral_margin >= 0.0) {
+            return Err(v.err(
+                "drones.lateral_margin",
+                &d.lateral_margin.to_string(),
+                "must be finite and ≥ 0",
+            ));
         }
         if let Some(l_max) = d.max_longitudinal {
             let largest = d.slots.iter().map(|s| s[1]).fold(0.0, f64::max);

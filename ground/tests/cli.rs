@@ -86,8 +86,10 @@ fn plan_writes_json_svg_and_model() {
     let binaries = plan["milp"]["binaries"].as_u64().unwrap();
     assert!(binaries > 0);
 
-    // The formation at the narrowest point: |h| = d_safe, l unchanged.
-    let d_safe = plan["d_safe"].as_f64().unwrap();
+    // The formation at the narrowest point: |h| = d_safe less the lateral
+    // margin (0.1 m by default), l unchanged.
+    let d_safe = plan["d_safe"].as_f64().unwrap() - 0.1;
+    assert!((plan["formation"]["lateral_limit"].as_f64().unwrap() - d_safe).abs() < 1e-9);
     let slots = plan["formation"]["slots"].as_array().unwrap();
     let narrowest = plan["formation"]["narrowest"].as_array().unwrap();
     assert_eq!(narrowest.len(), 4);
