@@ -126,8 +126,14 @@ fn random_instances_match_clarabel() {
 #[test]
 #[ignore]
 fn debug_one() {
-    let seed: u64 = std::env::var("SEED").unwrap().parse().unwrap();
-    let k: usize = std::env::var("DRONE").unwrap().parse().unwrap();
+    // `SEED=7 DRONE=1 cargo test … debug_one -- --ignored --nocapture`
+    let env = |k: &str, d: u64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let (seed, k) = (env("SEED", 1), env("DRONE", 0) as usize);
     let sc = Scenario::random(seed);
     let mut inp = QpInput::empty();
     let rep = build_input(&sc.view(k), &mut inp).unwrap();

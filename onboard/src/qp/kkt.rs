@@ -15,7 +15,7 @@
 use super::banded::BandedCholesky;
 use super::cones::{self, Scaling, V4};
 use super::problem::{
-    linear_row, p_mul, smooth_term, soc_rows, Layout, QpInput, Row, HALF_BANDWIDTH,
+    linear_row, p_mul, p_mul_add, smooth_term, soc_rows, Layout, QpInput, Row, HALF_BANDWIDTH,
     MAX_LINEAR_ROWS, MAX_POSITIONS, MAX_SOC, MAX_VARS,
 };
 
@@ -96,6 +96,11 @@ pub struct Workspace {
     pub(crate) dx: [f64; MAX_VARS],
     /// Refinement residual and scratch: q, Aᵀz (n).
     pub(crate) work: [f64; MAX_VARS],
+    /// Second refinement accumulator (n).
+    pub(crate) work2: [f64; MAX_VARS],
+    /// KKT residual of the last checked first solve, to predict whether a
+    /// check can pay.
+    pub(crate) last_err: f64,
     /// NT scaling (w̄, η) of every Q⁴ block for the current (s, z),
     /// refreshed once per iteration (k × 5).
     pub(crate) sc_soc: [[f64; 5]; MAX_SOC],
@@ -139,6 +144,8 @@ impl Workspace {
             dx_aff: [0.0; MAX_VARS],
             dx: [0.0; MAX_VARS],
             work: [0.0; MAX_VARS],
+            work2: [0.0; MAX_VARS],
+            last_err: f64::INFINITY,
             sc_soc: [[1.0, 0.0, 0.0, 0.0, 1.0]; MAX_SOC],
             reg: 0.0,
             corr_soc: [[0.0; 4]; MAX_SOC],
@@ -297,7 +304,8 @@ impl Workspace {
 
     /// Newton direction for `kind` into `dx` and `dz_*`: solves
     /// K·[Δx; Δz] = [−r_x; r₂], K = [P Aᵀ; A −W²], by the regularised
-    /// factorisation and iterative refinement on K itself.
+    /// factorisation and iterative refinement on K itself, and returns the
+    /// longest step ≤ 1 that keeps s and z in their cones.
     ///
     /// A Q⁴ block works in the NT-scaled form (unknown Δz̃ = W·Δz, second
     /// row W⁻¹AΔx − Δz̃ = W⁻¹r₂, as in CVXOPT): its residual
@@ -308,6 +316,10 @@ impl Workspace {
     /// e_z = r₂ − aΔx + (s/z)Δz is exact to rounding either way, and needs
     /// no square root. Refinement stops at `tol` (absolute, on the largest
     /// residual entry) or when it stops paying.
+    ///
+    /// One pass over the rows does all the per-row work of a check: the
+    /// new Δz (first time), both residuals and the step length, so a solve
+    /// that needs no correction reads every row twice (right side, check).
     pub(crate) fn solve_step(
         &mut self,
         inp: &QpInput,
@@ -315,7 +327,7 @@ impl Workspace {
         reg: f64,
         max_ref: u32,
         tol: f64,
-    ) {
+    ) -> f64 {
         let Workspace {
             lay,
             x,
@@ -329,9 +341,11 @@ impl Workspace {
             dx_aff,
             dx,
             work,
+            work2,
             sc_soc,
             corr_soc,
             band,
+            last_err,
             ..
         } = self;
         let kkt = Kkt {
@@ -344,75 +358,104 @@ impl Workspace {
         };
         let n = lay.n_var;
         let hw = |s: f64, z: f64| z / (s + reg * z);
-        // First solve: (P + εI + AᵀH̃A)Δx = −r_x + AᵀH̃r₂, Δz = H̃(AΔx − r₂).
+        // Right side: −r_x + AᵀH̃r₂, then Δx = M̃⁻¹(…).
         for i in 0..n {
             dx[i] = -rx[i];
         }
-        // (r₂ is parked in the Δz storage between the two passes.)
         for r in 0..lay.n_lin {
             let row = linear_row(inp, lay, r);
             let (_, r2, _) = lin_rhs(&row, s_lin[r], z_lin[r], &x[..], &dx_aff[..], kind);
             row.add_scaled_to(hw(s_lin[r], z_lin[r]) * r2, &mut dx[..]);
-            dz_lin[r] = r2;
         }
         for j in 0..lay.n_slack {
             let blk = soc_block(inp, lay, s_soc, z_soc, j);
-            let sc = &Scaling::from_raw(&sc_soc[j]);
+            let sc = Scaling::from_raw(&sc_soc[j]);
             let (_, r2, _) = soc_rhs(&x[..], &blk, &corr_soc[j]);
             blk.add_at(&sc.h_apply(reg, &r2), &mut dx[..]);
-            dz_soc[j] = r2;
         }
         kkt.reduced_solve(inp, &mut dx[..n]);
-        for r in 0..lay.n_lin {
-            let row = linear_row(inp, lay, r);
-            dz_lin[r] = hw(s_lin[r], z_lin[r]) * (row.dot(&dx[..]) - dz_lin[r]);
-        }
-        for j in 0..lay.n_slack {
-            let blk = soc_block(inp, lay, s_soc, z_soc, j);
-            let r2 = dz_soc[j];
-            let adx = blk.a_mul(&dx[..]);
-            let t: V4 = core::array::from_fn(|i| adx[i] - r2[i]);
-            dz_soc[j] = Scaling::from_raw(&sc_soc[j]).wh_apply(reg, &t);
-        }
+        // The predictor only feeds the step length, σ and the corrector
+        // term: it is not refined. The corrector skips the residual when
+        // the last measured first-solve error was far below this tolerance
+        // (tolerances shrink every iteration, so the end is always checked).
+        let check = matches!(kind, StepKind::Combined { .. }) && *last_err > 0.01 * tol;
+        let mut first = true;
         let mut last = f64::INFINITY;
-        for _ in 0..max_ref {
-            // e_x = −r_x − PΔx − AᵀΔz into work
-            p_mul(inp, lay, &dx[..], &mut work[..]);
-            for r in 0..lay.n_lin {
-                linear_row(inp, lay, r).add_scaled_to(dz_lin[r], &mut work[..]);
-            }
-            for j in 0..lay.n_slack {
-                let blk = soc_block(inp, lay, s_soc, z_soc, j);
-                blk.add_at(
-                    &Scaling::from_raw(&sc_soc[j]).mul_winv(&dz_soc[j]),
-                    &mut work[..],
-                );
+        let mut corrections = 0;
+        loop {
+            // Check pass: (first) Δz = H̃(AΔx − r₂); work = Σ AᵀΔz,
+            // work2 = Σ AᵀH̃e_z; ‖e_z‖; step length of (Δx, Δz).
+            if check {
+                work[..n].fill(0.0);
+                work2[..n].fill(0.0);
             }
             let mut en = 0.0f64;
-            for i in 0..n {
-                work[i] = -rx[i] - work[i];
-                en = en.max(work[i].abs());
-            }
-            // + AᵀH̃e_z (rows), + Aᵀ(H̃W)e_z̃ (cones)
+            let mut alpha = 1.0f64;
             for r in 0..lay.n_lin {
                 let row = linear_row(inp, lay, r);
                 let (sr, zr) = (s_lin[r], z_lin[r]);
-                let (_, r2, _) = lin_rhs(&row, sr, zr, &x[..], &dx_aff[..], kind);
-                let ez = r2 - row.dot(&dx[..]) + sr / zr * dz_lin[r];
-                en = en.max(ez.abs());
-                row.add_scaled_to(hw(sr, zr) * ez, &mut work[..]);
+                let (ws, r2, _) = lin_rhs(&row, sr, zr, &x[..], &dx_aff[..], kind);
+                let adx = row.dot(&dx[..]);
+                if first {
+                    dz_lin[r] = hw(sr, zr) * (adx - r2);
+                }
+                let dz = dz_lin[r];
+                if check {
+                    row.add_scaled_to(dz, &mut work[..]);
+                    let ez = r2 - adx + sr / zr * dz;
+                    en = en.max(ez.abs());
+                    row.add_scaled_to(hw(sr, zr) * ez, &mut work2[..]);
+                }
+                let ds = r2 - adx - ws;
+                if ds < 0.0 {
+                    alpha = alpha.min(-sr / ds);
+                }
+                if dz < 0.0 {
+                    alpha = alpha.min(-zr / dz);
+                }
             }
             for j in 0..lay.n_slack {
                 let blk = soc_block(inp, lay, s_soc, z_soc, j);
-                let sc = &Scaling::from_raw(&sc_soc[j]);
-                let ez = scaled_res(&blk, sc, &x[..], &corr_soc[j], &dx[..], &dz_soc[j]);
-                en = en.max(inf_norm(&ez));
-                blk.add_at(&sc.wh_apply(reg, &ez), &mut work[..]);
+                let sc = Scaling::from_raw(&sc_soc[j]);
+                let (ws, r2, _) = soc_rhs(&x[..], &blk, &corr_soc[j]);
+                let adx = blk.a_mul(&dx[..]);
+                let t: V4 = core::array::from_fn(|i| r2[i] - adx[i]);
+                if first {
+                    dz_soc[j] = sc.wh_apply(reg, &core::array::from_fn(|i| -t[i]));
+                }
+                let dzs = dz_soc[j];
+                let dz = sc.mul_winv(&dzs);
+                if check {
+                    blk.add_at(&dz, &mut work[..]);
+                    let wt = sc.mul_winv(&t);
+                    let ez: V4 = core::array::from_fn(|i| wt[i] + dzs[i]);
+                    en = en.max(inf_norm(&ez));
+                    blk.add_at(&sc.wh_apply(reg, &ez), &mut work2[..]);
+                }
+                let ds: V4 = core::array::from_fn(|i| t[i] - ws[i]);
+                alpha = cones::step_length(4, &blk.s, &ds, alpha);
+                alpha = cones::step_length(4, &blk.z, &dz, alpha);
             }
-            if en <= tol || en >= 0.5 * last {
-                break;
+            if !check {
+                return alpha;
+            }
+            // e_x = −r_x − PΔx − AᵀΔz; the correction's right side e_x + AᵀH̃e_z
+            // goes to work.
+            p_mul_add(inp, lay, &dx[..], &mut work[..]);
+            for i in 0..n {
+                let ex = -rx[i] - work[i];
+                en = en.max(ex.abs());
+                work[i] = ex + work2[i];
+            }
+            if first {
+                *last_err = en;
+            }
+            first = false;
+            if en <= tol || en >= 0.5 * last || corrections >= max_ref {
+                return alpha;
             }
             last = en;
+            corrections += 1;
             // δx = M̃⁻¹(…); δz = H̃(aδx − e_z) (rows),
             // δz̃ = WH̃·Aδx − (I − εH̃)·e_z̃ (cones); e_z at the old Δx.
             kkt.reduced_solve(inp, &mut work[..n]);
@@ -425,9 +468,9 @@ impl Workspace {
             }
             for j in 0..lay.n_slack {
                 let blk = soc_block(inp, lay, s_soc, z_soc, j);
-                let sc = &Scaling::from_raw(&sc_soc[j]);
+                let sc = Scaling::from_raw(&sc_soc[j]);
                 let dz = dz_soc[j];
-                let ez = scaled_res(&blk, sc, &x[..], &corr_soc[j], &dx[..], &dz);
+                let ez = scaled_res(&blk, &sc, &x[..], &corr_soc[j], &dx[..], &dz);
                 let p1 = sc.wh_apply(reg, &blk.a_mul(&work[..]));
                 let p2 = sc.eh_apply(reg, &ez);
                 dz_soc[j] = core::array::from_fn(|i| dz[i] + p1[i] - ez[i] + p2[i]);

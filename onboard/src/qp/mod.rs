@@ -44,11 +44,13 @@ pub use solver::{QpSolver, Solution, Status};
 
 /// Memory budget of one [`QpSolver`] (settings, workspace and solution) at
 /// the maximum capacities (64 waypoints, 4 half-planes per waypoint); a
-/// test pins `size_of::<QpSolver>()` (52 464 B) below it. The workspace's
-/// iterate and direction (s, z, Δz of 503 rows and 125 cones: 28 KB), its
-/// n-vectors (5 × 251: 10 KB), the per-cone scaling and corrector caches
-/// (9 KB) and the banded factor (7 KB) make it up.
-pub const QP_SOLVER_BUDGET_BYTES: usize = 52 * 1024;
+/// test pins `size_of::<QpSolver>()` (54 480 B) below it. The iterate and
+/// direction (s, z, Δz of 503 rows and 125 cones: 28 KB), the six
+/// n-vectors (12 KB), the per-cone scaling and corrector caches (9 KB) and
+/// the banded factor (7 KB) make it up; the last solution is 2 KB. Only the
+/// solution has to outlive a solve: the rest may share storage with state
+/// of later phases.
+pub const QP_SOLVER_BUDGET_BYTES: usize = 54 * 1024;
 /// Memory budget of one [`QpInput`] at the maximum capacities (12 248 B;
 /// the 252 half-planes are 8 KB of it). The input is only read during a
 /// solve, so the caller may build it in storage it reuses afterwards.

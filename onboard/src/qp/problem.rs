@@ -554,12 +554,15 @@ pub fn smooth_term(inp: &QpInput, lay: &Layout, t: usize, c: usize) -> Row {
 /// P·v (positions only; P is 2λ_o·I + 2λ_as·Σ aaᵀ over smoothness terms,
 /// a the second difference of the free waypoints).
 pub fn p_mul(inp: &QpInput, lay: &Layout, v: &[f64], out: &mut [f64]) {
+    out[..lay.n_var].fill(0.0);
+    p_mul_add(inp, lay, v, out);
+}
+
+/// out += P·v.
+pub fn p_mul_add(inp: &QpInput, lay: &Layout, v: &[f64], out: &mut [f64]) {
     let two_track = 2.0 * inp.weights.track;
     for (o, x) in out[..lay.n_pos].iter_mut().zip(&v[..lay.n_pos]) {
-        *o = two_track * x;
-    }
-    for o in &mut out[lay.n_pos..lay.n_var] {
-        *o = 0.0;
+        *o += two_track * x;
     }
     let two_smooth = 2.0 * inp.weights.smooth;
     let n = lay.n_waypoints;

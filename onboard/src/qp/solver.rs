@@ -210,6 +210,7 @@ impl QpSolver {
         self.settings.validate().map_err(SetupError::Settings)?;
         let lay = input.validate()?;
         self.ws.lay = lay;
+        self.ws.last_err = f64::INFINITY;
         self.solution = Solution::new();
         Ok(())
     }
@@ -335,9 +336,8 @@ impl QpSolver {
                 break;
             }
             // Predictor.
-            solve_direction(ws, inp, StepKind::Affine, &set, m.level);
+            let alpha_a = solve_direction(ws, inp, StepKind::Affine, &set, m.level);
             ws.dx_aff[..lay.n_var].copy_from_slice(&ws.dx[..lay.n_var]);
-            let alpha_a = step_length(ws, inp, StepKind::Affine, 1.0);
             let mu = m.dot_sz / nu;
             let sigma = {
                 let t = 1.0 - alpha_a;
@@ -347,14 +347,12 @@ impl QpSolver {
             let kind = StepKind::Combined {
                 sigma_mu: sigma * mu,
             };
-            solve_direction(ws, inp, kind, &set, m.level);
-            let alpha = set.max_step_fraction * step_length(ws, inp, kind, 1.0);
+            let alpha = set.max_step_fraction * solve_direction(ws, inp, kind, &set, m.level);
             if !(alpha.is_finite()) || alpha < set.min_step {
                 status = check(&set, &m, true).unwrap_or(Status::NumericalError);
                 break;
             }
-            update(ws, inp, kind, alpha);
-            m = measures(ws, inp, norm_b, norm_q);
+            m = update(ws, inp, kind, alpha, norm_b, norm_q);
         }
         self.finish(inp, status, iter, &m, constant)
     }
@@ -450,66 +448,88 @@ fn shift_into_cones(ws: &mut Workspace, primal: bool) {
 /// without equilibration).
 fn measures(ws: &mut Workspace, inp: &QpInput, norm_b: f64, norm_q: f64) -> Measures {
     let lay = ws.lay;
-    let n = lay.n_var;
-    // work = q, rx = P·x (then + Aᵀz + q), dx = Aᵀz: dx and work are free
-    // between iterations.
-    q_and_constant(inp, &lay, &mut ws.work);
-    p_mul(inp, &lay, &ws.x, &mut ws.rx);
-    let xpx: f64 = (0..n).map(|i| ws.x[i] * ws.rx[i]).sum();
-    let qx: f64 = (0..n).map(|i| ws.work[i] * ws.x[i]).sum();
-    let norm_px = inf_norm(&ws.rx[..n]);
-    ws.dx[..n].fill(0.0);
-    let (mut norm_rz, mut norm_axs, mut bz, mut sz, mut norm_s, mut norm_z) =
-        (0.0f64, 0.0f64, 0.0, 0.0, 0.0f64, 0.0f64);
+    let mut sums = BlockSums::default();
+    ws.work[..lay.n_var].fill(0.0);
     for r in 0..lay.n_lin {
         let row = linear_row(inp, &lay, r);
         let (sr, zr) = (ws.s_lin[r], ws.z_lin[r]);
-        row.add_scaled_to(zr, &mut ws.dx);
-        let ax = row.dot(&ws.x);
-        norm_rz = norm_rz.max((ax + sr - row.b).abs());
-        norm_axs = norm_axs.max((ax + sr).abs());
-        bz += row.b * zr;
-        sz += sr * zr;
-        norm_s = norm_s.max(sr.abs());
-        norm_z = norm_z.max(zr.abs());
+        row.add_scaled_to(zr, &mut ws.work);
+        sums.add(row.dot(&ws.x), sr, zr, row.b);
     }
     for j in 0..lay.n_slack {
         let blk = soc_block(inp, &lay, &ws.s_soc, &ws.z_soc, j);
-        blk.add_at(&blk.z, &mut ws.dx);
+        blk.add_at(&blk.z, &mut ws.work);
         let ax = blk.a_mul(&ws.x);
         let b = blk.b();
         for i in 0..4 {
-            norm_rz = norm_rz.max((ax[i] + blk.s[i] - b[i]).abs());
-            norm_axs = norm_axs.max((ax[i] + blk.s[i]).abs());
-            bz += b[i] * blk.z[i];
-            sz += blk.s[i] * blk.z[i];
-            norm_s = norm_s.max(blk.s[i].abs());
-            norm_z = norm_z.max(blk.z[i].abs());
+            sums.add(ax[i], blk.s[i], blk.z[i], b[i]);
         }
     }
-    let norm_atz = inf_norm(&ws.dx[..n]);
+    finish_measures(ws, inp, &sums, norm_b, norm_q)
+}
+
+/// Per-row sums of the measures, accumulated by [`measures`] or, fused
+/// into the step, by [`update`].
+#[derive(Debug, Clone, Copy, Default)]
+struct BlockSums {
+    norm_rz: f64,
+    norm_axs: f64,
+    bz: f64,
+    sz: f64,
+    norm_s: f64,
+    norm_z: f64,
+}
+
+impl BlockSums {
+    /// One row with a·x = `ax`, slack `s`, dual `z`, right side `b`.
+    #[inline]
+    fn add(&mut self, ax: f64, s: f64, z: f64, b: f64) {
+        self.norm_rz = self.norm_rz.max((ax + s - b).abs());
+        self.norm_axs = self.norm_axs.max((ax + s).abs());
+        self.bz += b * z;
+        self.sz += s * z;
+        self.norm_s = self.norm_s.max(s.abs());
+        self.norm_z = self.norm_z.max(z.abs());
+    }
+}
+
+/// The measures from the row sums and Aᵀz (in `work`); uses `dx` for q.
+fn finish_measures(
+    ws: &mut Workspace,
+    inp: &QpInput,
+    t: &BlockSums,
+    norm_b: f64,
+    norm_q: f64,
+) -> Measures {
+    let lay = ws.lay;
+    let n = lay.n_var;
+    q_and_constant(inp, &lay, &mut ws.dx);
+    p_mul(inp, &lay, &ws.x, &mut ws.rx);
+    let xpx: f64 = (0..n).map(|i| ws.x[i] * ws.rx[i]).sum();
+    let qx: f64 = (0..n).map(|i| ws.dx[i] * ws.x[i]).sum();
+    let norm_px = inf_norm(&ws.rx[..n]);
+    let norm_atz = inf_norm(&ws.work[..n]);
     for i in 0..n {
-        ws.rx[i] += ws.dx[i] + ws.work[i];
+        ws.rx[i] += ws.work[i] + ws.dx[i];
     }
     let norm_x = inf_norm(&ws.x[..n]);
+    let norm_rx = inf_norm(&ws.rx[..n]);
     let cost_primal = qx + 0.5 * xpx;
-    let cost_dual = -bz - 0.5 * xpx;
+    let cost_dual = -t.bz - 0.5 * xpx;
     let gap_abs = (cost_primal - cost_dual).abs();
     Measures {
         cost_primal,
-        level: inf_norm(&ws.rx[..n])
-            .max(norm_rz)
-            .max(sz / lay.degree() as f64),
-        res_primal: norm_rz / (norm_b + norm_x + norm_s).max(1.0),
-        res_dual: inf_norm(&ws.rx[..n]) / (norm_q + norm_x + norm_z).max(1.0),
+        level: norm_rx.max(t.norm_rz).max(t.sz / lay.degree() as f64),
+        res_primal: t.norm_rz / (norm_b + norm_x + t.norm_s).max(1.0),
+        res_dual: norm_rx / (norm_q + norm_x + t.norm_z).max(1.0),
         norm_atz,
-        norm_z,
-        res_dual_inf: (norm_px / norm_x.max(1.0)).max(norm_axs / (norm_x + norm_s).max(1.0)),
+        norm_z: t.norm_z,
+        res_dual_inf: (norm_px / norm_x.max(1.0)).max(t.norm_axs / (norm_x + t.norm_s).max(1.0)),
         gap_abs,
         gap_rel: gap_abs / cost_primal.abs().min(cost_dual.abs()).max(1.0),
-        dot_bz: bz,
+        dot_bz: t.bz,
         dot_qx: qx,
-        dot_sz: sz,
+        dot_sz: t.sz,
     }
 }
 
@@ -558,10 +578,17 @@ fn check(set: &Settings, m: &Measures, reduced: bool) -> Option<Status> {
     None
 }
 
-/// Newton direction for `kind` into `ws.dx` and the stored Δz̃. The
+/// Newton direction for `kind` into `ws.dx` and the stored Δz; returns
+/// the longest step ≤ 1 inside the cones. The
 /// residuals are targeted in full (only the centring term carries σ): an
 /// infeasible-start step removes them as far as it can go.
-fn solve_direction(ws: &mut Workspace, inp: &QpInput, kind: StepKind, set: &Settings, level: f64) {
+fn solve_direction(
+    ws: &mut Workspace,
+    inp: &QpInput,
+    kind: StepKind,
+    set: &Settings,
+    level: f64,
+) -> f64 {
     ws.prepare_step(inp, kind);
     let tol = (set.refinement_reltol * level).max(set.refinement_abstol);
     ws.solve_step(
@@ -570,7 +597,7 @@ fn solve_direction(ws: &mut Workspace, inp: &QpInput, kind: StepKind, set: &Sett
         set.static_regularization,
         set.refinement_max_iter,
         tol,
-    );
+    )
 }
 
 /// (Δz, Δs) of Q⁴ block `j` from the stored Δz̃: Δz = W⁻¹Δz̃ (row 1 of
@@ -587,54 +614,50 @@ fn soc_dir(ws: &Workspace, blk: &Block, sc: &Scaling, w: &V4, r2: &V4, j: usize)
     (dz, ds)
 }
 
-/// Longest step ≤ `amax` keeping s and z inside their cones.
-fn step_length(ws: &Workspace, inp: &QpInput, kind: StepKind, amax: f64) -> f64 {
+/// Takes the step (rows first, as their terms read the old x, then x) and
+/// returns the new iterate's measures, their row sums gathered on the way.
+fn update(
+    ws: &mut Workspace,
+    inp: &QpInput,
+    kind: StepKind,
+    alpha: f64,
+    norm_b: f64,
+    norm_q: f64,
+) -> Measures {
     let lay = ws.lay;
-    let mut a = amax;
+    let mut sums = BlockSums::default();
+    ws.work[..lay.n_var].fill(0.0);
     for r in 0..lay.n_lin {
         let row = linear_row(inp, &lay, r);
         let (s, z) = (ws.s_lin[r], ws.z_lin[r]);
-        let (w, r2, _) = lin_rhs(&row, s, z, &ws.x, &ws.dx_aff, kind);
-        let dz = ws.dz_lin(r);
-        let ds = r2 - row.dot(&ws.dx) - w;
-        if ds < 0.0 {
-            a = a.min(-s / ds);
-        }
-        if dz < 0.0 {
-            a = a.min(-z / dz);
-        }
+        let (w, r2, g) = lin_rhs(&row, s, z, &ws.x, &ws.dx_aff, kind);
+        let adx = row.dot(&ws.dx);
+        let ds = r2 - adx - w;
+        let (s1, z1) = (s + alpha * ds, z + alpha * ws.dz_lin(r));
+        ws.s_lin[r] = s1;
+        ws.z_lin[r] = z1;
+        // the new iterate's row: a·x₁ = (b − g) + α·aΔx
+        row.add_scaled_to(z1, &mut ws.work);
+        sums.add(row.b - g + alpha * adx, s1, z1, row.b);
     }
     for j in 0..lay.n_slack {
         let blk = soc_block(inp, &lay, &ws.s_soc, &ws.z_soc, j);
         let sc = Scaling::from_raw(&ws.sc_soc[j]);
-        let (w, r2, _) = soc_rhs(&ws.x, &blk, &ws.corr_soc[j]);
+        let (w, r2, g) = soc_rhs(&ws.x, &blk, &ws.corr_soc[j]);
         let (dz, ds) = soc_dir(ws, &blk, &sc, &w, &r2, j);
-        a = cones::step_length(4, &blk.s, &ds, a);
-        a = cones::step_length(4, &blk.z, &dz, a);
-    }
-    a
-}
-
-/// Takes the step: cones first (their terms read the old x), then x.
-fn update(ws: &mut Workspace, inp: &QpInput, kind: StepKind, alpha: f64) {
-    let lay = ws.lay;
-    for r in 0..lay.n_lin {
-        let row = linear_row(inp, &lay, r);
-        let (s, z) = (ws.s_lin[r], ws.z_lin[r]);
-        let (w, r2, _) = lin_rhs(&row, s, z, &ws.x, &ws.dx_aff, kind);
-        let ds = r2 - row.dot(&ws.dx) - w;
-        ws.s_lin[r] = s + alpha * ds;
-        ws.z_lin[r] = z + alpha * ws.dz_lin(r);
-    }
-    for j in 0..lay.n_slack {
-        let blk = soc_block(inp, &lay, &ws.s_soc, &ws.z_soc, j);
-        let sc = Scaling::from_raw(&ws.sc_soc[j]);
-        let (w, r2, _) = soc_rhs(&ws.x, &blk, &ws.corr_soc[j]);
-        let (dz, ds) = soc_dir(ws, &blk, &sc, &w, &r2, j);
-        ws.s_soc[j] = core::array::from_fn(|i| blk.s[i] + alpha * ds[i]);
-        ws.z_soc[j] = core::array::from_fn(|i| blk.z[i] + alpha * dz[i]);
+        let adx = blk.a_mul(&ws.dx);
+        let s1: V4 = core::array::from_fn(|i| blk.s[i] + alpha * ds[i]);
+        let z1: V4 = core::array::from_fn(|i| blk.z[i] + alpha * dz[i]);
+        ws.s_soc[j] = s1;
+        ws.z_soc[j] = z1;
+        blk.add_at(&z1, &mut ws.work);
+        let b = blk.b();
+        for i in 0..4 {
+            sums.add(b[i] - g[i] + alpha * adx[i], s1[i], z1[i], b[i]);
+        }
     }
     for i in 0..lay.n_var {
         ws.x[i] += alpha * ws.dx[i];
     }
+    finish_measures(ws, inp, &sums, norm_b, norm_q)
 }
