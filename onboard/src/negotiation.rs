@@ -76,7 +76,8 @@ pub struct NegotiationConfig {
     /// drones (default 3 s).
     pub stall_timeout: Duration,
     /// First round whose contributions use the uniform stretch only
-    /// (default 4).
+    /// (default 0: the per-interval rule escalates on fast trajectories at
+    /// a_max, see `timeline::propose` and docs/method.md).
     pub uniform_from_round: u16,
 }
 
@@ -85,7 +86,7 @@ impl Default for NegotiationConfig {
         NegotiationConfig {
             retransmit: Duration::from_millis(200),
             stall_timeout: Duration::from_secs(3),
-            uniform_from_round: 4,
+            uniform_from_round: 0,
         }
     }
 }

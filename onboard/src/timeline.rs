@@ -406,8 +406,11 @@ pub enum StretchMode {
 /// Per interval: speed needs Δt_j ≥ ‖P_{j+1} − P_j‖/v_max; an acceleration
 /// a_i > a_max needs both neighbouring intervals scaled by √(a_i/a_max). A
 /// stretch of one interval can raise the acceleration next to it, so the
-/// rule is applied for up to [`LOCAL_PASSES`] passes, and if the result still
-/// violates, one uniform factor is applied on top of it. In
+/// rule is applied for up to [`LOCAL_PASSES`] passes; its result is the
+/// proposal only if it meets the limits and its duration is not longer than
+/// that of one uniform factor applied to `base`, which is the proposal
+/// otherwise (on fast trajectories at a_max a local stretch creates speed
+/// steps that violate more than it fixes). In
 /// [`StretchMode::Uniform`] only the uniform factor is used, a function of
 /// `base` alone; the maximum of such proposals from several drones is the
 /// proposal of the drone with the largest factor, which therefore satisfies
@@ -430,22 +433,31 @@ pub fn propose(
     if t.check(limits).ok() {
         return Ok(*base);
     }
+    // The uniform stretch of `base`: always meets the limits, and keeps the
+    // shape of `base`, so it adds no speed steps of its own.
+    let s = uniform_factor(&t, limits, k_e);
+    let mut uniform = *base;
+    for j in 0..uniform.len() {
+        uniform.set(j, base.seconds(j) * s);
+    }
     if mode == StretchMode::PerInterval {
         for _ in 0..LOCAL_PASSES {
             if !stretch_pass(&mut t, limits, k_e) {
                 break;
             }
         }
-        if t.check(limits).ok() {
+        // The per-interval rule is only worth it when it is cheaper: the
+        // waypoints are fixed, so stretching one interval of a fast
+        // trajectory by ε makes a speed step of ~v ε next to it, which on a
+        // trajectory at a_max is a new violation larger than the one fixed
+        // (v/(a_max Δt) ≈ 22 on the corridor), and repeated passes or
+        // rounds escalate. Then the uniform stretch, which needs only
+        // √(a/a_max), is the smaller proposal.
+        if t.check(limits).ok() && t.intervals.total() <= uniform.total() {
             return Ok(t.intervals);
         }
     }
-    let s = uniform_factor(&t, limits, k_e);
-    let mut out = t.intervals;
-    for j in 0..out.len() {
-        out.set(j, t.intervals.seconds(j) * s);
-    }
-    Ok(out)
+    Ok(uniform)
 }
 
 /// One pass of the per-interval rule; whether anything was stretched.

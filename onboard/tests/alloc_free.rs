@@ -93,6 +93,7 @@ fn poll_path_allocates_nothing() {
                 targets: DroneMask::ALL,
                 seq: 1,
                 action: CommandAction::Launch,
+                start_at: 0,
             });
             for q in inbox.iter_mut() {
                 q.push(c.clone());

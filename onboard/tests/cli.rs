@@ -191,6 +191,7 @@ fn process_receives_plan_and_streams_setpoints_over_udp() {
                     targets: DroneMask::ALL,
                     seq: 1,
                     action: CommandAction::Launch,
+                    start_at: 0,
                 })]
             } else {
                 uplink

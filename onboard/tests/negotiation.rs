@@ -45,14 +45,14 @@ struct Outcome {
     end_us: u64,
 }
 
-fn setup(n: usize, k: usize, dt: f32) -> Setup {
+fn setup(n: usize, k: usize, dt: f32, limits: Limits, stretch_factor: f64) -> Setup {
     Setup {
         plan_id: 7,
         n_drones: n as u8,
         own_index: k as u8,
         dt,
-        limits: LIMITS,
-        stretch_factor: 1.0001,
+        limits,
+        stretch_factor,
         max_rounds: 50,
     }
 }
@@ -64,6 +64,19 @@ fn payload_len(m: &Message) -> u64 {
 
 /// Runs the negotiation of `waypoints` (one per drone) to the end.
 fn run(
+    waypoints: &[Waypoints],
+    topology: Topology,
+    model: LinkModel,
+    seed: u64,
+    cut: &[(usize, u64)],
+) -> Outcome {
+    run_with(LIMITS, 1.0001, waypoints, topology, model, seed, cut)
+}
+
+/// [`run`] with the limits and k_e of a real plan.
+fn run_with(
+    limits: Limits,
+    stretch_factor: f64,
     waypoints: &[Waypoints],
     topology: Topology,
     model: LinkModel,
@@ -93,7 +106,11 @@ fn run(
         for k in 0..n {
             if !started[k] && now >= starts[k] {
                 started[k] = true;
-                let _ = drones[k].start(Instant::from_micros(now), setup(n, k, 0.4), &waypoints[k]);
+                let _ = drones[k].start(
+                    Instant::from_micros(now),
+                    setup(n, k, 0.4, limits, stretch_factor),
+                    &waypoints[k],
+                );
             }
         }
         for (to, _from, msg) in net.due(now) {
@@ -386,8 +403,60 @@ fn drone_cut_off_at_any_moment_never_splits_the_swarm() {
 fn single_drone_agrees_alone() {
     let w = random_swarm(1, 20, 2);
     let mut d = Negotiator::new(NegotiationConfig::default());
-    d.start(Instant::ZERO, setup(1, 0, 0.4), &w[0]).unwrap();
+    d.start(Instant::ZERO, setup(1, 0, 0.4, LIMITS, 1.0001), &w[0])
+        .unwrap();
     assert_eq!(d.phase(), Phase::Agreed);
     assert!(d.timeline().unwrap().check(LIMITS).ok());
     let _ = Duration::ZERO;
+}
+
+#[path = "data/corridor_waypoints.rs"]
+mod corridor_waypoints;
+
+/// Regression (sitl `--node onboard` escalated to 1.6–26 s intervals): the
+/// QP trajectories of paper-corridor as the node computes them from the
+/// ground's plan sit on a_max at many waypoints, and the node checks against
+/// the plan's f32 limits less 1 ppm (`Limits::from_plan`), so almost every
+/// waypoint violates by a few ppm. Stretching one pair of intervals of a
+/// 3.5 m/s trajectory by ε creates a speed step of 3.5 ε m/s next to it,
+/// ~9 ε m/s² at Δt = 0.4 s against the 0.8 ε m/s² it removes: the
+/// per-interval rule amplified its own violations ~11× per pass. The
+/// agreed timeline must stretch only by about k_e (the seed: 1.0001^20).
+#[test]
+fn corridor_qp_trajectories_with_plan_limits_stretch_only_slightly() {
+    let limits = Limits::from_plan(4.0, 0.4);
+    let k_e = f64::from(1.0001f32);
+    let w: Vec<Waypoints> = corridor_waypoints::CORRIDOR_WAYPOINTS
+        .iter()
+        .map(|p| Waypoints::from_points(p).unwrap())
+        .collect();
+    let nominal = 0.4 * (w[0].len() - 1) as f64;
+    for (topo, model, what) in [
+        (Topology::Complete, LinkModel::PERFECT, "complete"),
+        (Topology::Ring, LinkModel::lossy(0.2), "ring 20 %"),
+    ] {
+        let o = run_with(limits, k_e, &w, topo, model, 11, &[]);
+        assert_agreed(&o, what);
+        for (k, tl) in o.agreed.iter().enumerate() {
+            let c = tl.as_ref().unwrap().check(limits);
+            assert!(c.ok(), "{what}: drone {k} violates the plan limits: {c:?}");
+        }
+        let tl = o.agreed[0].unwrap();
+        let stretch = tl.duration() / nominal;
+        println!(
+            "corridor (plan limits, {what}): {} rounds, duration {:.4} s (nominal {nominal:.3} s, stretch {stretch:.6}), {} messages",
+            o.rounds,
+            tl.duration(),
+            o.messages
+        );
+        assert!(
+            stretch <= 1.0001f64.powi(20),
+            "{what}: stretched {stretch} (intervals {:?})",
+            tl.intervals
+        );
+        for j in 0..tl.intervals.len() {
+            let dt = tl.intervals.seconds(j);
+            assert!(dt < 0.4 * 1.003, "{what}: interval {j} is {dt} s");
+        }
+    }
 }

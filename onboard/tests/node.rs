@@ -112,12 +112,17 @@ impl World {
     }
 
     fn command(&mut self, action: CommandAction) {
+        self.command_at(action, Command::AT_ONCE);
+    }
+
+    fn command_at(&mut self, action: CommandAction, start_at: u64) {
         self.cmd_seq += 1;
         let c = Message::Command(Command {
             plan_id: 0,
             targets: DroneMask::ALL,
             seq: self.cmd_seq,
             action,
+            start_at,
         });
         for _ in 0..3 {
             self.ground_send(None, &c);
@@ -398,4 +403,50 @@ fn silent_drone_leaves_everyone_in_error_naming_it() {
         assert!(d.setpoints.is_empty(), "nobody streams a trajectory");
     }
     let _ = Duration::ZERO;
+}
+
+/// Launch with a shared `start_at` over links with 10–40 ms of delay and
+/// loss: the copies arrive at different times, but every drone's t = 0 is
+/// the same instant, and until then it streams P_0 at rest.
+#[test]
+fn launch_starts_every_drone_at_the_shared_instant() {
+    let mut w = World::new(corridor_plans(8), Topology::Ring, LinkModel::lossy(0.2), 5);
+    w.run_until(8_000_000, uplink_until_acknowledged);
+    assert!(w.drones.iter().all(|d| d.node.state() == DroneState::Ready));
+    // NodeConfig::swarm_clock_at_zero is 0 here: Instants are swarm µs.
+    let start = w.now + 1_000_000;
+    for d in &mut w.drones {
+        d.setpoints.clear();
+    }
+    for _ in 0..2 {
+        w.command_at(CommandAction::Launch, start);
+        w.run_until(w.now + 100_000, |_| {});
+    }
+    w.run_until(start - 1, |_| {});
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(d.node.state(), DroneState::Flying, "drone {k}");
+        assert_eq!(
+            d.node.trajectory_start(),
+            Some(Instant::from_micros(start)),
+            "drone {k}: shared start"
+        );
+        let p0 = d.node.timeline().unwrap().waypoints.points()[0];
+        assert!(
+            !d.setpoints.is_empty(),
+            "drone {k} streams before the start"
+        );
+        for s in &d.setpoints {
+            assert_eq!(s.velocity, [0.0; 3], "drone {k}: at rest before the start");
+            let off = s.position.iter().zip(&p0).map(|(a, b)| (a - b).abs());
+            assert!(off.fold(0.0, f64::max) < 1e-9, "drone {k}: on P_0");
+        }
+    }
+    w.run_until(start + 1_000_000, |_| {});
+    for d in &w.drones {
+        let t = d.node.flight_time(Instant::from_micros(w.now)).unwrap();
+        assert!(
+            (t - 1.0).abs() < 1e-6,
+            "flight time {t} s, 1 s after the start"
+        );
+    }
 }

@@ -30,6 +30,7 @@ fn workload(node: &mut Node<QpPlanner>, uplink: &[Message]) -> DroneState {
         targets: DroneMask::ALL,
         seq: 1,
         action: CommandAction::Launch,
+        start_at: 0,
     });
     let mut setpoints = 0;
     node.poll(Instant::ZERO, uplink.iter(), &mut |_| {});

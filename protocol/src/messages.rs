@@ -18,7 +18,7 @@ use crate::{MAX_DRONES, MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
 /// Version of this protocol. First byte of every payload, and folded into
 /// every CRC_EXTRA. Bump it whenever any message layout changes (the golden
 /// byte tests fail when a layout changes, as a reminder).
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 
 /// First message id of the private range this protocol occupies
 /// (`0x535700..=0x5357FF`; 0x53 0x57 is ASCII "SW"). Every range allocated in
@@ -169,11 +169,20 @@ pub struct Command {
     pub seq: u16,
     /// The order.
     pub action: CommandAction,
+    /// When a `Launch` starts the trajectory, on the swarm clock: µs since
+    /// [`crate::sign::SIGNING_EPOCH_UNIX_SECS`] (2015-01-01 00:00:00 UTC, the
+    /// MAVLink signing epoch: one clock stamps signatures in 10 µs ticks and
+    /// launches in µs). Every drone
+    /// starts its timeline at this instant, whatever the link delay; 0 =
+    /// on receipt. Ignored by the other actions (send 0).
+    pub start_at: u64,
 }
 
 impl Command {
     /// `plan_id` of a command that applies whatever plan a drone holds.
     pub const ANY_PLAN: u32 = 0;
+    /// `start_at` of a command to carry out on receipt.
+    pub const AT_ONCE: u64 = 0;
 }
 
 // ---------------------------------------------------------------------------

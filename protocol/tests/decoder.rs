@@ -256,12 +256,13 @@ fn version_mismatch_is_distinct() {
     }
     // Also for a message id that exists only in the other version.
     let new_id = MSG_ID_BASE + 0x40;
-    let frame = raw(new_id, crc_extra(new_id, 2), &[2, 0], None);
+    let other = PROTOCOL_VERSION + 1;
+    let frame = raw(new_id, crc_extra(new_id, other), &[other, 0], None);
     assert_eq!(
         first_event(&frame),
         Err(DecodeError::VersionMismatch {
             msg_id: new_id,
-            version: 2
+            version: other
         })
     );
 }

@@ -116,16 +116,22 @@ fn message() -> impl Strategy<Value = Message> {
                     uptime_ms
                 })
             ),
-        (any::<u32>(), any::<u16>(), any::<u16>(), action()).prop_map(
-            |(plan_id, t, seq, action)| {
+        (
+            any::<u32>(),
+            any::<u16>(),
+            any::<u16>(),
+            action(),
+            any::<u64>()
+        )
+            .prop_map(|(plan_id, t, seq, action, start_at)| {
                 Message::Command(Command {
                     plan_id,
                     targets: DroneMask(t),
                     seq,
                     action,
+                    start_at,
                 })
-            }
-        ),
+            }),
         (
             any::<[u8; 5]>(),
             any::<u32>(),

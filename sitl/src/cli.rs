@@ -71,35 +71,6 @@ enum Command {
         /// Print only the summary.
         #[arg(long)]
         quiet: bool,
-        /// Onboard implementation in thread mode: `local` (sitl's stand-in, default until
-        /// the onboard node's negotiation is final) or `onboard` (`onboard::OnboardNode`).
-        #[arg(long, default_value = "local")]
-        node: String,
-    },
-    /// (internal) One drone as a process, driven by `sitl run --processes`.
-    #[command(hide = true)]
-    Node {
-        /// The harness's UDP address.
-        #[arg(long)]
-        harness: String,
-        /// MAVLink system id (drone k → k + 1).
-        #[arg(long)]
-        sysid: u8,
-        /// Setpoint rate, Hz.
-        #[arg(long)]
-        setpoint_hz: f64,
-        /// Negotiation timeout, s.
-        #[arg(long)]
-        negotiation_timeout_s: f64,
-        /// Signing timestamp of shared-clock 0.
-        #[arg(long)]
-        clock_base: u64,
-        /// Radio key, 64 hex digits.
-        #[arg(long)]
-        key_hex: String,
-        /// `local` or `onboard`.
-        #[arg(long)]
-        node: String,
     },
     /// Time every phase in one run; print one JSON line.
     Bench {
@@ -179,7 +150,6 @@ where
             mavlink,
             setpoint_hz,
             quiet,
-            node,
         } => run(
             &scenario,
             &out,
@@ -188,26 +158,8 @@ where
             mavlink.as_deref(),
             setpoint_hz,
             quiet,
-            &node,
         ),
         Command::Bench { scenario, net } => bench(&scenario, &net),
-        Command::Node {
-            harness,
-            sysid,
-            setpoint_hz,
-            negotiation_timeout_s,
-            clock_base,
-            key_hex,
-            node,
-        } => node_process(
-            &harness,
-            sysid,
-            setpoint_hz,
-            negotiation_timeout_s,
-            clock_base,
-            &key_hex,
-            &node,
-        ),
     };
     match result {
         Ok(code) => code,
@@ -227,9 +179,7 @@ fn run(
     mavlink: Option<&str>,
     setpoint_hz: f64,
     quiet: bool,
-    node: &str,
 ) -> Result<i32, (i32, String)> {
-    let backend = backend(node)?;
     let file = plans::load_scenario(path).map_err(|e| (2, e))?;
     let network = network(&file, net).map_err(|e| (2, e))?;
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
@@ -242,7 +192,6 @@ fn run(
         mavlink_out,
         setpoint_hz,
         verbose: !quiet,
-        backend,
         processes,
         ..RunOptions::default()
     };
@@ -268,40 +217,6 @@ fn run(
         eprintln!("error: {}", result.outcome.message());
     }
     Ok(result.outcome.exit_code())
-}
-
-fn backend(node: &str) -> Result<runner::Backend, (i32, String)> {
-    match node {
-        "onboard" => Ok(runner::Backend::Onboard),
-        "local" => Ok(runner::Backend::Local),
-        other => Err((2, format!("--node {other}: expected onboard or local"))),
-    }
-}
-
-fn node_process(
-    harness: &str,
-    sysid: u8,
-    setpoint_hz: f64,
-    negotiation_timeout_s: f64,
-    clock_base: u64,
-    key_hex: &str,
-    node: &str,
-) -> Result<i32, (i32, String)> {
-    let key = crate::process::parse_key(key_hex).map_err(|e| (2, e))?;
-    let cfg = crate::node::NodeConfig {
-        sysid,
-        setpoint_hz,
-        heartbeat_s: 0.25,
-        resend_s: 0.1,
-        ack_s: 0.2,
-        negotiation_timeout_s,
-        launch_grid_s: 1.0,
-        key,
-        clock_base_ticks: clock_base,
-    };
-    crate::process::child_main(harness, cfg, backend(node)?)
-        .map_err(|e| (5, format!("drone {}: {e}", sysid.wrapping_sub(1))))?;
-    Ok(0)
 }
 
 fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {

@@ -1,8 +1,9 @@
 //! Software in the loop: fly the whole swarm on one machine.
 //!
 //! `sitl run` plans on the ground ([`plans`]), uplinks every drone's plan in
-//! `protocol` frames over a seeded simulated network ([`net`]), runs one
-//! onboard instance per drone on its own thread ([`node`]), feeds each
+//! `protocol` frames over a seeded simulated network ([`net`]), runs the
+//! real onboard node (`onboard::OnboardNode`) per drone on its own thread
+//! ([`onboard_node`], [`drone`]), feeds each
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
@@ -13,11 +14,11 @@
 
 pub mod autopilot;
 pub mod cli;
+pub mod drone;
 pub mod flight;
 pub mod mav;
 pub mod metrics;
 pub mod net;
-pub mod node;
 pub mod onboard_node;
 pub mod plans;
 pub mod process;

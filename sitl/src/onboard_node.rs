@@ -1,6 +1,5 @@
 //! The real onboard node (`onboard::OnboardNode`, the code a drone flies)
-//! behind the same poll interface as [`crate::node::Node`], so the harness
-//! can run either. Bytes ↔ messages through `onboard::node::Link` (the
+//! behind the harness's poll interface ([`crate::drone`]). Bytes ↔ messages through `onboard::node::Link` (the
 //! protocol's signed encoder and decoder); the node's autopilot numbers are
 //! framed as MAVLink 2 with the `mavlink` crate (the host build's encoder is
 //! in `onboard::host`, which talks to sockets; here the bytes go to the
@@ -17,8 +16,8 @@ use mavlink::dialects::common::{
     MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 
+use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output, QpReport};
 use crate::mav;
-use crate::node::{Input, NegotiationReport, NodeConfig, NodeReport, NodeState, Output, QpReport};
 use crate::trajectory::Trajectory;
 
 /// Where a radio frame goes.
@@ -63,6 +62,9 @@ impl OnboardAdapter {
         oc.expected_index = Some(cfg.sysid - 1);
         oc.setpoint_rate_hz = cfg.setpoint_hz.round() as u16;
         oc.heartbeat_period = Duration::from_micros((cfg.heartbeat_s * 1e6) as u64);
+        // Instant::ZERO is shared-clock time 0, whose signing time is
+        // `clock_base_ticks`: the swarm clock of a Launch's `start_at`.
+        oc.swarm_clock_at_zero = cfg.clock_base_ticks * 10;
         let solver = QpPlanner::new(Settings::default()).map_err(|e| format!("{e:?}"))?;
         let node = OnboardNode::new(oc, solver).map_err(|e| e.to_string())?;
         let link = Link::new(cfg.sysid, Some(cfg.key.clone()));
@@ -71,15 +73,7 @@ impl OnboardAdapter {
             node,
             link,
             mav_seq: 0,
-            report: NodeReport {
-                state: NodeState::WaitingPlan,
-                qp: None,
-                negotiation: NegotiationReport::default(),
-                trajectory: None,
-                qp_waypoints: Vec::new(),
-                launch_at: None,
-                plan_at: None,
-            },
+            report: NodeReport::waiting(),
             last_state: DroneState::Idle,
             planning_ms: 0.0,
             neg_bytes: 0,
@@ -218,16 +212,13 @@ impl OnboardAdapter {
                 n.intervals = codes.iter().map(|&c| f32::from_bits(c)).collect();
                 n.vector_crc = tl.intervals.digest();
                 let p = tl.waypoints.points().to_vec();
-                if std::env::var("SITL_DUMP").is_ok() {
-                    eprintln!("DUMP {} {:?} {:?}", self.cfg.sysid, p, n.intervals);
-                }
                 self.report.qp_waypoints = p.clone();
                 let dt = n.intervals.iter().map(|&x| f64::from(x)).collect();
                 self.report.trajectory = Some(Trajectory::new(p, dt));
             }
         }
-        if state == DroneState::Flying && self.report.launch_at.is_none() {
-            self.report.launch_at = Some(now);
+        if let (Some(t0), None) = (self.node.trajectory_start(), self.report.launch_at) {
+            self.report.launch_at = Some(t0.micros() as f64 * 1e-6);
         }
         self.report.state = match state {
             DroneState::Idle | DroneState::PlanIncomplete => NodeState::WaitingPlan,

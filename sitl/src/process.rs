@@ -1,186 +1,554 @@
-//! `--processes`: every onboard instance in its own OS process
-//! (`sitl node`), talking UDP on 127.0.0.1.
+//! `--processes`: every drone runs the real `onboard` binary (what a
+//! companion computer runs) as its own OS process, talking UDP on
+//! 127.0.0.1, in real time.
 //!
-//! The harness stays the radio medium and the clock: each drone process
-//! has its own UDP endpoint; every tick the harness sends it one datagram
-//! (the shared-clock time and what the simulated network delivered to it,
-//! as JSON) and the process answers with one datagram (what it sends, and
-//! its report when it changed). So the processes fly the same plan on the
-//! same timeline as the threads of the default mode, with the same seeded
-//! network in between, while each drone is a separate program with its own
-//! memory and socket — the shape of a real swarm. A process that does not
-//! answer within [`ANSWER_TIMEOUT`] ends the run with an error naming it.
+//! Per drone k the harness picks a protocol port (`--listen`), gives the
+//! drone its topology neighbours' ports (`--peer`), its own ground socket
+//! (`--ground`), a sitl-owned UDP port for the MAVLink stream
+//! (`--autopilot udpout:127.0.0.1:PORT`), the run's key file (`--key`) and a
+//! report file (`--report`). The harness is the ground station over UDP
+//! (uplink with resends from the acknowledgements, heartbeats, the Launch
+//! with its shared `start_at` on the system clock) and the simulated
+//! autopilots (it parses the MAVLink bytes arriving on each drone's port and
+//! steps the point masses on the wall clock). What the drones agreed (QP
+//! waypoints, intervals, start time) comes from their report files.
+//!
+//! Network impairments: the topology is honoured (each drone is given only
+//! its neighbours as peers, and the ground reaches every drone directly);
+//! loss, delay, jitter, duplication and reordering are not simulated in this
+//! mode (the loopback interface delivers everything), and the run says so.
 
-use std::net::UdpSocket;
-use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
-use std::thread;
-use std::time::Duration;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command as Proc, Stdio};
+use std::time::{Duration, Instant};
 
-use protocol::SigningKey;
+use protocol::uplink::PlanUplink;
+use protocol::{
+    AckStatus, Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, PlanAck,
+    Timestamp, MAX_FRAME_LEN,
+};
 
-use crate::node::NodeConfig;
-use crate::runner::{Backend, DroneHandle, DroneInstance, FromDrone, ToDrone};
+use crate::autopilot::{Autopilot, AutopilotStats};
+use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
+use crate::net::{drone_node, NetStats, Network};
+use crate::plans::GroundPlan;
+use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, UplinkStats};
+use crate::trajectory::Trajectory;
 
-/// How long the harness waits for a drone process's answer.
-pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(10);
-const MAX_DATAGRAM: usize = 65_507;
+/// The ground's system id (as in thread mode).
+const GROUND_SYSID: u8 = crate::runner::GROUND_SYSID;
+/// The Launch's start is this far after its first copy, s (covers the
+/// loopback delay and the copies' spacing).
+pub const LAUNCH_LEAD_S: f64 = 0.5;
 
-/// The `sitl` executable: `SITL_BIN`, this program if it is `sitl`, or the
-/// `sitl` next to this program or one directory up (test binaries live in
-/// `target/<profile>/deps`).
-pub fn sitl_exe() -> Result<std::path::PathBuf, String> {
-    if let Some(p) = std::env::var_os("SITL_BIN") {
+/// The `onboard` executable: `ONBOARD_BIN`, or `onboard` next to this
+/// program or one directory up (test binaries live in `target/*/deps`).
+pub fn onboard_exe() -> Result<PathBuf, String> {
+    if let Some(p) = std::env::var_os("ONBOARD_BIN") {
         return Ok(p.into());
     }
     let me = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
-    if me.file_stem().is_some_and(|s| s == "sitl") {
-        return Ok(me);
-    }
-    let name = format!("sitl{}", std::env::consts::EXE_SUFFIX);
+    let name = format!("onboard{}", std::env::consts::EXE_SUFFIX);
     for dir in me.ancestors().skip(1).take(2) {
         let c = dir.join(&name);
         if c.is_file() {
             return Ok(c);
         }
     }
-    Err("--processes: the `sitl` executable was not found (build it, or set SITL_BIN)".into())
+    Err("--processes: the `onboard` executable was not found (cargo build --release -p onboard --features std, or set ONBOARD_BIN)".into())
 }
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Parses 64 hex digits.
-pub fn parse_key(s: &str) -> Result<SigningKey, String> {
-    if s.len() != 64 {
-        return Err("--key-hex: expected 64 hex digits".into());
-    }
-    let mut k = [0u8; 32];
-    for (i, b) in k.iter_mut().enumerate() {
-        *b = u8::from_str_radix(&s[2 * i..2 * i + 2], 16)
-            .map_err(|_| "--key-hex: not hex".to_string())?;
-    }
-    Ok(SigningKey::new(k))
+fn free_port() -> Result<u16, String> {
+    let s = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
+    Ok(s.local_addr().map_err(|e| e.to_string())?.port())
 }
 
-/// Starts drone `cfg.sysid − 1` as a process and bridges it to channels.
-pub fn spawn(cfg: NodeConfig, backend: Backend) -> Result<DroneHandle, String> {
-    let k = cfg.sysid - 1;
-    let sock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("drone {k}: UDP: {e}"))?;
-    let addr = sock.local_addr().map_err(|e| e.to_string())?;
-    let exe = sitl_exe()?;
-    let mut child: Child = Command::new(&exe)
-        .args([
-            "node".to_string(),
-            "--harness".into(),
-            addr.to_string(),
-            "--sysid".into(),
-            cfg.sysid.to_string(),
-            "--setpoint-hz".into(),
-            cfg.setpoint_hz.to_string(),
-            "--negotiation-timeout-s".into(),
-            cfg.negotiation_timeout_s.to_string(),
-            "--clock-base".into(),
-            cfg.clock_base_ticks.to_string(),
-            "--key-hex".into(),
-            hex(cfg.key.as_bytes()),
-            "--node".into(),
-            match backend {
-                Backend::Local => "local".into(),
-                Backend::Onboard => "onboard".into(),
-            },
-        ])
-        .stdin(Stdio::null())
-        .spawn()
-        .map_err(|e| format!("drone {k}: cannot start {}: {e}", exe.display()))?;
-    sock.set_read_timeout(Some(ANSWER_TIMEOUT))
-        .map_err(|e| e.to_string())?;
-    let mut buf = vec![0u8; MAX_DATAGRAM];
-    let peer = match sock.recv_from(&mut buf) {
-        Ok((_, peer)) => peer,
-        Err(e) => {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Err(format!(
-                "drone {k}'s process did not say hello within {ANSWER_TIMEOUT:?}: {e}"
-            ));
-        }
+/// The swarm clock now (µs since the MAVLink signing epoch), as the drones read it.
+fn swarm_now() -> u64 {
+    onboard::host::swarm_clock_now()
+}
+
+struct Drone {
+    child: Child,
+    ground: UdpSocket,
+    addr: SocketAddr,
+    autopilot: UdpSocket,
+    report: PathBuf,
+}
+
+impl Drop for Drone {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn read_report(path: &Path) -> Option<serde_json::Value> {
+    let s = std::fs::read_to_string(path).ok()?;
+    serde_json::from_str(&s).ok()
+}
+
+/// The harness's report of drone k from its `--report` file; `swarm0` is
+/// the swarm clock at the harness's t = 0.
+fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
+    let mut r = NodeReport::waiting();
+    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
+    if let Some(ms) = v.get("qp_ms").and_then(|x| x.as_f64()) {
+        r.qp = Some(QpReport {
+            ms,
+            status: "solved".into(),
+            iterations: v["qp_iterations"].as_u64().unwrap_or(0) as u32,
+            objective: f(&v["qp_objective"]),
+        });
+    }
+    let state = v["state"].as_str().unwrap_or("");
+    let mut n = NegotiationReport {
+        rounds: v["rounds"].as_u64().unwrap_or(0) as u16,
+        messages: v["radio_frames_out"].as_u64().unwrap_or(0),
+        bytes: v["radio_bytes_out"].as_u64().unwrap_or(0),
+        ..NegotiationReport::default()
     };
-    sock.connect(peer).map_err(|e| e.to_string())?;
-    let (tx, rx) = mpsc::channel::<ToDrone>();
-    let (btx, brx) = mpsc::channel::<FromDrone>();
-    let handle = thread::Builder::new()
-        .name(format!("drone-{k}-bridge"))
-        .spawn(move || {
-            let mut buf = vec![0u8; MAX_DATAGRAM];
-            while let Ok(msg) = rx.recv() {
-                let finish = matches!(msg, ToDrone::Finish);
-                let ok = serde_json::to_vec(&msg)
-                    .ok()
-                    .and_then(|b| sock.send(&b).ok())
-                    .is_some();
-                let answer = ok
-                    .then(|| sock.recv(&mut buf).ok())
-                    .flatten()
-                    .and_then(|n| serde_json::from_slice::<FromDrone>(&buf[..n]).ok());
-                let delivered = answer.is_some_and(|a| btx.send(a).is_ok());
-                if !delivered || finish {
-                    break;
+    if let (Some(w), Some(dt)) = (v["waypoints"].as_array(), v["intervals"].as_array()) {
+        let p: Vec<[f64; 3]> = w.iter().map(|q| [f(&q[0]), f(&q[1]), f(&q[2])]).collect();
+        n.intervals = dt.iter().map(|x| f(x) as f32).collect();
+        n.vector_crc = v["vector_crc"].as_u64().unwrap_or(0) as u32;
+        n.all_committed = true;
+        n.committed_at = Some(0.0);
+        r.qp_waypoints = p.clone();
+        r.trajectory = Some(Trajectory::new(
+            p,
+            n.intervals.iter().map(|&x| f64::from(x)).collect(),
+        ));
+    }
+    r.negotiation = n;
+    if let Some(s) = v["start_swarm_us"].as_u64() {
+        r.launch_at = Some((s as f64 - swarm0 as f64) * 1e-6);
+    }
+    r.state = match state {
+        "Ready" => NodeState::Ready,
+        "Flying" | "Holding" if r.launch_at.is_some() => NodeState::Flying,
+        "Negotiating" | "Planning" => NodeState::Negotiating,
+        s if s.starts_with("Error") => {
+            NodeState::Holding(format!("onboard {s}; holding at the start"))
+        }
+        "Holding" => NodeState::Holding("holding (ordered by the ground)".into()),
+        _ => NodeState::WaitingPlan,
+    };
+    r
+}
+
+/// Flies `ground`'s plan with one `onboard` process per drone.
+pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
+    let wall0 = Instant::now();
+    let k_count = ground.drone_plans.len();
+    opts.network.validate(k_count)?;
+    let impaired = opts.network.loss > 0.0
+        || opts.network.delay_ms > 0.0
+        || opts.network.jitter_ms > 0.0
+        || opts.network.duplicate > 0.0;
+    if impaired && opts.verbose {
+        eprintln!("note: --processes runs on the loopback interface: the topology is honoured, loss/delay/jitter/duplication are not simulated");
+    }
+    let exe = onboard_exe()?;
+    let key = sitl_key(opts.network.seed);
+    let dir = std::env::temp_dir().join(format!("sitl-processes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let key_path = dir.join("key.hex");
+    std::fs::write(&key_path, hex(key.as_bytes())).map_err(|e| e.to_string())?;
+    let mut phases = Vec::new();
+    progress(
+        opts.verbose,
+        &mut phases,
+        wall0,
+        "plan",
+        0.0,
+        &format!(
+            "MILP {:.3} s (d_safe {:.3} m, arrival waypoint {}), formation {:.1} ms",
+            ground.milp_s,
+            ground.planned.leader.d_safe,
+            ground.planned.leader.arrival_step,
+            ground.ga_s * 1e3
+        ),
+    );
+
+    // Endpoints, then processes.
+    let topology = Network::new(opts.network.clone(), k_count);
+    let ports: Vec<u16> = (0..k_count)
+        .map(|_| free_port())
+        .collect::<Result<_, _>>()?;
+    let mut drones: Vec<Drone> = Vec::new();
+    for k in 0..k_count {
+        let gsock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
+        gsock.set_nonblocking(true).map_err(|e| e.to_string())?;
+        let apsock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
+        apsock.set_nonblocking(true).map_err(|e| e.to_string())?;
+        let report = dir.join(format!("drone{k}.json"));
+        let _ = std::fs::remove_file(&report);
+        let mut args: Vec<String> = vec![
+            "--index".into(),
+            k.to_string(),
+            "--listen".into(),
+            format!("127.0.0.1:{}", ports[k]),
+            "--ground".into(),
+            gsock.local_addr().map_err(|e| e.to_string())?.to_string(),
+            "--autopilot".into(),
+            format!("udpout:{}", apsock.local_addr().map_err(|e| e.to_string())?),
+            "--key".into(),
+            key_path.display().to_string(),
+            "--report".into(),
+            report.display().to_string(),
+            "--setpoint-rate".into(),
+            format!("{}", opts.setpoint_hz.round() as u16),
+            "--max-runtime-s".into(),
+            "300".into(),
+        ];
+        for n in topology.drone_neighbours(drone_node(k)) {
+            args.push("--peer".into());
+            args.push(format!("127.0.0.1:{}", ports[n - 1]));
+        }
+        let child = Proc::new(&exe)
+            .args(&args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(if std::env::var_os("SITL_DEBUG").is_some() {
+                Stdio::inherit()
+            } else {
+                Stdio::null()
+            })
+            .spawn()
+            .map_err(|e| format!("drone {k}: cannot start {}: {e}", exe.display()))?;
+        drones.push(Drone {
+            child,
+            ground: gsock,
+            addr: SocketAddr::from(([127, 0, 0, 1], ports[k])),
+            autopilot: apsock,
+            report,
+        });
+    }
+    // Let the processes bind their sockets.
+    std::thread::sleep(Duration::from_millis(300));
+
+    let mut ap_params = opts.autopilot;
+    ap_params.rate_hz = 1.0 / opts.tick_s;
+    let mut autopilots: Vec<Autopilot> = (0..k_count)
+        .map(|k| Autopilot::new((k + 1) as u8, ap_params))
+        .collect();
+    let mut runs: Vec<DroneRun> = (0..k_count)
+        .map(|k| DroneRun {
+            report: NodeReport::waiting(),
+            flown_t: Vec::new(),
+            flown_p: Vec::new(),
+            flown_v: Vec::new(),
+            flown_a: Vec::new(),
+            autopilot: AutopilotStats::default(),
+            start: crate::plans::start_position(&ground.formation, k),
+        })
+        .collect();
+    let uplinks: Vec<PlanUplink<'_>> = ground
+        .drone_plans
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            PlanUplink::new(p, (k + 1) as u8).map_err(|e| format!("drone {k}: plan invalid: {e}"))
+        })
+        .collect::<Result<_, _>>()?;
+    let plan_id = ground.drone_plans[0].plan_id;
+    let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
+    let mut dec = Decoder::with_key(key.clone());
+    let mut last_ack: Vec<Option<PlanAck>> = vec![None; k_count];
+    let mut confirmed = vec![false; k_count];
+    let mut next_resend = vec![0.0f64; k_count];
+    let mut first_sent = vec![false; k_count];
+    let mut states: Vec<Option<DroneState>> = vec![None; k_count];
+    let mut uplink = UplinkStats::default();
+    let mut outcome: Option<Outcome> = None;
+    let mut launch: Option<(f64, f64)> = None; // (first copy, start), harness s
+    let mut launch_copies = 0;
+    let mut cmd_seq: u16 = 0;
+    let mut end_at: Option<f64> = None;
+    let mut neg_reported = false;
+    let mut reports: Vec<Option<serde_json::Value>> = vec![None; k_count];
+    let mut next_report_read = 0.0;
+    let t0 = Instant::now();
+    let swarm0 = swarm_now();
+    let mut sim = 0.0f64; // autopilot time, s since t0
+    let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
+    let mut tick: u64 = 0;
+    let mut buf = [0u8; 2048];
+    loop {
+        let now = t0.elapsed().as_secs_f64();
+        if now > 300.0 {
+            return Err("the run exceeded 300 s".into());
+        }
+        // Ground: uplink, resend, launch.
+        let mut out: Vec<(usize, Message)> = Vec::new();
+        if outcome.is_none() {
+            for k in 0..k_count {
+                if confirmed[k] || now < next_resend[k] {
+                    continue;
+                }
+                for i in uplinks[k].to_send(last_ack[k].as_ref()) {
+                    if let Some(m) = uplinks[k].message(i) {
+                        if first_sent[k] {
+                            uplink.resent += 1;
+                        }
+                        out.push((k, m));
+                    }
+                }
+                first_sent[k] = true;
+                next_resend[k] = now + 0.3;
+            }
+            if !confirmed.iter().all(|&c| c) && now >= opts.uplink_timeout_s {
+                let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
+                outcome = Some(Outcome::UplinkFailed(missing));
+                end_at = Some(now + 0.5);
+            }
+        }
+        if let (Some(done), None, None) = (uplink.complete_s, launch, &outcome) {
+            if now > done + opts.negotiation_timeout_s + 10.0 {
+                let why = (0..k_count)
+                    .filter(|&k| states[k] != Some(DroneState::Ready))
+                    .map(|k| {
+                        (
+                            k,
+                            format!("not ready (last heartbeat state: {:?})", states[k]),
+                        )
+                    })
+                    .collect();
+                outcome = Some(Outcome::NegotiationFailed(why));
+                end_at = Some(now + 0.5);
+            }
+        }
+        if launch.is_none()
+            && outcome.is_none()
+            && states.iter().all(|s| *s == Some(DroneState::Ready))
+        {
+            launch = Some((now, now + LAUNCH_LEAD_S));
+            progress(
+                opts.verbose,
+                &mut phases,
+                wall0,
+                "launch",
+                now,
+                "launch command sent to every drone",
+            );
+        }
+        if let Some((first, start)) = launch {
+            if launch_copies < 3 && now >= first + 0.1 * launch_copies as f64 {
+                launch_copies += 1;
+                cmd_seq = cmd_seq.wrapping_add(1);
+                let start_at = swarm0 + (start * 1e6).round() as u64;
+                for k in 0..k_count {
+                    out.push((
+                        k,
+                        Message::Command(Command {
+                            plan_id,
+                            targets: DroneMask::ALL,
+                            seq: cmd_seq,
+                            action: CommandAction::Launch,
+                            start_at,
+                        }),
+                    ));
                 }
             }
-            // Finished, or the process stopped answering: make sure it is gone.
-            if child.wait_timeout_or_kill(Duration::from_secs(2)).is_err() {
-                eprintln!("drone {k}: process did not exit");
-            }
-        })
-        .map_err(|e| format!("cannot start a bridge thread: {e}"))?;
-    Ok((tx, brx, handle))
-}
-
-trait WaitOrKill {
-    fn wait_timeout_or_kill(&mut self, d: Duration) -> std::io::Result<()>;
-}
-
-impl WaitOrKill for Child {
-    fn wait_timeout_or_kill(&mut self, d: Duration) -> std::io::Result<()> {
-        let until = std::time::Instant::now() + d;
-        while std::time::Instant::now() < until {
-            if self.try_wait()?.is_some() {
-                return Ok(());
-            }
-            thread::sleep(Duration::from_millis(10));
         }
-        self.kill()?;
-        self.wait().map(|_| ())
-    }
-}
-
-/// The drone side (`sitl node`): says hello to the harness, then answers
-/// every datagram until `Finish` or silence.
-pub fn child_main(harness: &str, cfg: NodeConfig, backend: Backend) -> Result<(), String> {
-    let sock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
-    sock.connect(harness)
-        .map_err(|e| format!("{harness}: {e}"))?;
-    sock.set_read_timeout(Some(Duration::from_secs(30)))
-        .map_err(|e| e.to_string())?;
-    let mut node = DroneInstance::new(cfg, backend)?;
-    sock.send(b"hello").map_err(|e| e.to_string())?;
-    let mut buf = vec![0u8; MAX_DATAGRAM];
-    let mut last = None;
-    loop {
-        let n = sock
-            .recv(&mut buf)
-            .map_err(|e| format!("no word from the harness: {e}"))?;
-        let msg: ToDrone =
-            serde_json::from_slice(&buf[..n]).map_err(|e| format!("bad datagram: {e}"))?;
-        let finish = matches!(msg, ToDrone::Finish);
-        let answer = node.answer(msg, &mut last);
-        let bytes = serde_json::to_vec(&answer).map_err(|e| e.to_string())?;
-        sock.send(&bytes)
-            .map_err(|e| format!("answer of {} bytes: {e}", bytes.len()))?;
-        if finish {
-            return Ok(());
+        for (k, m) in out {
+            let mut frame = [0u8; MAX_FRAME_LEN];
+            if let Ok(n) = enc.encode(&m, Timestamp::now(), &mut frame) {
+                if matches!(m, Message::PlanHeader(_) | Message::PlanChunk(_)) {
+                    uplink.frames += 1;
+                    uplink.bytes += n as u64;
+                }
+                let _ = drones[k].ground.send_to(&frame[..n], drones[k].addr);
+            }
         }
+        // Ground: what the drones sent.
+        dec.set_time(Timestamp::now());
+        for d in &drones {
+            while let Ok((n, _)) = d.ground.recv_from(&mut buf) {
+                for ev in dec.feed(&buf[..n]) {
+                    let Ok(frame) = ev else { continue };
+                    let k = usize::from(frame.sysid).wrapping_sub(1);
+                    if k >= k_count {
+                        continue;
+                    }
+                    match frame.message {
+                        Message::PlanAck(a) if a.plan_id == plan_id => {
+                            if a.status == AckStatus::Complete && !confirmed[k] {
+                                confirmed[k] = true;
+                                if confirmed.iter().all(|&c| c) {
+                                    uplink.complete_s = Some(now);
+                                    progress(
+                                        opts.verbose,
+                                        &mut phases,
+                                        wall0,
+                                        "uplink",
+                                        now,
+                                        &format!(
+                                            "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
+                                            uplink.frames, uplink.resent, uplink.bytes
+                                        ),
+                                    );
+                                }
+                            } else if !confirmed[k] && last_ack[k] != Some(a) {
+                                last_ack[k] = Some(a);
+                                next_resend[k] = next_resend[k].min(now + 0.05);
+                            }
+                        }
+                        Message::Heartbeat(h) if h.plan_id == plan_id => {
+                            states[k] = Some(h.state);
+                            if let DroneState::Error { code } = h.state {
+                                // An unconfirmed uplink is the root cause if any.
+                                let uplink_done = uplink.complete_s.is_some();
+                                if outcome.is_none() && launch.is_none() && uplink_done {
+                                    outcome = Some(Outcome::NegotiationFailed(vec![(
+                                        k,
+                                        format!("onboard error 0x{code:04x}; holding at the start"),
+                                    )]));
+                                    end_at = Some(now + 0.5);
+                                }
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        if !neg_reported && states.iter().all(|s| *s == Some(DroneState::Ready)) {
+            neg_reported = true;
+            progress(
+                opts.verbose,
+                &mut phases,
+                wall0,
+                "negotiation",
+                now,
+                "every drone reports Ready (committed the same intervals)",
+            );
+        }
+        // Autopilots: MAVLink bytes in, physics on the wall clock.
+        for (k, d) in drones.iter().enumerate() {
+            while let Ok((n, _)) = d.autopilot.recv_from(&mut buf) {
+                autopilots[k].receive(now, &buf[..n]);
+            }
+        }
+        if now >= next_report_read {
+            next_report_read = now + 0.05;
+            for k in 0..k_count {
+                if let Some(v) = read_report(&drones[k].report) {
+                    reports[k] = Some(v);
+                }
+            }
+        }
+        while sim + opts.tick_s <= now {
+            let next = sim + opts.tick_s;
+            for k in 0..k_count {
+                if let (Some((_, start)), false) = (launch, autopilots[k].is_flying()) {
+                    if next + 1e-9 >= start {
+                        // The agreed trajectory's first state (as in
+                        // thread mode: the node holds its first point until
+                        // the start), else the plan's start at rest.
+                        let (p, v) = reports[k]
+                            .as_ref()
+                            .and_then(|r| node_report(r, swarm0).trajectory)
+                            .map_or((runs[k].start, [0.0; 3]), |tr| {
+                                let (p, v, _) = tr.sample(0.0);
+                                (p, v)
+                            });
+                        autopilots[k].spawn(start, p, v);
+                        runs[k].flown_t.push(start);
+                        runs[k].flown_p.push(p);
+                        runs[k].flown_v.push(v);
+                        runs[k].flown_a.push([0.0; 3]);
+                    }
+                }
+                let mut back = Vec::new();
+                autopilots[k].advance(next, &mut back);
+                if autopilots[k].is_flying() && (tick + 1) % record_every == 0 {
+                    let ap = &autopilots[k];
+                    runs[k].flown_t.push(ap.t);
+                    runs[k].flown_p.push(ap.p);
+                    runs[k].flown_v.push(ap.v);
+                    runs[k].flown_a.push(ap.a);
+                }
+            }
+            sim = next;
+            tick += 1;
+        }
+        if let (Some((_, start)), None) = (launch, end_at) {
+            let durations: Vec<f64> = reports
+                .iter()
+                .filter_map(|r| {
+                    let r = r.as_ref()?;
+                    r.get("start_swarm_us")?;
+                    let dt = r["intervals"].as_array()?;
+                    Some(dt.iter().filter_map(|x| x.as_f64()).sum::<f64>())
+                })
+                .collect();
+            if durations.len() == k_count {
+                end_at = Some(start + durations.iter().copied().fold(0.0, f64::max));
+            } else if now > start + 5.0 {
+                let late = (0..k_count)
+                    .filter(|&k| {
+                        reports[k]
+                            .as_ref()
+                            .and_then(|r| r.get("start_swarm_us"))
+                            .is_none()
+                    })
+                    .collect();
+                outcome = Some(Outcome::LaunchFailed(late));
+                end_at = Some(now + 0.5);
+            }
+        }
+        if let Some(e) = end_at {
+            if now > e {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
+    for k in 0..k_count {
+        if let Some(v) = read_report(&drones[k].report) {
+            reports[k] = Some(v);
+        }
+        if let Some(v) = &reports[k] {
+            runs[k].report = node_report(v, swarm0);
+        }
+        runs[k].autopilot = autopilots[k].stats;
+    }
+    let launch_s = launch.map(|(_, s)| s).filter(|_| outcome.is_none());
+    if let Some(l) = launch_s {
+        let skew = runs
+            .iter()
+            .filter_map(|r| r.report.launch_at)
+            .fold(0.0f64, |m, x| m.max((x - l).abs()));
+        progress(
+            opts.verbose,
+            &mut phases,
+            wall0,
+            "flight",
+            t0.elapsed().as_secs_f64(),
+            &format!(
+                "flown by {k_count} onboard processes (launch at t = {l:.3} s, start skew {:.3} ms)",
+                skew * 1e3
+            ),
+        );
+    }
+    drop(drones);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(RunResult {
+        ground,
+        drones: runs,
+        outcome: outcome.unwrap_or(Outcome::Flown),
+        phases,
+        uplink,
+        net: NetStats::default(),
+        ground_network: opts.network.clone(),
+        launch_s,
+        wall_s: wall0.elapsed().as_secs_f64(),
+    })
 }

@@ -21,8 +21,9 @@ use protocol::{
 };
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
+use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
 use crate::net::{drone_node, Network, NetworkConfig, GROUND};
-use crate::node::{Input, Node, NodeConfig, NodeReport, NodeState, Output};
+use crate::onboard_node::OnboardAdapter;
 use crate::plans::GroundPlan;
 
 /// Ground station's MAVLink system id.
@@ -51,21 +52,9 @@ pub struct RunOptions {
     pub mavlink_out: Option<(String, u16)>,
     /// Print progress.
     pub verbose: bool,
-    /// Which onboard implementation each drone runs.
-    pub backend: Backend,
-    /// Run every drone as its own OS process (`sitl node`), talking UDP on 127.0.0.1.
+    /// Run every drone as the real `onboard` binary in its own OS process,
+    /// talking UDP on 127.0.0.1 in real time ([`crate::process`]).
     pub processes: bool,
-}
-
-/// The onboard implementation of the drone threads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Backend {
-    /// `onboard::OnboardNode`, the code a drone flies.
-    Onboard,
-    /// sitl's own stand-in ([`crate::node`]); the default until the onboard
-    /// node's negotiation gives sane intervals (see the module docs of
-    /// [`crate::onboard_node`]).
-    Local,
 }
 
 impl Default for RunOptions {
@@ -80,7 +69,6 @@ impl Default for RunOptions {
             negotiation_timeout_s: 15.0,
             mavlink_out: None,
             verbose: true,
-            backend: Backend::Local,
             processes: false,
         }
     }
@@ -226,26 +214,6 @@ fn key_of(r: &NodeReport) -> ReportKey {
     )
 }
 
-enum Drone {
-    Local(Box<Node>),
-    Onboard(Box<crate::onboard_node::OnboardAdapter>),
-}
-
-impl Drone {
-    fn poll(&mut self, now: f64, inbox: Vec<Input>, out: &mut Vec<Output>) {
-        match self {
-            Drone::Local(n) => n.poll(now, inbox, out),
-            Drone::Onboard(n) => n.poll(now, inbox, out),
-        }
-    }
-    fn report(&self) -> &NodeReport {
-        match self {
-            Drone::Local(n) => n.report(),
-            Drone::Onboard(n) => n.report(),
-        }
-    }
-}
-
 /// A drone as the harness sees it: its inbox, its answers, its thread.
 pub type DroneHandle = (
     mpsc::Sender<ToDrone>,
@@ -253,29 +221,16 @@ pub type DroneHandle = (
     thread::JoinHandle<()>,
 );
 
-fn spawn_drone(cfg: NodeConfig, backend: Backend, processes: bool) -> Result<DroneHandle, String> {
-    if processes {
-        crate::process::spawn(cfg, backend)
-    } else {
-        spawn_thread(cfg, backend)
-    }
-}
-
 /// Key of the report fields whose change is worth sending.
 pub type ReportKey = (String, u16, Option<u64>, bool, bool);
 
-/// One onboard instance of either [`Backend`].
-pub struct DroneInstance(Drone);
+/// One drone's real onboard node.
+pub struct DroneInstance(Box<OnboardAdapter>);
 
 impl DroneInstance {
     /// A drone in its initial state.
-    pub fn new(cfg: NodeConfig, backend: Backend) -> Result<DroneInstance, String> {
-        Ok(DroneInstance(match backend {
-            Backend::Local => Drone::Local(Box::new(Node::new(cfg))),
-            Backend::Onboard => {
-                Drone::Onboard(Box::new(crate::onboard_node::OnboardAdapter::new(cfg)?))
-            }
-        }))
+    pub fn new(cfg: NodeConfig) -> Result<DroneInstance, String> {
+        Ok(DroneInstance(Box::new(OnboardAdapter::new(cfg)?)))
     }
 
     /// Answers one harness message; `last` remembers the last report sent.
@@ -297,11 +252,11 @@ impl DroneInstance {
     }
 }
 
-fn spawn_thread(cfg: NodeConfig, backend: Backend) -> Result<DroneHandle, String> {
+fn spawn_thread(cfg: NodeConfig) -> Result<DroneHandle, String> {
     let (tx, rx) = mpsc::channel::<ToDrone>();
     let (btx, brx) = mpsc::channel::<FromDrone>();
     let name = format!("drone-{}", cfg.sysid - 1);
-    let mut node = DroneInstance::new(cfg, backend)?;
+    let mut node = DroneInstance::new(cfg)?;
     let handle = thread::Builder::new()
         .name(name)
         .spawn(move || {
@@ -326,7 +281,7 @@ pub fn sitl_key(seed: u64) -> SigningKey {
     SigningKey::new(k)
 }
 
-fn progress(
+pub(crate) fn progress(
     verbose: bool,
     phases: &mut Vec<Phase>,
     wall0: Instant,
@@ -347,6 +302,9 @@ fn progress(
 
 /// Flies `ground`'s plan.
 pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
+    if opts.processes {
+        return crate::process::run(ground, opts);
+    }
     let wall0 = Instant::now();
     let k_count = ground.drone_plans.len();
     opts.network.validate(k_count)?;
@@ -379,21 +337,13 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut net = Network::new(opts.network.clone(), k_count);
     let mut drones = Vec::new();
     for k in 0..k_count {
-        drones.push(spawn_drone(
-            NodeConfig {
-                sysid: (k + 1) as u8,
-                setpoint_hz: opts.setpoint_hz,
-                heartbeat_s: 0.25,
-                resend_s: 0.1,
-                ack_s: 0.2,
-                negotiation_timeout_s: opts.negotiation_timeout_s,
-                launch_grid_s: 1.0,
-                key: key.clone(),
-                clock_base_ticks: CLOCK_BASE_TICKS,
-            },
-            opts.backend,
-            opts.processes,
-        )?);
+        drones.push(spawn_thread(NodeConfig {
+            sysid: (k + 1) as u8,
+            setpoint_hz: opts.setpoint_hz,
+            heartbeat_s: 0.25,
+            key: key.clone(),
+            clock_base_ticks: CLOCK_BASE_TICKS,
+        })?);
     }
     let mut autopilots: Vec<Autopilot> = (0..k_count)
         .map(|k| Autopilot::new((k + 1) as u8, ap_params))
@@ -402,19 +352,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
     let mut runs: Vec<DroneRun> = (0..k_count)
         .map(|k| DroneRun {
-            report: crate::node::Node::new(NodeConfig {
-                sysid: 1,
-                setpoint_hz: 1.0,
-                heartbeat_s: 1.0,
-                resend_s: 1.0,
-                ack_s: 1.0,
-                negotiation_timeout_s: 1.0,
-                launch_grid_s: 1.0,
-                key: key.clone(),
-                clock_base_ticks: 0,
-            })
-            .report()
-            .clone(),
+            report: NodeReport::waiting(),
             flown_t: Vec::new(),
             flown_p: Vec::new(),
             flown_v: Vec::new(),
@@ -543,6 +481,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                             targets: DroneMask::ALL,
                             seq: cmd_seq,
                             action: CommandAction::Launch,
+                            // Every drone starts at t + 1 s on the shared
+                            // clock, whatever its link delay.
+                            start_at: CLOCK_BASE_TICKS * 10 + ((t + 1.0) * 1e6).round() as u64,
                         }),
                     ));
                 }
@@ -709,7 +650,11 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     _ => None,
                 })
                 .collect();
-            if !failed.is_empty() && launch_cmd_at.is_none() {
+            // A drone without its plan is the root cause when there is one:
+            // the others stall negotiating without it (3 s), but the run
+            // reports the uplink failure (at `uplink_timeout_s`).
+            let uplink_done = uplink.complete_s.is_some();
+            if !failed.is_empty() && launch_cmd_at.is_none() && uplink_done {
                 outcome = Some(Outcome::NegotiationFailed(failed));
                 cmd_seq = cmd_seq.wrapping_add(1);
                 for k in 0..k_count {
@@ -718,6 +663,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         targets: DroneMask::ALL,
                         seq: cmd_seq,
                         action: CommandAction::Hold,
+                        start_at: 0,
                     });
                     let mut frame = [0u8; MAX_FRAME_LEN];
                     if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
@@ -808,6 +754,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         targets: DroneMask::ALL,
                         seq: cmd_seq,
                         action: CommandAction::Hold,
+                        start_at: 0,
                     });
                     let mut frame = [0u8; MAX_FRAME_LEN];
                     if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
@@ -883,6 +830,7 @@ fn abort(plan_id: u32, seq: &mut u16) -> Message {
         targets: DroneMask::ALL,
         seq: *seq,
         action: CommandAction::Abort,
+        start_at: 0,
     })
 }
 
@@ -894,7 +842,7 @@ pub fn bench_qp(plans: &[protocol::DronePlan]) -> Result<(Vec<f64>, Vec<f64>), S
     let mut theirs = Vec::new();
     for (k, p) in plans.iter().enumerate() {
         let mut input = QpInput::empty();
-        crate::node::qp_input(p, &mut input).map_err(|e| format!("drone {k}: {e}"))?;
+        onboard::node::build_qp(p, &mut input).map_err(|e| format!("drone {k}: {e}"))?;
         let mut best = f64::INFINITY;
         for _ in 0..5 {
             let t = Instant::now();

@@ -1,6 +1,8 @@
-//! A drone's agreed trajectory: its QP waypoints with the negotiated
-//! intervals Δt_i, the limit check the time reallocation uses, and the
-//! smooth interpolation that the setpoints sample.
+//! A drone's agreed trajectory as the harness reads it: the waypoints and
+//! intervals the real onboard node agreed, with an independent discrete
+//! limit check and a smooth interpolation for `flight.json` and the metrics
+//! (the setpoints the autopilots fly come from `onboard::setpoint`, as
+//! MAVLink bytes).
 //!
 //! Discrete kinematics on non-uniform intervals (they reduce to the QP's
 //! ‖ΔP‖/t_s and ‖Δ²P‖/t_s² when every Δt_i = t_s):
@@ -135,78 +137,6 @@ impl Trajectory {
     }
 }
 
-/// The stretch a drone requires of `intervals` so that its own waypoints
-/// keep v_max and a_max under the discrete kinematics: returns intervals
-/// ≥ the given ones, element by element, that pass [`within_limits`].
-///
-/// Per round, an interval that is too fast is lengthened to exactly the
-/// speed limit (speed scales with 1/Δt) and the two intervals around a
-/// waypoint that accelerates too hard are lengthened by √(a/a_max)
-/// (acceleration scales with 1/Δt²), each with a 1e-6 relative margin and
-/// at least the fallback factor k_e. Lengthening one interval can raise a
-/// neighbour's acceleration, so this repeats; after 50 rounds it falls back
-/// to one uniform stretch, which always works (all speeds scale by 1/s and
-/// all accelerations by 1/s²).
-pub fn required_intervals(
-    p: &[[f64; 3]],
-    intervals: &[f32],
-    v_max: f64,
-    a_max: f64,
-    k_e: f64,
-) -> Vec<f32> {
-    let mut dt: Vec<f32> = intervals.to_vec();
-    let as64 = |dt: &[f32]| dt.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
-    let margin = 1.0 + 1e-6;
-    for _ in 0..50 {
-        let d = as64(&dt);
-        let (speed, accel) = discrete_limits(p, &d);
-        let mut changed = false;
-        let mut next = d.clone();
-        for i in 0..d.len() {
-            if speed[i] > v_max {
-                next[i] = next[i].max(d[i] * (speed[i] / v_max * margin).max(k_e));
-                changed = true;
-            }
-        }
-        for (j, &a) in accel.iter().enumerate() {
-            if a > a_max {
-                let f = ((a / a_max).sqrt() * margin).max(k_e);
-                next[j] = next[j].max(d[j] * f);
-                next[j + 1] = next[j + 1].max(d[j + 1] * f);
-                changed = true;
-            }
-        }
-        if !changed {
-            return dt;
-        }
-        dt = next.iter().map(|&x| round_up_f32(x)).collect();
-    }
-    let d = as64(&dt);
-    let (speed, accel) = discrete_limits(p, &d);
-    let vs = speed.iter().fold(0.0f64, |m, &x| m.max(x / v_max));
-    let acc = accel.iter().fold(0.0f64, |m, &x| m.max((x / a_max).sqrt()));
-    let s = vs.max(acc).max(1.0) * margin * margin;
-    d.iter().map(|&x| round_up_f32(x * s)).collect()
-}
-
-/// The smallest f32 ≥ x.
-pub fn round_up_f32(x: f64) -> f32 {
-    let f = x as f32;
-    if f64::from(f) >= x {
-        f
-    } else {
-        f32::from_bits(f.to_bits() + 1)
-    }
-}
-
-/// Whether waypoints `p` with intervals `dt` keep both limits (with a
-/// relative tolerance of 1e-9 for rounding).
-pub fn within_limits(p: &[[f64; 3]], dt: &[f64], v_max: f64, a_max: f64) -> bool {
-    let (speed, accel) = discrete_limits(p, dt);
-    speed.iter().all(|&s| s <= v_max * (1.0 + 1e-9))
-        && accel.iter().all(|&a| a <= a_max * (1.0 + 1e-9))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -245,17 +175,5 @@ mod tests {
         let (_, v, _) = tr.sample(t);
         let fd = scale(sub(b, a), 0.5 / h);
         assert!(norm(sub(fd, v)) < 1e-5);
-    }
-
-    #[test]
-    fn required_intervals_meet_the_limits() {
-        let p = wavy(30);
-        let dt = vec![0.4f32; 29];
-        let out = required_intervals(&p, &dt, 3.5, 0.4, 1.0001);
-        let d: Vec<f64> = out.iter().map(|&x| f64::from(x)).collect();
-        assert!(within_limits(&p, &d, 3.5, 0.4));
-        assert!(out.iter().zip(&dt).all(|(a, b)| a >= b));
-        // Already feasible: unchanged, bit for bit.
-        assert_eq!(required_intervals(&p, &out, 3.5, 0.4, 1.0001), out);
     }
 }

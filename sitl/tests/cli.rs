@@ -1,5 +1,6 @@
 //! The `sitl` binary's command line (this file also makes `cargo test`
-//! build the binary, which `--processes` runs as `sitl node`).
+//! build the binary). `--processes` runs the `onboard` binary, built with
+//! `cargo build --release -p onboard --features std`.
 
 use std::process::Command;
 

@@ -276,7 +276,6 @@ fn paper_corridor_flies_safely() {
 /// body stays > 17 cm from the raw wall). Un-ignore when the QP guards its
 /// segments.
 #[test]
-#[ignore = "waits for a segment guard in the onboard QP (drone 0 cuts an inflated corner by ~3 cm)"]
 fn inflated_obstacles_are_never_entered() {
     let f = flight(default_run());
     let bad = inflated_intrusions(&f);
@@ -376,7 +375,7 @@ fn report_renders_in_headless_chromium() {
             .output()
             .is_ok_and(|o| o.status.success())
     }) else {
-        eprintln!("SKIPPED report_renders_in_headless_chromium: chromium not installed (apt-get install -y chromium)");
+        skip_or_fail("report_renders_in_headless_chromium: chromium not installed (apt-get install -y chromium)");
         return;
     };
     let profile = out_dir("chromium-profile");
@@ -491,7 +490,7 @@ fn mavlink_stream_decodes_in_pymavlink() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        eprintln!("SKIPPED mavlink_stream_decodes_in_pymavlink: pymavlink not installed (pip install pymavlink)");
+        skip_or_fail("mavlink_stream_decodes_in_pymavlink: pymavlink not installed (pip install pymavlink)");
         return;
     }
     let dir = out_dir("mavlink");
@@ -606,10 +605,8 @@ fn mavlink_stream_decodes_in_pymavlink() {
 
 #[test]
 fn processes_mode_flies_the_same_plan_and_timeline() {
-    if sitl::process::sitl_exe().is_err() {
-        eprintln!(
-            "SKIPPED processes_mode_flies_the_same_plan_and_timeline: the sitl binary is not built"
-        );
+    if let Err(e) = sitl::process::onboard_exe() {
+        skip_or_fail(&format!("processes_mode_flies_the_same_plan_and_timeline: {e}"));
         return;
     }
     let (code, out) = sitl_run("processes", &["--processes"]);
@@ -625,7 +622,17 @@ fn processes_mode_flies_the_same_plan_and_timeline() {
     for k in 0..4 {
         assert_eq!(
             f["drones"][k]["p"], base["drones"][k]["p"],
-            "drone {k}: same agreed trajectory"
+            "drone {k}: same agreed trajectory (is target/release/onboard built from the same sources? cargo build --release -p onboard --features std)"
         );
     }
+}
+
+/// A test whose tool is missing skips on a developer's machine, but fails
+/// under CI (`CI` set), where `.ci/run` installs every tool: a silent skip
+/// there would hide a broken install step.
+fn skip_or_fail(why: &str) {
+    if std::env::var_os("CI").is_some() {
+        panic!("required under CI: {why}");
+    }
+    eprintln!("SKIPPED {why}");
 }

@@ -51,6 +51,10 @@ struct Args {
     /// The autopilot's local origin in plan ENU coordinates: E,N,U in m.
     #[arg(long, value_parser = parse_origin, default_value = "0,0,0")]
     origin: [f64; 3],
+    /// Rewrite this JSON file at every state change with what the node holds
+    /// (agreed waypoints and intervals, launch time; see `HostNode::report_json`).
+    #[arg(long)]
+    report: Option<PathBuf>,
     /// Stop after this many seconds (for tests).
     #[arg(long)]
     max_runtime_s: Option<f64>,
@@ -109,6 +113,7 @@ fn config(args: &Args) -> Result<HostConfig, String> {
             .transpose()?,
         autopilot: args.autopilot.clone(),
         key,
+        report: args.report.clone(),
     })
 }
 

@@ -17,7 +17,7 @@ use std::fmt;
 use std::net::SocketAddr;
 use std::time::{Duration as StdDuration, Instant as StdInstant};
 
-use protocol::{Message, SigningKey, Timestamp, MAX_FRAME_LEN};
+use protocol::{DroneState, Message, SigningKey, Timestamp, MAX_FRAME_LEN};
 
 use crate::mavlink_out::{MavlinkEncoder, MAVLINK_MAX_FRAME};
 use crate::node::{AutopilotOutput, ConfigError, Link, NodeConfig, OnboardNode, Output, QpPlanner};
@@ -39,6 +39,9 @@ pub struct HostConfig {
     pub autopilot: AutopilotSpec,
     /// Signing key; `None` runs unsigned.
     pub key: Option<SigningKey>,
+    /// Rewrite this JSON file with [`HostNode::report_json`] at every state
+    /// change (`--report`).
+    pub report: Option<std::path::PathBuf>,
 }
 
 /// Why the host node could not start or stopped.
@@ -67,6 +70,26 @@ impl fmt::Display for HostError {
 
 impl std::error::Error for HostError {}
 
+/// A finite f64 as JSON (`null` otherwise), round-tripping.
+fn json_f64(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:?}")
+    } else {
+        "null".into()
+    }
+}
+
+/// The swarm clock now: µs since the MAVLink signing epoch, from the system
+/// clock (0 before the epoch).
+pub fn swarm_clock_now() -> u64 {
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    u64::try_from(since.as_micros())
+        .unwrap_or(u64::MAX)
+        .saturating_sub(protocol::sign::SIGNING_EPOCH_UNIX_SECS * 1_000_000)
+}
+
 /// The node with its transports.
 pub struct HostNode {
     /// The core (boxed: ~60 KB).
@@ -76,11 +99,20 @@ pub struct HostNode {
     autopilot: AutopilotEndpoint,
     mavlink: MavlinkEncoder,
     origin: StdInstant,
+    report: Option<std::path::PathBuf>,
+    sysid: u8,
+    swarm_clock_at_zero: u64,
+    qp_ms: Option<f64>,
 }
 
 impl HostNode {
     /// Binds the socket and opens the autopilot endpoint.
-    pub fn new(cfg: HostConfig) -> Result<Self, HostError> {
+    pub fn new(mut cfg: HostConfig) -> Result<Self, HostError> {
+        // The node's Instant::ZERO is `origin`; the swarm clock (for a
+        // Launch's shared start) is the system clock, which GPS or NTP keep
+        // common across the swarm.
+        let origin = StdInstant::now();
+        cfg.node.swarm_clock_at_zero = swarm_clock_now();
         let planner = QpPlanner::new(Settings::default()).map_err(HostError::Solver)?;
         let node = Box::new(OnboardNode::new(cfg.node, planner).map_err(HostError::Config)?);
         let udp = UdpTransport::bind(cfg.listen, cfg.peers, cfg.ground).map_err(HostError::Io)?;
@@ -91,13 +123,89 @@ impl HostNode {
             udp,
             autopilot,
             mavlink: MavlinkEncoder::new(cfg.node.sysid),
-            origin: StdInstant::now(),
+            origin,
+            report: cfg.report,
+            sysid: cfg.node.sysid,
+            swarm_clock_at_zero: cfg.node.swarm_clock_at_zero,
+            qp_ms: None,
         })
     }
 
     /// The protocol socket's address.
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
         self.udp.local_addr()
+    }
+
+    /// What the node holds, as one JSON object: `sysid`, `index`, `state`,
+    /// `plan_id`, `rounds`, `qp_ms` / `qp_iterations` / `qp_objective`
+    /// (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
+    /// agreed `waypoints` ([[E, N, U]] m), `intervals` (s, the f32 values),
+    /// `interval_codes` (their bits), `vector_crc`; once launched
+    /// `start_swarm_us` (t = 0 on the swarm clock, µs since the MAVLink
+    /// signing epoch).
+    pub fn report_json(&self) -> String {
+        let n = &self.node;
+        let stats = n.stats();
+        let mut s = format!(
+            "{{\"sysid\":{},\"index\":{},\"state\":\"{:?}\",\"plan_id\":{},\"rounds\":{}",
+            self.sysid,
+            n.index().map_or("null".into(), |i| i.to_string()),
+            n.state(),
+            n.plan_id(),
+            stats.negotiation.rounds
+        );
+        let l = self.link.stats();
+        s += &format!(
+            ",\"radio_frames_out\":{},\"radio_bytes_out\":{}",
+            l.frames_out, l.bytes_out
+        );
+        if let Some(q) = stats.solve {
+            s += &format!(
+                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{}",
+                self.qp_ms.unwrap_or(0.0),
+                q.iterations,
+                json_f64(q.objective)
+            );
+        }
+        if let Some(tl) = n.timeline() {
+            let pts: Vec<String> = tl
+                .waypoints
+                .points()
+                .iter()
+                .map(|p| format!("[{},{},{}]", json_f64(p[0]), json_f64(p[1]), json_f64(p[2])))
+                .collect();
+            let codes = tl.intervals.codes();
+            let secs: Vec<String> = codes
+                .iter()
+                .map(|&c| json_f64(f64::from(f32::from_bits(c))))
+                .collect();
+            let codes_s: Vec<String> = codes.iter().map(u32::to_string).collect();
+            s += &format!(
+                ",\"waypoints\":[{}],\"intervals\":[{}],\"interval_codes\":[{}],\"vector_crc\":{}",
+                pts.join(","),
+                secs.join(","),
+                codes_s.join(","),
+                tl.intervals.digest()
+            );
+        }
+        if let Some(t0) = n.trajectory_start() {
+            s += &format!(
+                ",\"start_swarm_us\":{}",
+                self.swarm_clock_at_zero + t0.micros()
+            );
+        }
+        s.push('}');
+        s
+    }
+
+    fn write_report(&self) -> std::io::Result<()> {
+        let Some(path) = &self.report else {
+            return Ok(());
+        };
+        // Write then rename, so a reader never sees half a file.
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, self.report_json())?;
+        std::fs::rename(&tmp, path)
     }
 
     fn now(&self) -> Instant {
@@ -142,6 +250,9 @@ impl HostNode {
             );
             let mut frame = [0u8; MAX_FRAME_LEN];
             let mut mframe = [0u8; MAVLINK_MAX_FRAME];
+            let mut changed = false;
+            let solving = self.qp_ms.is_none() && self.node.state() == DroneState::Planning;
+            let poll_start = StdInstant::now();
             let next = self.node.poll(now, inbox.iter(), &mut |out| match out {
                 Output::Radio { to, message } => {
                     if let Ok(n) = link.encode(message, Timestamp::now(), &mut frame) {
@@ -159,9 +270,18 @@ impl HostNode {
                     }
                 }
                 Output::StateChanged { from, to } => {
+                    changed = true;
                     log(&format!("t={now} state {from:?} -> {to:?}"));
                 }
             });
+            if solving && self.node.state() != DroneState::Planning {
+                self.qp_ms = Some(poll_start.elapsed().as_secs_f64() * 1e3);
+            }
+            if changed {
+                if let Err(e) = self.write_report() {
+                    log(&format!("report write failed: {e}"));
+                }
+            }
             inbox.clear();
             deadline = next.unwrap_or(now + crate::time::Duration::from_millis(100));
         }

@@ -27,7 +27,7 @@ mod link;
 mod solver;
 
 pub use link::{Link, LinkStats};
-pub use solver::{QpPlanner, SolveError, SolveReport, TrajectorySolver};
+pub use solver::{build_qp, QpPlanner, SolveError, SolveReport, TrajectorySolver};
 
 use core::fmt;
 
@@ -155,6 +155,12 @@ pub struct NodeConfig {
     pub reception: ReceptionConfig,
     /// Negotiation timing.
     pub negotiation: NegotiationConfig,
+    /// The swarm clock at this node's `Instant::ZERO`: µs since
+    /// 2015-01-01 00:00:00 UTC (`protocol::sign::SIGNING_EPOCH_UNIX_SECS`, the MAVLink
+    /// signing epoch). A Launch's `start_at` is on that clock; the host
+    /// supplies the offset (system clock on a drone, simulated clock in
+    /// SITL). Default 0: `Instant`s are swarm-clock µs already.
+    pub swarm_clock_at_zero: u64,
 }
 
 impl NodeConfig {
@@ -169,6 +175,7 @@ impl NodeConfig {
             autopilot_origin_enu: [0.0; 3],
             reception: ReceptionConfig::default(),
             negotiation: NegotiationConfig::default(),
+            swarm_clock_at_zero: 0,
         }
     }
 
@@ -262,6 +269,10 @@ pub struct Node<S: TrajectorySolver> {
     frame: AutopilotFrame,
     motion: Motion,
     t0: Instant,
+    /// Local start of the Launch being handled (None: on receipt).
+    launch_start: Option<Instant>,
+    /// t = 0 of the trajectory of the current plan, once launched.
+    started_at: Option<Instant>,
     paused_at: Instant,
     paused_total: Duration,
     last_command_seq: Option<u16>,
@@ -286,12 +297,12 @@ pub struct Node<S: TrajectorySolver> {
 /// 32-bit targets such as thumbv7em, and by a test on the host.
 pub const NODE_OWN_BUDGET_BYTES: usize = 16 * 1024;
 
-/// Memory budget of the whole node with the onboard QP: the QP solver's
-/// budget plus the node's own (68 KiB with the solver's 52 KiB). The issue's
-/// target of 64 KiB is not met: the QP solver (52 464 B) and its input
-/// (12 240 B) alone are 64.7 KB; the node adds ~3.3 KB of its own. A test
-/// checks `size_of::<OnboardNode>()` against this sum.
-pub const NODE_BUDGET_BYTES: usize = crate::qp::QP_SOLVER_BUDGET_BYTES + NODE_OWN_BUDGET_BYTES;
+/// Memory budget of the whole node with the onboard QP: the target
+/// of 64 KiB. On the host it is 63 184 B: the QP solver 53 472 B, its
+/// input 6 424 B (f32 data, shared with the negotiation), reception and the
+/// node's own state ~3.3 KB. A test checks `size_of::<OnboardNode>()`
+/// against it.
+pub const NODE_BUDGET_BYTES: usize = 64 * 1024;
 
 #[cfg(target_pointer_width = "32")]
 const _: () = assert!(
@@ -333,6 +344,8 @@ impl<S: TrajectorySolver> Node<S> {
             },
             motion: Motion::None,
             t0: Instant::ZERO,
+            launch_start: None,
+            started_at: None,
             paused_at: Instant::ZERO,
             paused_total: Duration::ZERO,
             last_command_seq: None,
@@ -416,6 +429,13 @@ impl<S: TrajectorySolver> Node<S> {
         s
     }
 
+    /// When the trajectory of the current plan starts (its t = 0, local
+    /// clock), once launched: the Launch's shared `start_at`, or its receipt
+    /// when it came late or without one.
+    pub fn trajectory_start(&self) -> Option<Instant> {
+        self.started_at
+    }
+
     /// Trajectory time at `now` (s since launch, holds excluded), while flying.
     pub fn flight_time(&self, now: Instant) -> Option<f64> {
         match self.motion {
@@ -432,6 +452,11 @@ impl<S: TrajectorySolver> Node<S> {
         match self.motion {
             Motion::None => None,
             Motion::Hold(p) => Some(Setpoint::hold(t, p)),
+            // Launched, before the shared start: at rest on P_0 (the
+            // trajectory's t = 0 sample already moves with u_0).
+            Motion::Track if now < self.t0 => self
+                .timeline()
+                .map(|tl| Setpoint::hold(0.0, tl.waypoints.points()[0])),
             Motion::Track => self
                 .timeline()
                 .map(|tl| setpoint::sample(tl, self.limits.a_max, t)),
@@ -545,6 +570,7 @@ impl<S: TrajectorySolver> Node<S> {
                 None
             }
             (_, Event::PlanStarted) => {
+                self.started_at = None;
                 self.work = Work::Idle;
                 self.plan_id = 0;
                 self.index = None;
@@ -588,7 +614,12 @@ impl<S: TrajectorySolver> Node<S> {
                 })
             }
             (S::Ready, Event::Command(CommandAction::Launch)) => {
-                self.t0 = now;
+                // The shared start: every drone's t = 0 is the same swarm
+                // instant. Until then the trajectory time stays 0 (the start
+                // point is streamed); a late Launch cannot rewind and starts
+                // at once.
+                self.t0 = self.launch_start.map_or(now, |s| s.max(now));
+                self.started_at = Some(self.t0);
                 self.paused_total = Duration::ZERO;
                 self.motion = Motion::Track;
                 self.next_setpoint = now;
@@ -679,6 +710,11 @@ impl<S: TrajectorySolver> Node<S> {
             }
             Message::Command(c) => {
                 if self.command_applies(c) {
+                    self.launch_start = (c.start_at != Command::AT_ONCE).then(|| {
+                        Instant::from_micros(
+                            c.start_at.saturating_sub(self.cfg.swarm_clock_at_zero),
+                        )
+                    });
                     self.transition(now, Event::Command(c.action), out);
                 }
             }

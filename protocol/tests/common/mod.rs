@@ -104,6 +104,7 @@ pub fn sample_messages() -> [Message; 8] {
             targets: DroneMask(0b1011),
             seq: 9,
             action: CommandAction::Hold,
+            start_at: 0,
         }),
         Message::PlanHeader(PlanHeader {
             target: 12,
@@ -180,6 +181,7 @@ pub fn worst_case_messages() -> [Message; 8] {
             targets: DroneMask::ALL,
             seq: u16::MAX,
             action: CommandAction::Launch,
+            start_at: u64::MAX,
         }),
         Message::PlanHeader(PlanHeader {
             target: u8::MAX,
