@@ -57,6 +57,8 @@ fn main() {
     );
     let mut solver = QpSolver::new(Settings::default()).unwrap();
     let (mut all_ours, mut all_clar) = (Vec::new(), Vec::new());
+    // Fastest run of each: less sensitive to other load on the machine.
+    let (mut all_ours_min, mut all_clar_min) = (Vec::new(), Vec::new());
     for k in 0..sc.n_drones() {
         let mut inp = QpInput::empty();
         build_input(&sc.view(k), &mut inp).unwrap();
@@ -95,6 +97,9 @@ fn main() {
             t_clar_b.push(t.elapsed().as_secs_f64() * 1e6);
         }
         assert_eq!(reference.status, Status::Solved);
+        let fmin = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+        all_ours_min.push(fmin(&t_ours));
+        all_clar_min.push(fmin(&t_clar));
         let (mo, mw, mc, mcb) = (
             median(&mut t_ours),
             median(&mut t_warm),
@@ -133,6 +138,11 @@ fn main() {
     let mc = median(&mut all_clar);
     println!(
         "median over drones: ours {mo:.1} us, Clarabel {mc:.1} us, ratio {:.1}x",
+        mc / mo
+    );
+    let (mo, mc) = (median(&mut all_ours_min), median(&mut all_clar_min));
+    println!(
+        "fastest run, median over drones: ours {mo:.1} us, Clarabel {mc:.1} us, ratio {:.1}x",
         mc / mo
     );
 }

@@ -67,9 +67,9 @@ fn straight_corridor() -> QpInput {
     inp.start = [0.3, 0.8];
     for w in 0..40 {
         let x = 1.2 * w as f64;
-        inp.target[w] = [x, 1.0];
+        inp.target[w] = [x as f32, 1.0];
         inp.altitude[w] = 2.0 + 0.05 * w as f64;
-        inp.lateral[w].point = [x, 0.0];
+        inp.lateral[w].point = [x as f32, 0.0];
         inp.lateral[w].normal = [0.0, 1.0];
         inp.lateral[w].half_width = 1.5;
     }
@@ -172,7 +172,7 @@ fn sweep() {
             // and a warm re-solve of a perturbed copy
             let mut moved = inp.clone();
             for w in 1..moved.n_waypoints {
-                moved.target[w][1] += 0.03 * (w as f64 * 0.7).cos();
+                moved.target[w][1] += 0.03 * (w as f32 * 0.7).cos();
                 moved.lateral[w].half_width *= 0.99;
             }
             let rm = solve_reference(&moved).unwrap();
@@ -224,7 +224,7 @@ fn warm_start_resolve_matches_clarabel() {
     // warm-started from the previous solution.
     let mut moved = inp.clone();
     for w in 1..moved.n_waypoints {
-        moved.target[w][0] += 0.05 * (w as f64 * 0.3).sin();
+        moved.target[w][0] += 0.05 * (w as f32 * 0.3).sin();
         moved.lateral[w].half_width *= 0.98;
     }
     solver.solve_warm(&moved, &cold).unwrap();
@@ -314,7 +314,7 @@ fn infeasible_and_degenerate_inputs_give_a_status() {
     inp.n_waypoints = 2;
     assert_eq!(solver.solve(&inp), Err(SetupError::WaypointCount(2)));
     let mut inp = base.clone();
-    inp.target[3][0] = f64::NAN;
+    inp.target[3][0] = f32::NAN;
     assert_eq!(solver.solve(&inp), Err(SetupError::NotFinite("target")));
     let mut inp = base.clone();
     inp.lateral[3].normal = [1.0, 1.0];

@@ -292,7 +292,7 @@ pub struct Node<S: TrajectorySolver> {
 
 /// Memory the node needs besides the QP solver, at the maximum capacities
 /// (64 waypoints, 16 drones): the QP input's storage, which the negotiation
-/// reuses once the QP is solved (12 240 B on thumbv7em), plan reception
+/// reuses once the QP is solved (6 416 B on thumbv7em), plan reception
 /// (2 880 B) and the node's own state (~400 B). Checked at compile time on
 /// 32-bit targets such as thumbv7em, and by a test on the host.
 pub const NODE_OWN_BUDGET_BYTES: usize = 16 * 1024;

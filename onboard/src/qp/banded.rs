@@ -35,11 +35,12 @@ impl core::error::Error for BandError {}
 #[derive(Debug, Clone)]
 pub struct BandedCholesky<const N: usize, const W: usize> {
     n: usize,
-    /// `band[i][d]` = M(i, i − d) before, L(i, i − d) after factoring
-    /// (N × W, lower band; entries with i − d < 0 unused).
+    /// `band[i][d]` = M(i, i − d) before, L(i, i − d) after factoring,
+    /// except the diagonal `band[i][0]`, which holds 1 / L(i, i) after
+    /// factoring: the solves only ever divide by it, and a separate
+    /// reciprocal array would cost 8·N bytes (N × W, lower band; entries
+    /// with i − d < 0 unused).
     band: [[f64; W]; N],
-    /// 1 / L(i, i) after factoring (N).
-    inv_diag: [f64; N],
 }
 
 impl<const N: usize, const W: usize> Default for BandedCholesky<N, W> {
@@ -55,7 +56,6 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         Self {
             n: 0,
             band: [[0.0; W]; N],
-            inv_diag: [0.0; N],
         }
     }
 
@@ -103,11 +103,11 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
                     if !(sum > 0.0 && sum.is_finite()) {
                         return Err(BandError::NotPositiveDefinite(i));
                     }
-                    let l = libm::sqrt(sum);
-                    self.band[i][0] = l;
-                    self.inv_diag[i] = 1.0 / l;
+                    // k < j keeps every product off the diagonal, so the
+                    // reciprocal stored there is never read as L(i, i).
+                    self.band[i][0] = 1.0 / libm::sqrt(sum);
                 } else {
-                    self.band[i][i - j] = sum * self.inv_diag[j];
+                    self.band[i][i - j] = sum * self.band[j][0];
                 }
             }
         }
@@ -128,7 +128,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
             for k in i.saturating_sub(kd)..i {
                 sum -= self.band[i][i - k] * b[k];
             }
-            b[i] = sum * self.inv_diag[i];
+            b[i] = sum * self.band[i][0];
         }
         // Lᵀ·x = y
         for i in (0..n).rev() {
@@ -136,7 +136,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
             for k in (i + 1)..n.min(i + W) {
                 sum -= self.band[k][k - i] * b[k];
             }
-            b[i] = sum * self.inv_diag[i];
+            b[i] = sum * self.band[i][0];
         }
     }
 }

@@ -23,7 +23,7 @@
 use core::fmt;
 
 use super::check::{self, Candidate};
-use super::problem::{HalfPlane, Lateral, QpInput, Weights, MAX_NEIGHBOURS};
+use super::problem::{wide, HalfPlane, Lateral, QpInput, Weights, MAX_NEIGHBOURS};
 use crate::frenet::{FrenetError, FrenetMap, Leader, LeaderError};
 use crate::geometry::{closest_points_segment_segment_3d, scheduled_slot};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
@@ -246,14 +246,14 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
         let (g, _) = slot_at(k, w);
         let frame = map.frame(g[1], t);
         let p = frame.point(g[0]);
-        out.target[w] = [p[0], p[1]];
+        out.target[w] = [p[0] as f32, p[1] as f32];
         if w > 0 {
             out.altitude[w] = frame.origin[2];
         }
         out.lateral[w] = Lateral {
-            point: [frame.origin[0], frame.origin[1]],
-            normal: [frame.normal[0], frame.normal[1]],
-            half_width: view.corridor[w],
+            point: [frame.origin[0] as f32, frame.origin[1] as f32],
+            normal: [frame.normal[0] as f32, frame.normal[1] as f32],
+            half_width: view.corridor[w] as f32,
         };
     }
 
@@ -300,7 +300,7 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
             let rho = 0.5 * c_d.min(dist);
             let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
             let offset = u[0] * mid[0] + u[1] * mid[1] + rho;
-            let tw = out.target[w];
+            let tw = wide(out.target[w]);
             let margin = u[0] * tw[0] + u[1] * tw[1] - offset;
             if margin > prune_radius {
                 report.pruned_inactive += 1;
@@ -310,8 +310,8 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
                 margin,
                 HalfPlane {
                     waypoint: w as u8,
-                    normal: u,
-                    offset,
+                    normal: [u[0] as f32, u[1] as f32],
+                    offset: offset as f32,
                 },
             );
             n_cand += 1;
@@ -345,15 +345,16 @@ pub fn prune_radius(inp: &QpInput) -> f64 {
     if w.track <= 0.0 {
         return f64::INFINITY;
     }
-    let mut p = inp.target;
+    let mut p = inp.target.map(wide);
     p[0] = inp.start;
     let mut delta = [1.0; MAX_WAYPOINTS];
     let mut eps = [1.0; MAX_WAYPOINTS];
     let z = &inp.altitude;
     for i in 1..n {
         let l = &inp.lateral[i];
-        let off = l.normal[0] * (p[i][0] - l.point[0]) + l.normal[1] * (p[i][1] - l.point[1]);
-        if off.abs() > l.half_width {
+        let (normal, point) = (wide(l.normal), wide(l.point));
+        let off = normal[0] * (p[i][0] - point[0]) + normal[1] * (p[i][1] - point[1]);
+        if off.abs() > f64::from(l.half_width) {
             return f64::INFINITY;
         }
         let d = [
@@ -382,8 +383,8 @@ pub fn prune_radius(inp: &QpInput) -> f64 {
         },
     );
     let d0 = [
-        inp.start[0] - inp.target[0][0],
-        inp.start[1] - inp.target[0][1],
+        inp.start[0] - f64::from(inp.target[0][0]),
+        inp.start[1] - f64::from(inp.target[0][1]),
     ];
     let lower = w.track * (d0[0] * d0[0] + d0[1] * d0[1])
         + w.speed_slack * (n - 1) as f64

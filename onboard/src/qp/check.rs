@@ -2,7 +2,7 @@
 //! straight from the [`QpInput`] in Cartesian terms — independently of the
 //! conic rows the solvers use — so tests can judge any solver's answer.
 
-use super::problem::QpInput;
+use super::problem::{wide, QpInput};
 use crate::MAX_WAYPOINTS;
 
 /// A candidate: waypoints P_0..P_{N−1} and slacks indexed as in
@@ -54,7 +54,8 @@ pub fn objective(inp: &QpInput, c: Candidate<'_>) -> f64 {
     let p = c.waypoints;
     let mut j = 0.0;
     for i in 0..n {
-        let (dx, dy) = (p[i][0] - inp.target[i][0], p[i][1] - inp.target[i][1]);
+        let t = wide(inp.target[i]);
+        let (dx, dy) = (p[i][0] - t[0], p[i][1] - t[1]);
         j += w.track * (dx * dx + dy * dy);
     }
     for i in 1..n - 1 {
@@ -87,8 +88,9 @@ pub fn violations(inp: &QpInput, c: Candidate<'_>) -> Violations {
     };
     for i in 1..n {
         let l = &inp.lateral[i];
-        let off = l.normal[0] * (p[i][0] - l.point[0]) + l.normal[1] * (p[i][1] - l.point[1]);
-        v.lateral = v.lateral.max(off.abs() - l.half_width);
+        let (normal, point) = (wide(l.normal), wide(l.point));
+        let off = normal[0] * (p[i][0] - point[0]) + normal[1] * (p[i][1] - point[1]);
+        v.lateral = v.lateral.max(off.abs() - f64::from(l.half_width));
         let speed = norm3(
             p[i][0] - p[i - 1][0],
             p[i][1] - p[i - 1][1],
@@ -108,9 +110,9 @@ pub fn violations(inp: &QpInput, c: Candidate<'_>) -> Violations {
     }
     for h in &inp.half_planes[..inp.n_half_planes] {
         let i = usize::from(h.waypoint);
-        v.half_plane = v
-            .half_plane
-            .max(h.offset - (h.normal[0] * p[i][0] + h.normal[1] * p[i][1]));
+        let u = wide(h.normal);
+        let gap = f64::from(h.offset) - (u[0] * p[i][0] + u[1] * p[i][1]);
+        v.half_plane = v.half_plane.max(gap);
     }
     v.lateral = v.lateral.max(0.0);
     v.half_plane = v.half_plane.max(0.0);

@@ -96,7 +96,8 @@ pub struct Workspace {
     pub(crate) dx: [f64; MAX_VARS],
     /// Refinement residual and scratch: q, Aᵀz (n).
     pub(crate) work: [f64; MAX_VARS],
-    /// Second refinement accumulator (n).
+    /// Second refinement accumulator (n), and between its uses the reduced
+    /// solve's scratch (2 × slacks).
     pub(crate) work2: [f64; MAX_VARS],
     /// KKT residual of the last checked first solve, to predict whether a
     /// check can pay.
@@ -112,6 +113,9 @@ pub struct Workspace {
     /// Reduced normal matrix and its factor (2(N−1) × 6, banded).
     pub(crate) band: BandedCholesky<MAX_POSITIONS, { HALF_BANDWIDTH + 1 }>,
 }
+
+// `work2` doubles as the reduced solve's γ/d scratch.
+const _: () = assert!(2 * MAX_SOC <= MAX_VARS);
 
 impl Default for Workspace {
     fn default() -> Self {
@@ -206,11 +210,29 @@ impl Workspace {
     /// accurate however close to the boundary an active constraint is. It
     /// only preconditions: refinement solves the unregularised system.
     /// Returns false when a block left its cone or a pivot failed.
-    pub(crate) fn assemble(&mut self, inp: &QpInput, reg: f64) -> bool {
+    ///
+    /// With `affine_rhs` the same pass also forms the predictor's right side
+    /// −r_x + AᵀH̃g into `dx` (g = b − Ax; the rows and scalings are at hand
+    /// here, in the order [`solve_step`](Self::solve_step) would sum them,
+    /// so the result is bit for bit the same) and zeroes the correctors:
+    /// the predictor's [`solve_step`](Self::solve_step) then skips its own
+    /// right-side pass.
+    pub(crate) fn assemble(&mut self, inp: &QpInput, reg: f64, affine_rhs: bool) -> bool {
         let lay = self.lay;
         self.reg = reg;
         if !self.refresh_scalings() || self.band.reset(lay.n_pos).is_err() {
             return false;
+        }
+        let hw = |s: f64, z: f64| z / (s + reg * z);
+        if affine_rhs {
+            for i in 0..lay.n_var {
+                self.dx[i] = -self.rx[i];
+            }
+            for r in 0..lay.n_slack {
+                let a = linear_row(inp, &lay, r);
+                let g = a.b - a.dot(&self.x);
+                a.add_scaled_to(hw(self.s_lin[r], self.z_lin[r]) * g, &mut self.dx);
+            }
         }
         let two_track = 2.0 * inp.weights.track;
         for i in 0..lay.n_pos {
@@ -227,10 +249,22 @@ impl Workspace {
             let a = linear_row(inp, &lay, r);
             let (s, z) = (self.s_lin[r], self.z_lin[r]);
             add_outer(&mut self.band, z / (s + reg * z), &a, &a);
+            if affine_rhs {
+                let g = a.b - a.dot(&self.x);
+                a.add_scaled_to(hw(s, z) * g, &mut self.dx);
+            }
         }
         for j in 0..lay.n_slack {
             let sc = Scaling::from_raw(&self.sc_soc[j]);
             let rows = soc_rows(inp, &lay, j);
+            if affine_rhs {
+                self.corr_soc[j] = [0.0; 4];
+                let g: V4 = core::array::from_fn(|i| rows[i].b - rows[i].dot(&self.x));
+                let y = sc.h_apply(reg, &g);
+                for (r, &yi) in rows.iter().zip(&y) {
+                    r.add_scaled_to(yi, &mut self.dx);
+                }
+            }
             let [d, g1, g2] =
                 elimination(&lay, &self.s_lin, &self.z_lin, &sc, reg, rows[0].val[0], j);
             let g = [g1, g2];
@@ -261,6 +295,7 @@ impl Workspace {
             band,
             dx_aff: rhs,
             work,
+            work2,
             dx,
             ..
         } = self;
@@ -282,7 +317,7 @@ impl Workspace {
         let n = lay.n_var;
         let (rhs, out, work) = (&rhs[..n], &mut out[..n], &mut work[..n]);
         out.copy_from_slice(rhs);
-        kkt.reduced_solve(inp, out);
+        kkt.reduced_solve(inp, out, work2);
         let bnorm = inf_norm(rhs);
         let mut last = f64::INFINITY;
         for _ in 0..max_ref {
@@ -295,7 +330,7 @@ impl Workspace {
                 break;
             }
             last = rn;
-            kkt.reduced_solve(inp, work);
+            kkt.reduced_solve(inp, work, work2);
             for (o, w) in out.iter_mut().zip(work.iter()) {
                 *o += w;
             }
@@ -320,6 +355,8 @@ impl Workspace {
     /// One pass over the rows does all the per-row work of a check: the
     /// new Δz (first time), both residuals and the step length, so a solve
     /// that needs no correction reads every row twice (right side, check).
+    /// With `rhs_ready` a predictor step takes its right side from `dx`,
+    /// where [`assemble`](Self::assemble) put it, and reads every row once.
     pub(crate) fn solve_step(
         &mut self,
         inp: &QpInput,
@@ -327,6 +364,7 @@ impl Workspace {
         reg: f64,
         max_ref: u32,
         tol: f64,
+        rhs_ready: bool,
     ) -> f64 {
         let Workspace {
             lay,
@@ -358,22 +396,34 @@ impl Workspace {
         };
         let n = lay.n_var;
         let hw = |s: f64, z: f64| z / (s + reg * z);
-        // Right side: −r_x + AᵀH̃r₂, then Δx = M̃⁻¹(…).
-        for i in 0..n {
-            dx[i] = -rx[i];
+        // Right side: −r_x + AᵀH̃r₂ (the predictor's was formed by
+        // `assemble`), then Δx = M̃⁻¹(…).
+        if !(matches!(kind, StepKind::Affine) && rhs_ready) {
+            for i in 0..n {
+                dx[i] = -rx[i];
+            }
+            for r in 0..lay.n_lin {
+                let row = linear_row(inp, lay, r);
+                let (_, r2, _) = lin_rhs(&row, s_lin[r], z_lin[r], &x[..], &dx_aff[..], kind);
+                row.add_scaled_to(hw(s_lin[r], z_lin[r]) * r2, &mut dx[..]);
+            }
+            // The Q⁴ correctors are set in the same pass (zero for the
+            // predictor, Mehrotra's term from `dx_aff` for the corrector): they
+            // need the same block and scaling.
+            for j in 0..lay.n_slack {
+                let blk = soc_block(inp, lay, s_soc, z_soc, j);
+                let sc = Scaling::from_raw(&sc_soc[j]);
+                corr_soc[j] = match kind {
+                    StepKind::Affine => [0.0; 4],
+                    StepKind::Combined { sigma_mu } => {
+                        soc_corrector(&x[..], &dx_aff[..], &blk, &sc, sigma_mu)
+                    }
+                };
+                let (_, r2, _) = soc_rhs(&x[..], &blk, &corr_soc[j]);
+                blk.add_at(&sc.h_apply(reg, &r2), &mut dx[..]);
+            }
         }
-        for r in 0..lay.n_lin {
-            let row = linear_row(inp, lay, r);
-            let (_, r2, _) = lin_rhs(&row, s_lin[r], z_lin[r], &x[..], &dx_aff[..], kind);
-            row.add_scaled_to(hw(s_lin[r], z_lin[r]) * r2, &mut dx[..]);
-        }
-        for j in 0..lay.n_slack {
-            let blk = soc_block(inp, lay, s_soc, z_soc, j);
-            let sc = Scaling::from_raw(&sc_soc[j]);
-            let (_, r2, _) = soc_rhs(&x[..], &blk, &corr_soc[j]);
-            blk.add_at(&sc.h_apply(reg, &r2), &mut dx[..]);
-        }
-        kkt.reduced_solve(inp, &mut dx[..n]);
+        kkt.reduced_solve(inp, &mut dx[..n], &mut work2[..]);
         // The predictor only feeds the step length, σ and the corrector
         // term: it is not refined. The corrector skips the residual when
         // the last measured first-solve error was far below this tolerance
@@ -458,7 +508,8 @@ impl Workspace {
             corrections += 1;
             // δx = M̃⁻¹(…); δz = H̃(aδx − e_z) (rows),
             // δz̃ = WH̃·Aδx − (I − εH̃)·e_z̃ (cones); e_z at the old Δx.
-            kkt.reduced_solve(inp, &mut work[..n]);
+            // work2 (read into work above) is free again: scratch.
+            kkt.reduced_solve(inp, &mut work[..n], &mut work2[..]);
             for r in 0..lay.n_lin {
                 let row = linear_row(inp, lay, r);
                 let (sr, zr) = (s_lin[r], z_lin[r]);
@@ -478,27 +529,6 @@ impl Workspace {
             for i in 0..n {
                 dx[i] += work[i];
             }
-        }
-    }
-
-    /// Sets the Q⁴ correctors for `kind`: zero for the predictor, Mehrotra's
-    /// term from `dx_aff` for the corrector.
-    pub(crate) fn prepare_step(&mut self, inp: &QpInput, kind: StepKind) {
-        let lay = self.lay;
-        for j in 0..lay.n_slack {
-            self.corr_soc[j] = match kind {
-                StepKind::Affine => [0.0; 4],
-                StepKind::Combined { sigma_mu } => {
-                    let blk = soc_block(inp, &lay, &self.s_soc, &self.z_soc, j);
-                    soc_corrector(
-                        &self.x,
-                        &self.dx_aff,
-                        &blk,
-                        &Scaling::from_raw(&self.sc_soc[j]),
-                        sigma_mu,
-                    )
-                }
-            };
         }
     }
 
@@ -588,7 +618,10 @@ fn scaled_res(blk: &Block, sc: &Scaling, x: &[f64], corr: &V4, dx: &[f64], dz: &
 
 impl Kkt<'_> {
     /// Solves the (regularised) reduced system in place on `v` (n).
-    fn reduced_solve(&self, inp: &QpInput, v: &mut [f64]) {
+    /// `scratch` (≥ 2·slacks) keeps each slack's γ/d between the
+    /// elimination and the back-substitution, so the elimination (a
+    /// function of W) is evaluated once per slack, not twice.
+    fn reduced_solve(&self, inp: &QpInput, v: &mut [f64], scratch: &mut [f64]) {
         let lay = self.lay;
         for j in 0..lay.n_slack {
             let rows = soc_rows(inp, lay, j);
@@ -601,25 +634,19 @@ impl Kkt<'_> {
                 rows[0].val[0],
                 j,
             );
-            let f = v[lay.slack(j)] / d;
+            let k = lay.slack(j);
+            let f = v[k] / d;
+            v[k] = f;
+            scratch[2 * j] = g1 / d;
+            scratch[2 * j + 1] = g2 / d;
             rows[1].add_scaled_to(-g1 * f, v);
             rows[2].add_scaled_to(-g2 * f, v);
         }
         self.band.solve_in_place(&mut v[..lay.n_pos]);
         for j in 0..lay.n_slack {
             let rows = soc_rows(inp, lay, j);
-            let [d, g1, g2] = elimination(
-                lay,
-                self.s_lin,
-                self.z_lin,
-                &Scaling::from_raw(&self.sc_soc[j]),
-                self.reg,
-                rows[0].val[0],
-                j,
-            );
-            let c = g1 * rows[1].dot(v) + g2 * rows[2].dot(v);
-            let k = lay.slack(j);
-            v[k] = (v[k] - c) / d;
+            let c = scratch[2 * j] * rows[1].dot(v) + scratch[2 * j + 1] * rows[2].dot(v);
+            v[lay.slack(j)] -= c;
         }
     }
 }

@@ -44,17 +44,19 @@ pub use solver::{QpSolver, Solution, Status};
 
 /// Memory budget of one [`QpSolver`] (settings, workspace and solution) at
 /// the maximum capacities (64 waypoints, 4 half-planes per waypoint); a
-/// test pins `size_of::<QpSolver>()` (54 480 B) below it. The iterate and
+/// test pins `size_of::<QpSolver>()` (53 472 B) below it. The iterate and
 /// direction (s, z, Δz of 503 rows and 125 cones: 28 KB), the six
 /// n-vectors (12 KB), the per-cone scaling and corrector caches (9 KB) and
-/// the banded factor (7 KB) make it up; the last solution is 2 KB. Only the
-/// solution has to outlive a solve: the rest may share storage with state
-/// of later phases.
-pub const QP_SOLVER_BUDGET_BYTES: usize = 54 * 1024;
-/// Memory budget of one [`QpInput`] at the maximum capacities (12 248 B;
-/// the 252 half-planes are 8 KB of it). The input is only read during a
-/// solve, so the caller may build it in storage it reuses afterwards.
-pub const QP_INPUT_BUDGET_BYTES: usize = 12 * 1024;
+/// the banded factor (6 KB, the reciprocal diagonal kept in the band) make
+/// it up; the last solution is 2 KB. Only the solution has to outlive a
+/// solve: the rest may share storage with state of later phases.
+pub const QP_SOLVER_BUDGET_BYTES: usize = 53 * 1024;
+/// Memory budget of one [`QpInput`] at the maximum capacities (6 424 B;
+/// the 252 half-planes are 4 KB of it). Targets, strips and half-planes
+/// are stored in f32, the precision they arrive in from the plan; the rows
+/// are formed in f64. The input is only read during a solve, so the caller
+/// may build it in storage it reuses afterwards.
+pub const QP_INPUT_BUDGET_BYTES: usize = 6 * 1024 + 512;
 
 #[cfg(test)]
 mod tests {

@@ -71,14 +71,19 @@ impl Default for Weights {
 }
 
 /// The lateral strip at one waypoint: |n·(P − L)| ≤ `half_width`.
+///
+/// Stored in f32, like the plan it comes from (the wire format is f32):
+/// half the bytes of f64, and at ≤ 1 km from the origin the rounding is
+/// below 0.1 mm. The rows are formed in f64 (`f64::from` at use), so our
+/// solver and the reference solve exactly the same program.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lateral {
     /// L, the leader-path point the strip is centred on (m).
-    pub point: [f64; 2],
+    pub point: [f32; 2],
     /// n, the unit horizontal normal of the leader path at L.
-    pub normal: [f64; 2],
+    pub normal: [f32; 2],
     /// d_i,safe (m).
-    pub half_width: f64,
+    pub half_width: f32,
 }
 
 impl Lateral {
@@ -90,14 +95,17 @@ impl Lateral {
 }
 
 /// An inter-drone half-plane on one waypoint: `normal · P_w ≥ offset`.
+///
+/// f32 like [`Lateral`] (16 B instead of 32 B; up to `MAX_HALF_PLANES`
+/// of them are the largest part of a [`QpInput`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HalfPlane {
     /// Waypoint index w, 1..N−1.
     pub waypoint: u8,
     /// Unit normal u (pointing to the side this drone must stay on).
-    pub normal: [f64; 2],
+    pub normal: [f32; 2],
     /// c in u·P ≥ c (m).
-    pub offset: f64,
+    pub offset: f32,
 }
 
 impl HalfPlane {
@@ -125,9 +133,10 @@ pub struct QpInput {
     pub weights: Weights,
     /// P_0, the fixed horizontal start (m).
     pub start: [f64; 2],
-    /// T_w = Ψ(G_k,w), the horizontal targets (m); `target[0]` only enters
-    /// the objective's constant.
-    pub target: [[f64; 2]; MAX_WAYPOINTS],
+    /// T_w = Ψ(G_k,w), the horizontal targets (m, f32 like [`Lateral`]; the
+    /// unknowns are f64 offsets from them); `target[0]` only enters the
+    /// objective's constant.
+    pub target: [[f32; 2]; MAX_WAYPOINTS],
     /// z_w, the fixed altitude of every waypoint (m); it enters the speed and
     /// acceleration cones as a known vertical component.
     pub altitude: [f64; MAX_WAYPOINTS],
@@ -207,7 +216,7 @@ impl QpInput {
             return Err(SetupError::NotFinite("start"));
         }
         for i in 0..n {
-            if !finite2(self.target[i]) {
+            if !finite2(wide(self.target[i])) {
                 return Err(SetupError::NotFinite("target"));
             }
             if !self.altitude[i].is_finite() {
@@ -215,7 +224,7 @@ impl QpInput {
             }
         }
         for l in &self.lateral[1..n] {
-            if !(finite2(l.point) && l.half_width.is_finite()) {
+            if !(finite2(wide(l.point)) && l.half_width.is_finite()) {
                 return Err(SetupError::NotFinite("lateral"));
             }
             if !is_unit(l.normal) {
@@ -238,9 +247,17 @@ impl QpInput {
     }
 }
 
-fn is_unit(n: [f64; 2]) -> bool {
+/// Unit to f32 rounding (a unit vector rounded to f32 is off by ≤ 2.4e-7).
+fn is_unit(n: [f32; 2]) -> bool {
+    let n = wide(n);
     let r = n[0] * n[0] + n[1] * n[1];
-    r.is_finite() && (r - 1.0).abs() <= 1e-9
+    r.is_finite() && (r - 1.0).abs() <= 1e-6
+}
+
+/// An f32 pair widened to f64.
+#[inline]
+pub fn wide(v: [f32; 2]) -> [f64; 2] {
+    [f64::from(v[0]), f64::from(v[1])]
 }
 
 /// A problem the solver refuses at setup (nothing was solved).
@@ -410,7 +427,7 @@ impl<'a> Affine<'a> {
             me
         } else {
             let idx = self.lay.pos(w, c);
-            let t = self.inp.target[w][c];
+            let t = f64::from(self.inp.target[w][c]);
             let mut me = self.var(idx, coef);
             me.row.b += coef * t;
             me
@@ -434,7 +451,7 @@ fn anchor(inp: &QpInput, w: usize, c: usize) -> f64 {
     if w == 0 {
         inp.start[c]
     } else {
-        inp.target[w][c]
+        f64::from(inp.target[w][c])
     }
 }
 
@@ -454,24 +471,26 @@ pub fn linear_row(inp: &QpInput, lay: &Layout, r: usize) -> Row {
     let (w, n, b) = if r2 < lay.n_pos {
         let w = r2 / 2 + 1;
         let l = &inp.lateral[w];
+        let (normal, point) = (wide(l.normal), wide(l.point));
         // side 0: d − n·(P − L) ≥ 0; side 1: d + n·(P − L) ≥ 0
         let sg = if r2.is_multiple_of(2) { -1.0 } else { 1.0 };
-        let t = inp.target[w];
-        let off = l.normal[0] * (t[0] - l.point[0]) + l.normal[1] * (t[1] - l.point[1]);
+        let t = wide(inp.target[w]);
+        let off = normal[0] * (t[0] - point[0]) + normal[1] * (t[1] - point[1]);
         (
             w,
-            [sg * l.normal[0], sg * l.normal[1]],
-            l.half_width + sg * off,
+            [sg * normal[0], sg * normal[1]],
+            f64::from(l.half_width) + sg * off,
         )
     } else {
         // u·P − c ≥ 0
         let h = &inp.half_planes[r2 - lay.n_pos];
         let w = usize::from(h.waypoint);
-        let t = inp.target[w];
+        let t = wide(inp.target[w]);
+        let normal = wide(h.normal);
         (
             w,
-            h.normal,
-            h.normal[0] * t[0] + h.normal[1] * t[1] - h.offset,
+            normal,
+            normal[0] * t[0] + normal[1] * t[1] - f64::from(h.offset),
         )
     };
     // s = b − a·d with a = −n on (x_w, y_w)
@@ -594,8 +613,8 @@ pub fn q_and_constant(inp: &QpInput, lay: &Layout, out: &mut [f64]) -> f64 {
         };
     }
     let d0 = [
-        inp.start[0] - inp.target[0][0],
-        inp.start[1] - inp.target[0][1],
+        inp.start[0] - f64::from(inp.target[0][0]),
+        inp.start[1] - f64::from(inp.target[0][1]),
     ];
     let mut constant = inp.weights.track * (d0[0] * d0[0] + d0[1] * d0[1]);
     let ws = inp.weights.smooth;

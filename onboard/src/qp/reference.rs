@@ -132,7 +132,7 @@ impl ReferenceProblem {
         sol.waypoints[0] = inp.start;
         for w in 1..lay.n_waypoints {
             for c in 0..2 {
-                sol.waypoints[w][c] = inp.target[w][c] + cs.x[lay.pos(w, c)];
+                sol.waypoints[w][c] = f64::from(inp.target[w][c]) + cs.x[lay.pos(w, c)];
             }
         }
         for j in 0..lay.n_slack {

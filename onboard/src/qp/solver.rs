@@ -222,7 +222,7 @@ impl QpSolver {
         for k in 0..ws.n_blocks() {
             ws.set_block(k, &[1.0, 0.0, 0.0, 0.0], &[1.0, 0.0, 0.0, 0.0]);
         }
-        let ok = ws.assemble(inp, self.settings.static_regularization);
+        let ok = ws.assemble(inp, self.settings.static_regularization, false);
         // rhs = −q + Aᵀb, held in dx_aff
         q_and_constant(inp, &lay, &mut ws.dx_aff);
         for v in &mut ws.dx_aff[..lay.n_var] {
@@ -267,7 +267,7 @@ impl QpSolver {
         let lay = ws.lay;
         for w in 1..lay.n_waypoints {
             for c in 0..2 {
-                ws.x[lay.pos(w, c)] = p[w][c] - inp.target[w][c];
+                ws.x[lay.pos(w, c)] = p[w][c] - f64::from(inp.target[w][c]);
             }
         }
         for j in 0..lay.n_slack {
@@ -331,7 +331,7 @@ impl QpSolver {
             }
             iter += 1;
 
-            if !ws.assemble(inp, set.static_regularization) {
+            if !ws.assemble(inp, set.static_regularization, true) {
                 status = check(&set, &m, true).unwrap_or(Status::NumericalError);
                 break;
             }
@@ -371,7 +371,7 @@ impl QpSolver {
         sol.waypoints[0] = inp.start;
         for w in 1..lay.n_waypoints {
             for c in 0..2 {
-                sol.waypoints[w][c] = inp.target[w][c] + ws.x[lay.pos(w, c)];
+                sol.waypoints[w][c] = f64::from(inp.target[w][c]) + ws.x[lay.pos(w, c)];
             }
         }
         for j in 0..lay.n_slack {
@@ -589,7 +589,6 @@ fn solve_direction(
     set: &Settings,
     level: f64,
 ) -> f64 {
-    ws.prepare_step(inp, kind);
     let tol = (set.refinement_reltol * level).max(set.refinement_abstol);
     ws.solve_step(
         inp,
@@ -597,6 +596,8 @@ fn solve_direction(
         set.static_regularization,
         set.refinement_max_iter,
         tol,
+        // `iterate` assembles with the predictor's right side.
+        matches!(kind, StepKind::Affine),
     )
 }
 
