@@ -490,7 +490,9 @@ fn mavlink_stream_decodes_in_pymavlink() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        skip_or_fail("mavlink_stream_decodes_in_pymavlink: pymavlink not installed (pip install pymavlink)");
+        skip_or_fail(
+            "mavlink_stream_decodes_in_pymavlink: pymavlink not installed (pip install pymavlink)",
+        );
         return;
     }
     let dir = out_dir("mavlink");
@@ -606,7 +608,9 @@ fn mavlink_stream_decodes_in_pymavlink() {
 #[test]
 fn processes_mode_flies_the_same_plan_and_timeline() {
     if let Err(e) = sitl::process::onboard_exe() {
-        skip_or_fail(&format!("processes_mode_flies_the_same_plan_and_timeline: {e}"));
+        skip_or_fail(&format!(
+            "processes_mode_flies_the_same_plan_and_timeline: {e}"
+        ));
         return;
     }
     let (code, out) = sitl_run("processes", &["--processes"]);
