@@ -7,17 +7,13 @@
 
 use std::time::Instant as WallClock;
 
+use onboard::mavlink_out::{MavlinkEncoder, MAVLINK_MAX_FRAME};
 use onboard::node::{AutopilotOutput, Destination, Link, QpPlanner};
 use onboard::qp::Settings;
 use onboard::{Duration, Instant, NodeConfig as OnboardConfig, OnboardNode, Output as NodeOutput};
 use protocol::{DroneState, Message, Timestamp, MAX_FRAME_LEN};
 
-use mavlink::dialects::common::{
-    MavFrame, MavMessage, PositionTargetTypemask, SET_POSITION_TARGET_LOCAL_NED_DATA,
-};
-
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output, QpReport};
-use crate::mav;
 use crate::trajectory::Trajectory;
 
 /// Where a radio frame goes.
@@ -28,7 +24,7 @@ pub struct OnboardAdapter {
     cfg: NodeConfig,
     node: OnboardNode,
     link: Link,
-    mav_seq: u8,
+    mavlink: MavlinkEncoder,
     report: NodeReport,
     last_state: DroneState,
     planning_ms: f64,
@@ -68,11 +64,12 @@ impl OnboardAdapter {
         let solver = QpPlanner::new(Settings::default()).map_err(|e| format!("{e:?}"))?;
         let node = OnboardNode::new(oc, solver).map_err(|e| e.to_string())?;
         let link = Link::new(cfg.sysid, Some(cfg.key.clone()));
+        let mavlink = MavlinkEncoder::new(cfg.sysid);
         Ok(OnboardAdapter {
             cfg,
             node,
             link,
-            mav_seq: 0,
+            mavlink,
             report: NodeReport::waiting(),
             last_state: DroneState::Idle,
             planning_ms: 0.0,
@@ -104,8 +101,7 @@ impl OnboardAdapter {
         let before = self.node.state();
         let t0 = WallClock::now();
         let link = &mut self.link;
-        let seq = &mut self.mav_seq;
-        let sysid = self.cfg.sysid;
+        let mavlink = &mut self.mavlink;
         let (mut neg_bytes, mut neg_frames, mut lands) = (0u64, 0u64, 0u64);
         let mut outbox = |o: NodeOutput<'_>| match o {
             NodeOutput::Radio { to, message } => {
@@ -118,44 +114,17 @@ impl OnboardAdapter {
                     out.push(Output::Radio(frame[..n].to_vec()));
                 }
             }
+            // The companion's own encoder: the simulated autopilot parses
+            // exactly the bytes a real one would receive.
             NodeOutput::Autopilot(AutopilotOutput::Setpoint { ned, .. }) => {
-                let msg =
-                    MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
-                        time_boot_ms: (now * 1e3) as u32,
-                        x: ned.position[0],
-                        y: ned.position[1],
-                        z: ned.position[2],
-                        vx: ned.velocity[0],
-                        vy: ned.velocity[1],
-                        vz: ned.velocity[2],
-                        afx: ned.acceleration[0],
-                        afy: ned.acceleration[1],
-                        afz: ned.acceleration[2],
-                        yaw: ned.yaw,
-                        yaw_rate: ned.yaw_rate,
-                        type_mask: PositionTargetTypemask::from_bits_truncate(ned.type_mask),
-                        target_system: sysid,
-                        target_component: mav::AUTOPILOT_COMPID,
-                        coordinate_frame: if ned.coordinate_frame == 1 {
-                            MavFrame::MAV_FRAME_LOCAL_NED
-                        } else {
-                            MavFrame::MAV_FRAME_BODY_FRD
-                        },
-                    });
-                let mut b = Vec::new();
-                mav::encode(&mut b, sysid, mav::ONBOARD_COMPID, seq, &msg);
-                out.push(Output::Autopilot(b));
+                let mut frame = [0u8; MAVLINK_MAX_FRAME];
+                let n = mavlink.setpoint(&ned, &mut frame);
+                out.push(Output::Autopilot(frame[..n].to_vec()));
             }
-            NodeOutput::Autopilot(AutopilotOutput::Heartbeat(_)) => {
-                let mut b = Vec::new();
-                mav::encode(
-                    &mut b,
-                    sysid,
-                    mav::ONBOARD_COMPID,
-                    seq,
-                    &mav::onboard_heartbeat(),
-                );
-                out.push(Output::Autopilot(b));
+            NodeOutput::Autopilot(AutopilotOutput::Heartbeat(status)) => {
+                let mut frame = [0u8; MAVLINK_MAX_FRAME];
+                let n = mavlink.heartbeat(status, &mut frame);
+                out.push(Output::Autopilot(frame[..n].to_vec()));
             }
             NodeOutput::Autopilot(AutopilotOutput::Land) => lands += 1,
             NodeOutput::StateChanged { .. } => {}
