@@ -110,6 +110,22 @@ pub struct Setup {
     pub max_rounds: u16,
 }
 
+impl Setup {
+    /// No plan yet: what a negotiator or node holds before its first plan.
+    pub const NONE: Setup = Setup {
+        plan_id: 0,
+        n_drones: 0,
+        own_index: 0,
+        dt: 0.0,
+        limits: Limits {
+            v_max: 0.0,
+            a_max: 0.0,
+        },
+        stretch_factor: 1.0,
+        max_rounds: 0,
+    };
+}
+
 /// Why a negotiation ended without a timeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Failure {
@@ -249,18 +265,7 @@ impl Negotiator {
     pub const fn new(cfg: NegotiationConfig) -> Self {
         Negotiator {
             cfg,
-            setup: Setup {
-                plan_id: 0,
-                n_drones: 0,
-                own_index: 0,
-                dt: 0.0,
-                limits: Limits {
-                    v_max: 0.0,
-                    a_max: 0.0,
-                },
-                stretch_factor: 1.0,
-                max_rounds: 0,
-            },
+            setup: Setup::NONE,
             phase: Phase::Idle,
             timeline: Timeline {
                 waypoints: Waypoints::EMPTY,

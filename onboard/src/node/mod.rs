@@ -355,18 +355,7 @@ impl<S: TrajectorySolver> Node<S> {
             next_ap_heartbeat: Instant::ZERO,
             lands_left: 0,
             next_land: Instant::ZERO,
-            setup: Setup {
-                plan_id: 0,
-                n_drones: 0,
-                own_index: 0,
-                dt: 0.0,
-                limits: Limits {
-                    v_max: 0.0,
-                    a_max: 0.0,
-                },
-                stretch_factor: 1.0,
-                max_rounds: 0,
-            },
+            setup: Setup::NONE,
             solve_deferred: false,
             stats: NodeStats::default(),
         })
