@@ -438,7 +438,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
                 outcome = Some(Outcome::UplinkFailed(missing));
                 for k in 0..k_count {
-                    ground_out.push((k, abort(plan_id, &mut cmd_seq)));
+                    ground_out.push((
+                        k,
+                        swarm_command(plan_id, &mut cmd_seq, CommandAction::Abort),
+                    ));
                 }
                 end_at = Some(now + 0.5);
             }
@@ -656,15 +659,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             let uplink_done = uplink.complete_s.is_some();
             if !failed.is_empty() && launch_cmd_at.is_none() && uplink_done {
                 outcome = Some(Outcome::NegotiationFailed(failed));
-                cmd_seq = cmd_seq.wrapping_add(1);
+                let m = swarm_command(plan_id, &mut cmd_seq, CommandAction::Hold);
                 for k in 0..k_count {
-                    let m = Message::Command(Command {
-                        plan_id,
-                        targets: DroneMask::ALL,
-                        seq: cmd_seq,
-                        action: CommandAction::Hold,
-                        start_at: 0,
-                    });
                     let mut frame = [0u8; MAX_FRAME_LEN];
                     if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
                         net.send(now_us, GROUND, drone_node(k), &frame[..n]);
@@ -747,15 +743,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                     .collect();
                 outcome = Some(Outcome::LaunchFailed(late));
-                cmd_seq = cmd_seq.wrapping_add(1);
+                let m = swarm_command(plan_id, &mut cmd_seq, CommandAction::Hold);
                 for k in 0..k_count {
-                    let m = Message::Command(Command {
-                        plan_id,
-                        targets: DroneMask::ALL,
-                        seq: cmd_seq,
-                        action: CommandAction::Hold,
-                        start_at: 0,
-                    });
                     let mut frame = [0u8; MAX_FRAME_LEN];
                     if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
                         net.send(now_us, GROUND, drone_node(k), &frame[..n]);
@@ -823,13 +812,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     })
 }
 
-fn abort(plan_id: u32, seq: &mut u16) -> Message {
+/// The next ground command to the whole swarm, effective on receipt.
+fn swarm_command(plan_id: u32, seq: &mut u16, action: CommandAction) -> Message {
     *seq = seq.wrapping_add(1);
     Message::Command(Command {
         plan_id,
         targets: DroneMask::ALL,
         seq: *seq,
-        action: CommandAction::Abort,
+        action,
         start_at: 0,
     })
 }
