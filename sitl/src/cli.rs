@@ -59,7 +59,8 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         net: NetArgs,
-        /// Run every onboard instance as its own OS process over UDP on 127.0.0.1.
+        /// Run every onboard instance as its own OS process over UDP on 127.0.0.1
+        /// (the same simulated network, through a relay in the harness).
         #[arg(long)]
         processes: bool,
         /// Also stream every drone's MAVLink to udpout:HOST:PORT (drone k on PORT + k), in real time.

@@ -7,7 +7,9 @@
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
-//! [`runner`] ties it together.
+//! [`runner`] ties it together. `--processes` runs the real `onboard`
+//! binary per drone instead ([`process`]), the same network between them
+//! as a UDP relay ([`relay`]).
 
 // `u64::is_multiple_of` is newer than the workspace's rust-version (1.81).
 #![allow(clippy::manual_is_multiple_of)]
@@ -22,6 +24,7 @@ pub mod net;
 pub mod onboard_node;
 pub mod plans;
 pub mod process;
+pub mod relay;
 pub mod report;
 pub mod runner;
 pub mod trajectory;

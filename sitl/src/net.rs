@@ -6,7 +6,8 @@
 //! only along the edges of the [`Topology`]. Every directed link has its own
 //! random generator, seeded from the run's seed and the two node numbers, so
 //! what happens on one link never depends on the traffic of another and a
-//! run is repeatable bit for bit.
+//! run is repeatable bit for bit. Thread mode and the `--processes` relay
+//! ([`crate::relay`]) both carry their datagrams through [`Network`].
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;

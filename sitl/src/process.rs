@@ -2,25 +2,29 @@
 //! companion computer runs) as its own OS process, talking UDP on
 //! 127.0.0.1, in real time.
 //!
-//! Per drone k the harness picks a protocol port (`--listen`), gives the
-//! drone its topology neighbours' ports (`--peer`), its own ground socket
-//! (`--ground`), a sitl-owned UDP port for the MAVLink stream
-//! (`--autopilot udpout:127.0.0.1:PORT`), the run's key file (`--key`) and a
-//! report file (`--report`). The harness is the ground station over UDP
+//! Per drone k the harness picks a protocol port (`--listen`) and gives the
+//! drone one address of the [`Relay`] per topology neighbour (`--peer`),
+//! the relay's ground socket of drone k (`--ground`), a sitl-owned UDP port
+//! for the MAVLink stream (`--autopilot udpout:127.0.0.1:PORT`), the run's
+//! key file (`--key`) and a report file (`--report`). The harness is the ground station over UDP
 //! (uplink with resends from the acknowledgements, heartbeats, the Launch
 //! with its shared `start_at` on the system clock) and the simulated
 //! autopilots (it parses the MAVLink bytes arriving on each drone's port and
 //! steps the point masses on the wall clock). What the drones agreed (QP
 //! waypoints, intervals, start time) comes from their report files.
 //!
-//! Network impairments: the topology is honoured (each drone is given only
-//! its neighbours as peers, and the ground reaches every drone directly);
-//! loss, delay, jitter, duplication and reordering are not simulated in this
-//! mode (the loopback interface delivers everything), and the run says so.
+//! The network is thread mode's: every datagram, drone to drone and
+//! between the ground and a drone, goes through the relay, which passes it
+//! through the seeded link model of [`crate::net`] (topology, cut-off
+//! drones, loss, delay and jitter, duplication, reordering) and delivers it
+//! on the wall clock; the counters end in `network_stats` as in thread mode.
+//! The Launch goes out as in thread mode too ([`LAUNCH_COPIES`] copies,
+//! the start [`LAUNCH_LEAD_S`] after the first).
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command as Proc, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use protocol::uplink::PlanUplink;
@@ -31,16 +35,16 @@ use protocol::{
 
 use crate::autopilot::{Autopilot, AutopilotStats};
 use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
-use crate::net::{drone_node, NetStats, Network};
 use crate::plans::GroundPlan;
-use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, UplinkStats};
+use crate::relay::{Relay, MAX_DATAGRAM};
+use crate::runner::{
+    check_launch_margin, progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, UplinkStats,
+    LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
+};
 use crate::trajectory::Trajectory;
 
 /// The ground's system id (as in thread mode).
 const GROUND_SYSID: u8 = crate::runner::GROUND_SYSID;
-/// The Launch's start is this far after its first copy, s (covers the
-/// loopback delay and the copies' spacing).
-pub const LAUNCH_LEAD_S: f64 = 0.5;
 
 /// The `onboard` executable: `ONBOARD_BIN`, or `onboard` next to this
 /// program or one directory up (test binaries live in `target/*/deps`).
@@ -75,8 +79,6 @@ fn swarm_now() -> u64 {
 
 struct Drone {
     child: Child,
-    ground: UdpSocket,
-    addr: SocketAddr,
     autopilot: UdpSocket,
     report: PathBuf,
 }
@@ -147,16 +149,16 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let k_count = ground.drone_plans.len();
     opts.network.validate(k_count)?;
-    let impaired = opts.network.loss > 0.0
-        || opts.network.delay_ms > 0.0
-        || opts.network.jitter_ms > 0.0
-        || opts.network.duplicate > 0.0;
-    if impaired && opts.verbose {
-        eprintln!("note: --processes runs on the loopback interface: the topology is honoured, loss/delay/jitter/duplication are not simulated");
-    }
+    check_launch_margin(&opts.network)?;
     let exe = onboard_exe()?;
     let key = sitl_key(opts.network.seed);
-    let dir = std::env::temp_dir().join(format!("sitl-processes-{}", std::process::id()));
+    // One directory per run: runs of one process (tests) may overlap.
+    static RUNS: AtomicU64 = AtomicU64::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "sitl-processes-{}-{}",
+        std::process::id(),
+        RUNS.fetch_add(1, Ordering::Relaxed)
+    ));
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let key_path = dir.join("key.hex");
     std::fs::write(&key_path, hex(key.as_bytes())).map_err(|e| e.to_string())?;
@@ -177,14 +179,17 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     );
 
     // Endpoints, then processes.
-    let topology = Network::new(opts.network.clone(), k_count);
     let ports: Vec<u16> = (0..k_count)
         .map(|_| free_port())
         .collect::<Result<_, _>>()?;
+    let listen: Vec<SocketAddr> = ports
+        .iter()
+        .map(|&p| SocketAddr::from(([127, 0, 0, 1], p)))
+        .collect();
+    let mut relay =
+        Relay::new(opts.network.clone(), listen.clone()).map_err(|e| format!("UDP relay: {e}"))?;
     let mut drones: Vec<Drone> = Vec::new();
-    for k in 0..k_count {
-        let gsock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
-        gsock.set_nonblocking(true).map_err(|e| e.to_string())?;
+    for (k, addr) in listen.iter().enumerate() {
         let apsock = UdpSocket::bind("127.0.0.1:0").map_err(|e| format!("UDP: {e}"))?;
         apsock.set_nonblocking(true).map_err(|e| e.to_string())?;
         let report = dir.join(format!("drone{k}.json"));
@@ -193,9 +198,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             "--index".into(),
             k.to_string(),
             "--listen".into(),
-            format!("127.0.0.1:{}", ports[k]),
+            addr.to_string(),
             "--ground".into(),
-            gsock.local_addr().map_err(|e| e.to_string())?.to_string(),
+            relay.ground_of(k).map_err(|e| e.to_string())?.to_string(),
             "--autopilot".into(),
             format!("udpout:{}", apsock.local_addr().map_err(|e| e.to_string())?),
             "--key".into(),
@@ -207,9 +212,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             "--max-runtime-s".into(),
             "300".into(),
         ];
-        for n in topology.drone_neighbours(drone_node(k)) {
+        for peer in relay.peers_of(k).map_err(|e| e.to_string())? {
             args.push("--peer".into());
-            args.push(format!("127.0.0.1:{}", ports[n - 1]));
+            args.push(peer.to_string());
         }
         let child = Proc::new(&exe)
             .args(&args)
@@ -224,8 +229,6 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             .map_err(|e| format!("drone {k}: cannot start {}: {e}", exe.display()))?;
         drones.push(Drone {
             child,
-            ground: gsock,
-            addr: SocketAddr::from(([127, 0, 0, 1], ports[k])),
             autopilot: apsock,
             report,
         });
@@ -279,9 +282,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut sim = 0.0f64; // autopilot time, s since t0
     let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
     let mut tick: u64 = 0;
-    let mut buf = [0u8; 2048];
+    let mut buf = [0u8; MAX_DATAGRAM];
     loop {
         let now = t0.elapsed().as_secs_f64();
+        let now_us = (now * 1e6) as u64;
         if now > 300.0 {
             return Err("the run exceeded 300 s".into());
         }
@@ -339,7 +343,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             );
         }
         if let Some((first, start)) = launch {
-            if launch_copies < 3 && now >= first + 0.1 * launch_copies as f64 {
+            if launch_copies < LAUNCH_COPIES
+                && now >= first + LAUNCH_COPY_SPACING_S * f64::from(launch_copies)
+            {
                 launch_copies += 1;
                 cmd_seq = cmd_seq.wrapping_add(1);
                 let start_at = swarm0 + (start * 1e6).round() as u64;
@@ -364,58 +370,56 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     uplink.frames += 1;
                     uplink.bytes += n as u64;
                 }
-                let _ = drones[k].ground.send_to(&frame[..n], drones[k].addr);
+                relay.send_from_ground(now_us, k, &frame[..n]);
             }
         }
-        // Ground: what the drones sent.
+        // The network; the ground: what the drones sent.
         dec.set_time(Timestamp::now());
-        for d in &drones {
-            while let Ok((n, _)) = d.ground.recv_from(&mut buf) {
-                for ev in dec.feed(&buf[..n]) {
-                    let Ok(frame) = ev else { continue };
-                    let k = usize::from(frame.sysid).wrapping_sub(1);
-                    if k >= k_count {
-                        continue;
+        for d in relay.poll(now_us) {
+            for ev in dec.feed(&d.bytes) {
+                let Ok(frame) = ev else { continue };
+                let k = usize::from(frame.sysid).wrapping_sub(1);
+                if k >= k_count {
+                    continue;
+                }
+                match frame.message {
+                    Message::PlanAck(a) if a.plan_id == plan_id => {
+                        if a.status == AckStatus::Complete && !confirmed[k] {
+                            confirmed[k] = true;
+                            if confirmed.iter().all(|&c| c) {
+                                uplink.complete_s = Some(now);
+                                progress(
+                                    opts.verbose,
+                                    &mut phases,
+                                    wall0,
+                                    "uplink",
+                                    now,
+                                    &format!(
+                                        "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
+                                        uplink.frames, uplink.resent, uplink.bytes
+                                    ),
+                                );
+                            }
+                        } else if !confirmed[k] && last_ack[k] != Some(a) {
+                            last_ack[k] = Some(a);
+                            next_resend[k] = next_resend[k].min(now + 0.05);
+                        }
                     }
-                    match frame.message {
-                        Message::PlanAck(a) if a.plan_id == plan_id => {
-                            if a.status == AckStatus::Complete && !confirmed[k] {
-                                confirmed[k] = true;
-                                if confirmed.iter().all(|&c| c) {
-                                    uplink.complete_s = Some(now);
-                                    progress(
-                                        opts.verbose,
-                                        &mut phases,
-                                        wall0,
-                                        "uplink",
-                                        now,
-                                        &format!(
-                                            "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
-                                            uplink.frames, uplink.resent, uplink.bytes
-                                        ),
-                                    );
-                                }
-                            } else if !confirmed[k] && last_ack[k] != Some(a) {
-                                last_ack[k] = Some(a);
-                                next_resend[k] = next_resend[k].min(now + 0.05);
+                    Message::Heartbeat(h) if h.plan_id == plan_id => {
+                        states[k] = Some(h.state);
+                        if let DroneState::Error { code } = h.state {
+                            // An unconfirmed uplink is the root cause if any.
+                            let uplink_done = uplink.complete_s.is_some();
+                            if outcome.is_none() && launch.is_none() && uplink_done {
+                                outcome = Some(Outcome::NegotiationFailed(vec![(
+                                    k,
+                                    format!("onboard error 0x{code:04x}; holding at the start"),
+                                )]));
+                                end_at = Some(now + 0.5);
                             }
                         }
-                        Message::Heartbeat(h) if h.plan_id == plan_id => {
-                            states[k] = Some(h.state);
-                            if let DroneState::Error { code } = h.state {
-                                // An unconfirmed uplink is the root cause if any.
-                                let uplink_done = uplink.complete_s.is_some();
-                                if outcome.is_none() && launch.is_none() && uplink_done {
-                                    outcome = Some(Outcome::NegotiationFailed(vec![(
-                                        k,
-                                        format!("onboard error 0x{code:04x}; holding at the start"),
-                                    )]));
-                                    end_at = Some(now + 0.5);
-                                }
-                            }
-                        }
-                        _ => {}
                     }
+                    _ => {}
                 }
             }
         }
@@ -546,7 +550,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         outcome: outcome.unwrap_or(Outcome::Flown),
         phases,
         uplink,
-        net: NetStats::default(),
+        net: relay.stats(),
         ground_network: opts.network.clone(),
         launch_s,
         wall_s: wall0.elapsed().as_secs_f64(),

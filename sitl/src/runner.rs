@@ -30,6 +30,32 @@ use crate::plans::GroundPlan;
 pub const GROUND_SYSID: u8 = 255;
 /// Signing timestamp of shared-clock 0 in thread mode (2026-01-01, fixed so runs repeat).
 pub const CLOCK_BASE_TICKS: u64 = 34_712_640_000_000;
+/// Copies of the Launch command the ground sends (each may be lost).
+pub const LAUNCH_COPIES: u32 = 5;
+/// Spacing of the Launch's copies, s.
+pub const LAUNCH_COPY_SPACING_S: f64 = 0.1;
+/// The shared start is this long after the Launch's first copy, s.
+pub const LAUNCH_LEAD_S: f64 = 1.0;
+const _: () = assert!(
+    (LAUNCH_COPIES - 1) as f64 * LAUNCH_COPY_SPACING_S + LAUNCH_MAX_DELAY_MS / 1e3 < LAUNCH_LEAD_S
+);
+
+/// Longest a Launch copy may take to arrive, ms: the copies span 0.4 s of
+/// the 1 s lead, and 0.1 s is kept spare.
+pub const LAUNCH_MAX_DELAY_MS: f64 = 500.0;
+
+/// Refuses a network whose delay could bring the Launch's last copy after
+/// the shared start (a reordered datagram is held back by two more delays).
+pub fn check_launch_margin(network: &NetworkConfig) -> Result<(), String> {
+    let worst_delay = 3.0 * network.delay_ms + 2.0 * network.jitter_ms + 1.0;
+    if worst_delay >= LAUNCH_MAX_DELAY_MS {
+        return Err(format!(
+            "network delay {} ms with jitter {} ms: the launch command's copies could arrive more than 0.5 s late (keep 3·delay + 2·jitter < 500 ms)",
+            network.delay_ms, network.jitter_ms
+        ));
+    }
+    Ok(())
+}
 
 /// How to run.
 #[derive(Debug, Clone)]
@@ -308,13 +334,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let k_count = ground.drone_plans.len();
     opts.network.validate(k_count)?;
-    let worst_delay = 3.0 * opts.network.delay_ms + 2.0 * opts.network.jitter_ms + 1.0;
-    if worst_delay >= 500.0 {
-        return Err(format!(
-            "network delay {} ms with jitter {} ms: the launch command's copies could arrive more than 0.5 s late (keep 3·delay + 2·jitter < 500 ms)",
-            opts.network.delay_ms, opts.network.jitter_ms
-        ));
-    }
+    check_launch_margin(&opts.network)?;
     let mut ap_params = opts.autopilot;
     ap_params.rate_hz = 1.0 / opts.tick_s;
     let key = sitl_key(opts.network.seed);
@@ -473,7 +493,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             launch_cmd_at = Some((now + 0.2).ceil());
         }
         if let Some(t) = launch_cmd_at {
-            if launch_copies < 5 && now + 1e-9 >= t + 0.1 * launch_copies as f64 {
+            if launch_copies < LAUNCH_COPIES
+                && now + 1e-9 >= t + LAUNCH_COPY_SPACING_S * f64::from(launch_copies)
+            {
                 launch_copies += 1;
                 cmd_seq = cmd_seq.wrapping_add(1);
                 for k in 0..k_count {
@@ -486,7 +508,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                             action: CommandAction::Launch,
                             // Every drone starts at t + 1 s on the shared
                             // clock, whatever its link delay.
-                            start_at: CLOCK_BASE_TICKS * 10 + ((t + 1.0) * 1e6).round() as u64,
+                            start_at: CLOCK_BASE_TICKS * 10
+                                + ((t + LAUNCH_LEAD_S) * 1e6).round() as u64,
                         }),
                     ));
                 }
@@ -499,7 +522,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         now,
                         "launch command sent to every drone",
                     );
-                    launch_s = Some(t + 1.0);
+                    launch_s = Some(t + LAUNCH_LEAD_S);
                 }
             }
         }

@@ -631,6 +631,53 @@ fn processes_mode_flies_the_same_plan_and_timeline() {
     }
 }
 
+/// Issue: "the same with `--loss 0.2 --topology ring`, and in `--processes`
+/// mode". The harness's relay puts thread mode's link model between the
+/// processes; the run must still fly safely on one timeline.
+#[test]
+fn processes_mode_with_loss_on_a_ring() {
+    if let Err(e) = sitl::process::onboard_exe() {
+        skip_or_fail(&format!("processes_mode_with_loss_on_a_ring: {e}"));
+        return;
+    }
+    let (code, out) = sitl_run(
+        "processes-lossy-ring",
+        &["--processes", "--loss", "0.2", "--topology", "ring"],
+    );
+    assert_eq!(code, 0);
+    let f = flight(&out);
+    assert_eq!(f["mode"], "processes");
+    assert_eq!(f["network"]["topology"], "ring");
+    check_safety(&f, "processes, loss 0.2, ring");
+    assert_eq!(f["metrics"]["collisions"], 0);
+    // The loss happened, on every kind of link, at about the asked rate.
+    let stats = &f["network_stats"];
+    let (sent, lost) = (
+        stats["sent"].as_u64().unwrap(),
+        stats["lost"].as_u64().unwrap(),
+    );
+    let rate = lost as f64 / sent as f64;
+    assert!(
+        sent > 300 && (0.12..=0.28).contains(&rate),
+        "{lost} of {sent} datagrams lost"
+    );
+    assert!(
+        f["uplink"]["resent"].as_u64().unwrap() > 0,
+        "20 % loss must cause resends"
+    );
+    let base = flight(default_run());
+    assert_eq!(
+        f["intervals"], base["intervals"],
+        "same timeline as thread mode"
+    );
+    for k in 0..4 {
+        assert_eq!(
+            f["drones"][k]["p"], base["drones"][k]["p"],
+            "drone {k}: same agreed trajectory as thread mode"
+        );
+    }
+}
+
 /// A test whose tool is missing skips on a developer's machine, but fails
 /// under CI (`CI` set), where `.ci/run` installs every tool: a silent skip
 /// there would hide a broken install step.
