@@ -56,6 +56,9 @@ enum Command {
         /// Number of solves.
         #[arg(long, default_value_t = 5)]
         runs: usize,
+        /// Formulation to time (all give the same optimum).
+        #[arg(long, value_enum, default_value_t = Variant::Default)]
+        variant: Variant,
     },
 }
 
@@ -78,7 +81,11 @@ fn main() -> ExitCode {
                 ..MilpOptions::default()
             },
         ),
-        Command::Bench { scenario, runs } => run_bench(&scenario, runs),
+        Command::Bench {
+            scenario,
+            runs,
+            variant,
+        } => run_bench(&scenario, runs, variant),
         Command::BenchGa => {
             let rows = ground::formation::bench::ga_table();
             say!("{}", ground::formation::bench::render(&rows).trim_end());
@@ -124,20 +131,41 @@ fn run_plan(
     Ok(())
 }
 
-fn run_bench(scenario: &std::path::Path, runs: usize) -> Result<(), PlanError> {
+/// MILP variants `ground bench` can time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Variant {
+    /// Free-space cells, bounds tightened from the incumbent (what `plan` runs).
+    Default,
+    /// Per-obstacle side binaries, bounds tightened from the incumbent.
+    Sides,
+    /// Free-space cells, feasibility bounds only.
+    NoCutoff,
+    /// Per-obstacle sides, feasibility bounds only.
+    SidesNoCutoff,
+}
+
+fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Result<(), PlanError> {
+    let options = MilpOptions {
+        sides: matches!(variant, Variant::Sides | Variant::SidesNoCutoff),
+        no_cutoff: matches!(variant, Variant::NoCutoff | Variant::SidesNoCutoff),
+        ..MilpOptions::default()
+    };
     let mut times = Vec::new();
     for run in 0..runs.max(1) {
-        let planned = plan_file(scenario, &MilpOptions::default())?;
+        let planned = plan_file(scenario, &options)?;
         let r = &planned.report;
         say!(
-            "{{\"run\":{run},\"status\":\"{}\",\"solve_s\":{:.4},\"build_s\":{:.4},\"nodes\":{},\"binaries\":{},\"mip_gap\":{:.3e},\"d_safe\":{:.4},\"arrival_step\":{}}}",
+            "{{\"run\":{run},\"variant\":\"{variant:?}\",\"status\":\"{}\",\"objective\":{:.6},\"solve_s\":{:.4},\"build_s\":{:.4},\"nodes\":{},\"binaries\":{},\"mip_gap\":{:.3e},\"d_safe\":{:.4},\"d_safe_upper\":{:.4},\"arrival_steps\":{},\"arrival_step\":{}}}",
             r.status.as_str(),
+            r.objective,
             r.solve_s,
             r.build_s,
             r.nodes,
             r.binaries,
             r.mip_gap,
             planned.leader.d_safe,
+            r.d_safe_upper,
+            r.arrival_steps,
             planned.leader.arrival_step
         );
         times.push(r.solve_s + r.build_s);

@@ -201,7 +201,8 @@ impl Planned {
              arrival       waypoint {} at {:.2} s\n\
              objective     {:.4}\n\
              mip gap       {:.2e}\n\
-             binaries      {} (textbook formulation: {})\n\
+             binaries      {} ({}; textbook formulation: {})\n\
+             bounds        d_safe ≤ {:.4} m, {} arrival steps searched\n\
              nodes         {}\n\
              model         {} columns, {} rows, built in {:.3} s\n\
              solve time    {:.3} s\n\
@@ -214,7 +215,10 @@ impl Planned {
             r.objective,
             r.mip_gap,
             r.binaries,
+            r.obstacle_form,
             r.textbook_binaries,
+            r.d_safe_upper,
+            r.arrival_steps,
             r.nodes,
             r.cols,
             r.rows,

@@ -77,6 +77,12 @@ pub struct MilpOut {
     pub rows: usize,
     /// How segments were kept clear: "step_margin" or "shared_sides".
     pub segment_guard: &'static str,
+    /// "cells" or "sides".
+    pub obstacle_form: &'static str,
+    /// Upper bound on d_safe in the model, m.
+    pub d_safe_upper: f64,
+    /// Arrival steps left in the model.
+    pub arrival_steps: usize,
 }
 
 /// `verification`.
@@ -129,6 +135,9 @@ impl PlanFile {
                 cols: report.cols,
                 rows: report.rows,
                 segment_guard: report.guard.as_str(),
+                obstacle_form: report.obstacle_form,
+                d_safe_upper: report.d_safe_upper,
+                arrival_steps: report.arrival_steps,
             },
             verification: VerificationOut {
                 max_speed: verified.max_speed,

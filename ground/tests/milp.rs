@@ -132,3 +132,85 @@ fn shared_sides_guard_keeps_whole_segments_at_d_safe() {
         leader.d_safe
     );
 }
+
+/// The free-space cells and the bounds drawn from the incumbent's objective
+/// are exact reformulations: the per-obstacle sides with feasibility bounds
+/// only (the formulation before them) reach the same optimum.
+#[test]
+fn cells_and_tightened_bounds_keep_the_optimum() {
+    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let (fast, rf) = solve(&s, &MilpOptions::default()).expect("default solves");
+    assert_eq!(rf.status, MilpStatus::Optimal);
+    assert_eq!(rf.obstacle_form, "cells");
+    assert!(
+        rf.arrival_steps < s.horizon.arrival_window,
+        "the incumbent drops late arrival steps"
+    );
+    for (sides, no_cutoff) in [(true, true), (true, false), (false, true)] {
+        let opts = MilpOptions {
+            sides,
+            no_cutoff,
+            ..MilpOptions::default()
+        };
+        let (slow, rs) = solve(&s, &opts).expect("variant solves");
+        assert_eq!(rs.status, MilpStatus::Optimal);
+        assert_eq!(rs.obstacle_form, if sides { "sides" } else { "cells" });
+        // Both are within the relative gap of the same optimum.
+        let tol = 2.0 * s.milp.mip_rel_gap * rs.objective.abs() + 1e-7;
+        assert!(
+            (rf.objective - rs.objective).abs() <= tol,
+            "sides {sides}, no cutoff {no_cutoff}: {} against {}",
+            rs.objective,
+            rf.objective
+        );
+        assert_eq!(fast.arrival_step, slow.arrival_step);
+        assert!((fast.d_safe - slow.d_safe).abs() < 1e-3);
+    }
+}
+
+/// Every box, the arrival steps and the d_safe bound drawn from an objective
+/// U contain an optimum found without them.
+#[test]
+fn tightened_bounds_contain_an_independent_optimum() {
+    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let opts = MilpOptions {
+        sides: true,
+        no_cutoff: true,
+        ..MilpOptions::default()
+    };
+    let (leader, report) = solve(&s, &opts).expect("solves");
+    let d_lower = s.limits.v_max * s.horizon.dt / 2.0;
+    let b = ground::milp::bounds::bounds(
+        &s,
+        &s.inflated_obstacles(),
+        false,
+        d_lower,
+        Some(report.objective),
+    )
+    .expect("bounds");
+    assert!(b.arrival_steps.contains(&(leader.arrival_step - 1)));
+    assert!(b.arrival_steps.len() < s.horizon.arrival_window);
+    assert!(
+        leader.d_safe <= b.d_range.1 + 1e-9,
+        "d_safe {} above the bound {}",
+        leader.d_safe,
+        b.d_range.1
+    );
+    for (i, bx) in b.boxes.iter().enumerate() {
+        for a in 0..3 {
+            let tol = 1e-6;
+            assert!(
+                bx.p[a].lo - tol <= leader.p[i][a] && leader.p[i][a] <= bx.p[a].hi + tol,
+                "waypoint {i} axis {a}: {} not in {:?}",
+                leader.p[i][a],
+                bx.p[a]
+            );
+            assert!(
+                bx.u[a].lo - tol <= leader.v[i][a] && leader.v[i][a] <= bx.u[a].hi + tol,
+                "velocity {i} axis {a}: {} not in {:?}",
+                leader.v[i][a],
+                bx.u[a]
+            );
+        }
+    }
+}

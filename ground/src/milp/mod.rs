@@ -7,6 +7,8 @@
 //! (obstacle, segment, side). See `docs/method.md` for every place where this
 //! differs from the seed's text and why.
 
+pub mod bounds;
+pub mod cells;
 pub mod polytope;
 pub mod reach;
 
@@ -19,8 +21,9 @@ use highs::{HighsModelStatus, HighsSolutionStatus, RowProblem, Sense};
 
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
+use bounds::Bounds;
 use polytope::{inscribed_facets, Facet};
-use reach::{reach, Reach, ReachInput, StateBox};
+use reach::StateBox;
 
 /// Facet offsets are shrunk by this relative amount so that HiGHS's
 /// feasibility tolerance (1e-7 absolute) cannot push a speed or acceleration
@@ -40,13 +43,34 @@ pub struct MilpOptions {
     pub guard: SegmentGuard,
     /// Skip the heuristic incumbent (for benchmarking its effect).
     pub no_warm_start: bool,
+    /// Do not tighten the bounds from the incumbent's objective (for
+    /// benchmarking its effect).
+    pub no_cutoff: bool,
+    /// Per-obstacle side binaries instead of free-space cells (for
+    /// benchmarking, and as a cross-check of the two formulations).
+    pub sides: bool,
 }
 
-/// A fixed choice of every binary: the arrival step and, per (obstacle,
-/// group), the side (0 left, 1 right, 2 below, 3 above) to stay beyond.
+/// A fixed choice of every binary, from a guide path: the arrival step, and
+/// for every waypoint the cell (or per obstacle the side) where the guide
+/// point keeps the most margin. A guided build fixes them as continuous
+/// columns, so HiGHS solves a plain LP (as a MIP with fixed integers it ran
+/// its MIP machinery: 58 ms against 32 ms).
 struct Guide {
     arrival: usize,
-    side: Box<dyn Fn(usize, usize) -> usize>,
+    /// The guide's horizontal positions, one per waypoint.
+    path: Vec<[f64; 2]>,
+    /// The margin at which the cells are compared.
+    margin: f64,
+}
+
+/// A feasible trajectory found before the search, given to HiGHS as its
+/// first incumbent.
+struct Incumbent {
+    /// Every column of the model it was solved in.
+    x: Vec<f64>,
+    objective: f64,
+    guide: Guide,
 }
 
 type Built = (RowProblem, Columns, usize, usize);
@@ -57,11 +81,10 @@ type Built = (RowProblem, Columns, usize, usize);
 fn warm_start(
     scenario: &Scenario,
     arrival_steps: &[usize],
-    obstacles: &[Rect],
-    shared: bool,
+    d_lower: f64,
     build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
     threads: u32,
-) -> Option<Vec<f64>> {
+) -> Option<Incumbent> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
     let (s, g, gv) = (
@@ -81,41 +104,60 @@ fn warm_start(
                 }
             })
             .collect();
-        let obstacles = obstacles.to_vec();
-        let side = move |o: usize, i: usize| -> usize {
-            let ends: &[usize] = if shared { &[i, i + 1] } else { &[i] };
-            let all = sides(&obstacles[o]);
-            (0..4)
-                .max_by(|&a, &b| {
-                    let clear = |r: usize| {
-                        ends.iter()
-                            .map(|&w| all[r].sign * path[w][all[r].axis] - all[r].bound)
-                            .fold(f64::INFINITY, f64::min)
-                    };
-                    clear(a).total_cmp(&clear(b))
-                })
-                .unwrap_or(0)
-        };
         let guide = Guide {
             arrival: j,
-            side: Box::new(side),
+            path,
+            margin: d_lower,
         };
-        let Ok((pb, ..)) = build(Some(&guide)) else {
+        let Some(best) = solve_guided(build, guide, threads) else {
             continue;
         };
-        let Ok(mut model) = pb.try_optimise(Sense::Minimise) else {
-            continue;
-        };
-        model.make_quiet();
-        let _ = model.try_set_option("threads", threads as i32);
-        let Ok(solved) = model.try_solve() else {
-            continue;
-        };
-        if solved.status() == HighsModelStatus::Optimal {
-            return Some(solved.get_solution().columns().to_vec());
-        }
+        return Some(best);
     }
     None
+}
+
+/// The LP left when `guide` fixes every binary, if it is feasible.
+fn solve_guided(
+    build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
+    guide: Guide,
+    threads: u32,
+) -> Option<Incumbent> {
+    let (pb, cols, ..) = build(Some(&guide)).ok()?;
+    let mut model = pb.try_optimise(Sense::Minimise).ok()?;
+    model.make_quiet();
+    let _ = model.try_set_option("threads", threads as i32);
+    let solved = model.try_solve().ok()?;
+    if solved.status() != HighsModelStatus::Optimal {
+        return None;
+    }
+    let x = solved.get_solution().columns().to_vec();
+    let guide = Guide {
+        arrival: guide.arrival,
+        path: cols
+            .p
+            .iter()
+            .map(|c| [x[c[0].index()], x[c[1].index()]])
+            .collect(),
+        margin: x[cols.d_safe.index()],
+    };
+    Some(Incumbent {
+        objective: solved.objective_value(),
+        x,
+        guide,
+    })
+}
+
+impl Incumbent {
+    /// A guide that follows this trajectory (its binaries chosen where it
+    /// stands, at its own margin).
+    fn follow(&self) -> Guide {
+        Guide {
+            arrival: self.guide.arrival,
+            path: self.guide.path.clone(),
+            margin: self.guide.margin,
+        }
+    }
 }
 
 /// How the straight segment between two waypoints is kept out of the
@@ -224,6 +266,13 @@ pub struct MilpReport {
     pub cols: usize,
     /// Rows of the model.
     pub rows: usize,
+    /// How waypoints were kept out of the obstacles: "cells" (one binary per
+    /// reachable cell of the free space) or "sides" (per obstacle side).
+    pub obstacle_form: &'static str,
+    /// The upper bound on d_safe the model was built with, m.
+    pub d_safe_upper: f64,
+    /// Arrival steps left in the model (of the window's M).
+    pub arrival_steps: usize,
 }
 
 /// Why no trajectory came out.
@@ -345,120 +394,118 @@ fn solve_with_guard(
         scenario.leader.goal_velocity,
     )?;
 
-    let window: Vec<usize> = if options.basic {
-        vec![n - 1]
-    } else {
-        (n - scenario.horizon.arrival_window..n).collect()
-    };
-    let reach_input = ReachInput {
-        start: (scenario.leader.start, scenario.leader.start_velocity),
-        goal: (scenario.leader.goal, scenario.leader.goal_velocity),
-        v_max: lim.v_max,
-        a_max: lim.a_max,
-        dt,
-        steps: n,
-    };
-    let Reach {
-        boxes,
-        arrival_steps,
-    } = reach(&reach_input, &window).ok_or_else(|| MilpError::GoalUnreachable {
-        reason: format!(
-            "with v_max = {} m/s and a_max = {} m/s² the goal state cannot be reached at any \
-             waypoint {}..={} (t = {:.1}..{:.1} s)",
-            lim.v_max,
-            lim.a_max,
-            window[0] + 1,
-            n,
-            window[0] as f64 * dt,
-            (n - 1) as f64 * dt
-        ),
-    })?;
-    if boxes
-        .iter()
-        .any(|b| b.p.iter().chain(&b.u).any(|i| i.is_empty()))
-    {
-        return Err(MilpError::GoalUnreachable {
-            reason: "no trajectory within the limits joins the start and goal states".into(),
-        });
-    }
-
-    // d_safe is bounded by the clearance of the fixed start and goal: both are
-    // waypoints of every trajectory.
-    let d_upper = if options.basic {
-        0.0
-    } else {
-        obstacles
-            .iter()
-            .flat_map(|o| {
-                [
-                    o.side_clearance(xy(scenario.leader.start)),
-                    o.side_clearance(xy(scenario.leader.goal)),
-                ]
-            })
-            .fold(D_SAFE_CAP, f64::min)
-            .max(0.0)
-    };
     let d_lower = match guard {
         SegmentGuard::StepMargin => lim.v_max * dt / 2.0,
         SegmentGuard::SharedSides => 0.0,
     };
-    if d_lower > d_upper {
-        return Err(MilpError::Infeasible {
-            likely_cause: format!(
-                "the start or goal is closer than v_max·t_s/2 = {d_lower:.3} m to an inflated \
-                 obstacle"
-            ),
-        });
-    }
-
     let shared = guard == SegmentGuard::SharedSides;
-    let build = |guide: Option<&Guide>| -> Result<(RowProblem, Columns, usize, usize), MilpError> {
+    let b0 = bounds::bounds(scenario, &obstacles, options.basic, d_lower, None)?;
+    let build = |b: &Bounds, guide: Option<&Guide>, sides: bool| -> Result<Built, MilpError> {
         let mut pb = RowProblem::default();
         let cols = add_columns(
             &mut pb,
             scenario,
-            &boxes,
-            &arrival_steps,
-            (d_lower, d_upper),
+            &b.boxes,
+            &b.arrival_steps,
+            b.d_range,
             options.basic,
             guide,
         );
         add_kinematics(&mut pb, &cols, dt);
         add_limits(&mut pb, &cols, &speed, &accel, lim.v_max, lim.a_max, dt);
         let smooth = add_smoothness(&mut pb, &cols, dt, params.smooth_weight);
-        add_arrival(&mut pb, scenario, &cols, &boxes);
-        let obstacle_binaries = add_obstacles(
-            &mut pb, &cols, &obstacles, &boxes, d_upper, shared, guide,
-        )
-        .map_err(|(o, i)| MilpError::Infeasible {
-            likely_cause: format!(
-                "between waypoints {} and {} no side of inflated obstacles[{o}] is reachable \
-                 within the speed and acceleration limits ({})",
-                i + 1,
-                i + 2,
-                likely_infeasibility_cause(scenario)
-            ),
-        })?;
+        add_arrival(&mut pb, scenario, &cols, &b.boxes);
+        // With the step-margin guard a waypoint only has to stand in the free
+        // space: one binary per reachable cell instead of one per side.
+        let free_cells = b.cells.as_ref().filter(|_| !shared && !sides);
+        let obstacle_binaries = match free_cells {
+            Some(free_cells) => cells::add_cell_rows(
+                &mut pb,
+                free_cells,
+                &cols.p,
+                cols.d_safe,
+                &b.boxes,
+                b.d_range,
+                guide.map(|g| (g.path.as_slice(), g.margin)),
+            )
+            .map_err(|i| MilpError::Infeasible {
+                likely_cause: format!(
+                    "waypoint {} cannot reach any free space within the speed and \
+                     acceleration limits ({})",
+                    i + 1,
+                    likely_infeasibility_cause(scenario)
+                ),
+            })?,
+            None => add_obstacles(
+                &mut pb,
+                &cols,
+                &obstacles,
+                &b.boxes,
+                b.d_range.1,
+                shared,
+                guide,
+            )
+            .map_err(|(o, i)| MilpError::Infeasible {
+                likely_cause: format!(
+                    "between waypoints {} and {} no side of inflated obstacles[{o}] is \
+                         reachable within the speed and acceleration limits ({})",
+                    i + 1,
+                    i + 2,
+                    likely_infeasibility_cause(scenario)
+                ),
+            })?,
+        };
         Ok((pb, cols, smooth, obstacle_binaries))
     };
-    let (pb, cols, smooth, obstacle_binaries) = build(None)?;
-    let binaries = obstacle_binaries + cols.arrival.len();
-    let textbook_binaries = 4 * n * obstacles.len() + scenario.horizon.arrival_window;
-    let total_cols = cols.total + smooth + obstacle_binaries;
     // A feasible incumbent from a cheap guide path lets HiGHS prune from the
-    // first node; it changes nothing about what is proven optimal.
-    let warm = if options.basic || options.no_warm_start {
+    // first node, and its objective bounds what is worth searching; neither
+    // changes what is proven optimal.
+    let warm0 = if options.basic || options.no_warm_start {
         None
     } else {
         warm_start(
             scenario,
-            &arrival_steps,
-            &obstacles,
-            shared,
-            &build,
+            &b0.arrival_steps,
+            d_lower,
+            // Sides leave a waypoint more room than one cell (a guide point
+            // between two bands keeps both), which gives a better first
+            // incumbent: 248.29 against 250.77 on paper-corridor.
+            &|g| build(&b0, g, true),
             params.threads,
         )
     };
+    // The incumbent's objective U tightens the bounds (only trajectories with
+    // J ≤ U matter); the incumbent is then solved again in the layout of the
+    // model HiGHS gets, which it fits by construction.
+    let (b, warm) = match warm0 {
+        None => (b0, None),
+        Some(w) => {
+            let follow = |b: &Bounds| {
+                solve_guided(&|g| build(b, g, options.sides), w.follow(), params.threads)
+            };
+            let tightened = (!options.no_cutoff)
+                .then(|| bounds::bounds(scenario, &obstacles, false, d_lower, Some(w.objective)))
+                .and_then(Result::ok)
+                .and_then(|b1| Some((follow(&b1)?, b1)));
+            match tightened {
+                Some((w1, b1)) => (b1, Some(w1)),
+                None => {
+                    let w0 = follow(&b0);
+                    (b0, w0)
+                }
+            }
+        }
+    };
+    let (pb, cols, smooth, obstacle_binaries) = build(&b, None, options.sides)?;
+    let obstacle_form = if b.cells.is_some() && !shared && !options.sides {
+        "cells"
+    } else {
+        "sides"
+    };
+    let binaries = obstacle_binaries + cols.arrival.len();
+    let textbook_binaries = 4 * n * obstacles.len() + scenario.horizon.arrival_window;
+    let total_cols = cols.total + smooth + obstacle_binaries;
+    let warm = warm.map(|w| w.x);
 
     let rows = pb.num_rows();
     let mut model = pb
@@ -493,10 +540,13 @@ fn solve_with_guard(
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
     set(&mut model, "threads", params.threads as i32)?;
     // With the guide-path incumbent in hand, the sub-MIP heuristics (RINS,
-    // RENS) only cost time: measured 9.0 s → 3.5 s on paper-corridor.
+    // RENS, and the root reduced-cost one) only cost time: measured 9.0 s →
+    // 3.5 s on paper-corridor for the first two, then 0.56–0.63 s → 0.38–0.50 s
+    // for the third (interleaved runs, docs/method.md).
     if warm.is_some() {
         set(&mut model, "mip_heuristic_run_rins", false)?;
         set(&mut model, "mip_heuristic_run_rens", false)?;
+        set(&mut model, "mip_heuristic_run_root_reduced_cost", false)?;
     }
     if let Some(path) = &options.write_model {
         highs_ffi::write_model(&mut model, path).map_err(MilpError::WriteModel)?;
@@ -572,6 +622,9 @@ fn solve_with_guard(
         nodes: highs_ffi::node_count(&solved),
         cols: total_cols,
         rows,
+        obstacle_form,
+        d_safe_upper: b.d_range.1,
+        arrival_steps: b.arrival_steps.len(),
     };
     Ok((
         LeaderTrajectory {
@@ -671,7 +724,7 @@ fn add_columns(
             let c = match guide {
                 Some(g) => {
                     let v = if g.arrival == j { 1.0 } else { 0.0 };
-                    pb.add_integer_column(cost, v..=v)
+                    pb.add_column(cost, v..=v)
                 }
                 None => pb.add_integer_column(cost, 0..=1),
             };
@@ -831,6 +884,20 @@ impl Side {
     }
 }
 
+/// The side of `o` (0 left, 1 right, 2 below, 3 above) that the guide points
+/// `ends` keep the most clearance beyond.
+fn guide_side(o: &Rect, path: &[[f64; 2]], ends: &[usize]) -> usize {
+    let all = sides(o);
+    let clear = |r: usize| {
+        ends.iter()
+            .map(|&w| all[r].sign * path[w][all[r].axis] - all[r].bound)
+            .fold(f64::INFINITY, f64::min)
+    };
+    (0..4)
+        .max_by(|&a, &b| clear(a).total_cmp(&clear(b)))
+        .unwrap_or(0)
+}
+
 /// Obstacle avoidance with shared sides: for every segment (i, i+1) and
 /// obstacle, both endpoints keep d_safe beyond one common side, so the whole
 /// segment does (the half-plane is convex). Returns the number of binaries,
@@ -879,8 +946,12 @@ fn add_obstacles(
                     .iter()
                     .map(|(r, _)| match guide {
                         Some(g) => {
-                            let v = if (g.side)(n, i) == *r { 0.0 } else { 1.0 };
-                            Some(pb.add_integer_column(0.0, v..=v))
+                            let v = if guide_side(o, &g.path, ends) == *r {
+                                0.0
+                            } else {
+                                1.0
+                            };
+                            Some(pb.add_column(0.0, v..=v))
                         }
                         None => Some(pb.add_integer_column(0.0, 0..=1)),
                     })

@@ -24,10 +24,6 @@ impl Interval {
         Interval { lo, hi }
     }
 
-    fn intersect(self, o: Interval) -> Interval {
-        Interval::new(self.lo.max(o.lo), self.hi.min(o.hi))
-    }
-
     fn hull(self, o: Interval) -> Interval {
         Interval::new(self.lo.min(o.lo), self.hi.max(o.hi))
     }
@@ -69,51 +65,6 @@ pub struct ReachInput {
     pub steps: usize,
 }
 
-/// Boxes forward from a fixed state at step `from`, for steps `from..steps`,
-/// or backward for steps `0..=from` when `backward`.
-fn propagate(
-    input: &ReachInput,
-    p0: [f64; 3],
-    u0: [f64; 3],
-    from: usize,
-    backward: bool,
-) -> Vec<Option<StateBox>> {
-    let mut out = vec![None; input.steps];
-    let vlim = Interval::new(-input.v_max, input.v_max);
-    let dv = input.a_max * input.dt;
-    let mut prev: Option<StateBox> = None;
-    let order: Vec<usize> = if backward {
-        (0..=from).rev().collect()
-    } else {
-        (from..input.steps).collect()
-    };
-    for i in order {
-        let k = i.abs_diff(from) as f64;
-        let mut b = StateBox {
-            p: [Interval::new(0.0, 0.0); 3],
-            u: [Interval::new(0.0, 0.0); 3],
-        };
-        for a in 0..3 {
-            b.u[a] = Interval::new(u0[a] - k * dv, u0[a] + k * dv).intersect(vlim);
-            b.p[a] = match prev {
-                None => Interval::new(p0[a], p0[a]),
-                Some(pb) => {
-                    let lo = (pb.u[a].lo + b.u[a].lo) * input.dt / 2.0;
-                    let hi = (pb.u[a].hi + b.u[a].hi) * input.dt / 2.0;
-                    if backward {
-                        Interval::new(pb.p[a].lo - hi, pb.p[a].hi - lo)
-                    } else {
-                        Interval::new(pb.p[a].lo + lo, pb.p[a].hi + hi)
-                    }
-                }
-            };
-        }
-        out[i] = Some(b);
-        prev = Some(b);
-    }
-    out
-}
-
 /// The result: boxes per waypoint and the arrival steps that remain possible.
 #[derive(Debug, Clone)]
 pub struct Reach {
@@ -123,31 +74,55 @@ pub struct Reach {
     pub arrival_steps: Vec<usize>,
 }
 
+/// Intervals that should meet but miss by rounding are widened to cover both
+/// ends instead of being declared empty.
+const MEET_TOL: f64 = 1e-9;
+
+fn meet(a: Interval, b: Interval) -> Option<Interval> {
+    let (lo, hi) = (a.lo.max(b.lo), a.hi.min(b.hi));
+    if lo <= hi {
+        Some(Interval::new(lo, hi))
+    } else if lo <= hi + MEET_TOL {
+        Some(Interval::new(hi, lo))
+    } else {
+        None
+    }
+}
+
 /// Computes the boxes for arrival at any of `candidates` (0-based steps).
 /// Returns `None` if the goal cannot be reached at any candidate step.
 pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
-    let fwd = propagate(input, input.start.0, input.start.1, 0, false);
-    let fwd: Vec<StateBox> = fwd.into_iter().map(|b| b.expect("all steps set")).collect();
+    reach_within(input, candidates, &|_| f64::INFINITY)
+}
+
+/// The per-arrival budget of velocity change: for arrival at step j, no
+/// trajectory of interest changes its velocity by more than `budget(j)` in
+/// total (Σ over intervals and axes of |Δu|, m/s). The MILP derives it from
+/// an incumbent's objective (see `bounds`); `f64::INFINITY` is no budget.
+pub type Budget<'a> = &'a dyn Fn(usize) -> f64;
+
+/// The boxes of every trajectory that arrives at one of `candidates` within
+/// `budget(j)`. For each arrival step j on its own: velocity intervals from
+/// the acceleration ramps out of both fixed states, the speed limit and the
+/// budget; then positions integrated from those intervals forward from the
+/// start, back from the goal and on past it, each pass tightening the last.
+/// The hull over the arrival steps that stay non-empty is the answer.
+pub fn reach_within(input: &ReachInput, candidates: &[usize], budget: Budget) -> Option<Reach> {
+    let n = input.steps;
+    let dv = input.a_max * input.dt;
+    let (u0, ug) = (input.start.1, input.goal.1);
+    let spread: f64 = (0..3).map(|a| (u0[a] - ug[a]).abs()).sum();
     let mut arrival_steps = Vec::new();
-    let mut goal_hull: Option<Vec<StateBox>> = None;
+    let mut hull: Option<Vec<StateBox>> = None;
     for &j in candidates {
-        let f = fwd[j];
-        let reachable =
-            (0..3).all(|a| f.p[a].contains(input.goal.0[a]) && f.u[a].contains(input.goal.1[a]));
-        if !reachable {
+        if j >= n {
             continue;
         }
+        let Some(boxes) = arrival_boxes(input, j, budget(j), spread, dv) else {
+            continue;
+        };
         arrival_steps.push(j);
-        let back = propagate(input, input.goal.0, input.goal.1, j, true);
-        let ahead = propagate(input, input.goal.0, input.goal.1, j, false);
-        let boxes: Vec<StateBox> = (0..input.steps)
-            .map(|i| {
-                back[i]
-                    .or(ahead[i])
-                    .expect("every step is before or after j")
-            })
-            .collect();
-        goal_hull = Some(match goal_hull {
+        hull = Some(match hull {
             None => boxes,
             Some(h) => h
                 .iter()
@@ -159,19 +134,81 @@ pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
                 .collect(),
         });
     }
-    let goal_hull = goal_hull?;
-    let boxes = fwd
-        .iter()
-        .zip(&goal_hull)
-        .map(|(f, g)| StateBox {
-            p: [0, 1, 2].map(|a| f.p[a].intersect(g.p[a])),
-            u: [0, 1, 2].map(|a| f.u[a].intersect(g.u[a])),
-        })
-        .collect();
     Some(Reach {
-        boxes,
+        boxes: hull?,
         arrival_steps,
     })
+}
+
+/// The boxes for arrival at step `j` with velocity-change budget `b`, or
+/// `None` if no trajectory fits.
+fn arrival_boxes(
+    input: &ReachInput,
+    j: usize,
+    b: f64,
+    spread: f64,
+    dv: f64,
+) -> Option<Vec<StateBox>> {
+    let n = input.steps;
+    let (p0, u0) = input.start;
+    let (pg, ug) = input.goal;
+    if b < spread {
+        return None;
+    }
+    let vlim = Interval::new(-input.v_max, input.v_max);
+    let mut boxes = Vec::with_capacity(n);
+    for i in 0..n {
+        let mut u = [vlim; 3];
+        for (a, ua) in u.iter_mut().enumerate() {
+            let ramp0 = Interval::new(u0[a] - i as f64 * dv, u0[a] + i as f64 * dv);
+            let k = i.abs_diff(j) as f64;
+            let rampg = Interval::new(ug[a] - k * dv, ug[a] + k * dv);
+            // Before arrival the velocity goes u0 → u_i → ug, so on this axis
+            // |u_i − u0| + |ug − u_i| ≤ b − (what the other axes must spend);
+            // after it, |u0 − ug| is already spent.
+            let spend = if i <= j {
+                let slack = (b - spread) / 2.0;
+                Interval::new(u0[a].min(ug[a]) - slack, u0[a].max(ug[a]) + slack)
+            } else {
+                Interval::new(ug[a] - (b - spread), ug[a] + (b - spread))
+            };
+            *ua = meet(meet(meet(ramp0, rampg)?, spend)?, vlim)?;
+        }
+        boxes.push(StateBox {
+            p: [Interval::new(f64::NEG_INFINITY, f64::INFINITY); 3],
+            u,
+        });
+    }
+    let step = |b: &[StateBox], i: usize, a: usize| {
+        // p_{i+1} − p_i = (u_i + u_{i+1})·t_s/2
+        Interval::new(
+            (b[i].u[a].lo + b[i + 1].u[a].lo) * input.dt / 2.0,
+            (b[i].u[a].hi + b[i + 1].u[a].hi) * input.dt / 2.0,
+        )
+    };
+    for a in 0..3 {
+        boxes[0].p[a] = Interval::new(p0[a], p0[a]);
+        // Forward from the start.
+        for i in 1..n {
+            let d = step(&boxes, i - 1, a);
+            let prev = boxes[i - 1].p[a];
+            boxes[i].p[a] = Interval::new(prev.lo + d.lo, prev.hi + d.hi);
+        }
+        // Through the goal, then back from it.
+        boxes[j].p[a] = meet(boxes[j].p[a], Interval::new(pg[a], pg[a]))?;
+        for i in (0..j).rev() {
+            let d = step(&boxes, i, a);
+            let next = boxes[i + 1].p[a];
+            boxes[i].p[a] = meet(boxes[i].p[a], Interval::new(next.lo - d.hi, next.hi - d.lo))?;
+        }
+        // And forward again, which carries the goal's pin past arrival.
+        for i in 1..n {
+            let d = step(&boxes, i - 1, a);
+            let prev = boxes[i - 1].p[a];
+            boxes[i].p[a] = meet(boxes[i].p[a], Interval::new(prev.lo + d.lo, prev.hi + d.hi))?;
+        }
+    }
+    Some(boxes)
 }
 
 #[cfg(test)]

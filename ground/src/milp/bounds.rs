@@ -1,0 +1,301 @@
+//! What every trajectory the MILP has to consider satisfies, worked out
+//! before HiGHS runs: the reachable boxes, the arrival steps left, and an
+//! upper bound on d_safe. They become variable bounds and big-M constants,
+//! decide which binaries exist, and fix the range of d_safe that the free
+//! space's cells must be valid for.
+//!
+//! Two kinds of reasoning, both exact:
+//! - *Feasibility.* Limits and fixed states bound every state (`reach`);
+//!   every waypoint keeps d_safe, so d_safe is at most what some point of a
+//!   waypoint's box can keep; and where a band of the free space is taller
+//!   than one step and lies between the start and the goal, some waypoint
+//!   stands in it, so d_safe is at most what that band's cells allow.
+//! - *An incumbent's objective U.* A trajectory worth keeping has J ≤ U.
+//!   With J = λ_s Σ|a| − λ_safe d_safe + λ_f j, that caps the total velocity
+//!   change for each arrival step j at (U + λ_safe d_max − λ_f j)·t_s/λ_s,
+//!   which tightens the boxes and drops late arrival steps. Every optimal
+//!   trajectory keeps J ≤ U, so the optimum and the proof of optimality are
+//!   those of the full model; the incumbent itself satisfies the bounds.
+
+#[cfg(test)]
+use super::cells::decompose;
+use super::cells::{self, Cell};
+use super::reach::{reach_within, ReachInput, StateBox};
+use super::{likely_infeasibility_cause, xy, MilpError, D_SAFE_CAP};
+use crate::geometry::Rect;
+use crate::scenario::Scenario;
+
+/// The bounds one model is built from.
+#[derive(Debug, Clone)]
+pub struct Bounds {
+    /// One box per waypoint.
+    pub boxes: Vec<StateBox>,
+    /// 0-based arrival steps still possible.
+    pub arrival_steps: Vec<usize>,
+    /// The range of d_safe, m.
+    pub d_range: (f64, f64),
+    /// The free space as cells valid over `d_range`, when its bands keep
+    /// their order over that range.
+    pub cells: Option<Vec<Cell>>,
+}
+
+/// How far the cutoff is widened so that the incumbent stays inside the
+/// bounds derived from its own objective despite rounding.
+const CUTOFF_TOL: f64 = 1e-6;
+/// Rounds of (budget → boxes → d_safe bound → budget).
+const CUTOFF_ROUNDS: usize = 4;
+
+/// The bounds for `scenario` in the given mode; with `cutoff = Some(U)`,
+/// only trajectories with objective ≤ U are kept.
+pub fn bounds(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    basic: bool,
+    d_lower: f64,
+    cutoff: Option<f64>,
+) -> Result<Bounds, MilpError> {
+    let n = scenario.horizon.steps;
+    let dt = scenario.horizon.dt;
+    let lim = &scenario.limits;
+    let window: Vec<usize> = if basic {
+        vec![n - 1]
+    } else {
+        (n - scenario.horizon.arrival_window..n).collect()
+    };
+    let input = ReachInput {
+        start: (scenario.leader.start, scenario.leader.start_velocity),
+        goal: (scenario.leader.goal, scenario.leader.goal_velocity),
+        v_max: lim.v_max,
+        a_max: lim.a_max,
+        dt,
+        steps: n,
+    };
+    let unreachable = || MilpError::GoalUnreachable {
+        reason: format!(
+            "with v_max = {} m/s and a_max = {} m/s² the goal state cannot be reached at any \
+             waypoint {}..={} (t = {:.1}..{:.1} s)",
+            lim.v_max,
+            lim.a_max,
+            window[0] + 1,
+            n,
+            window[0] as f64 * dt,
+            (n - 1) as f64 * dt
+        ),
+    };
+    // d_safe is bounded by the clearance of the fixed start and goal: both are
+    // waypoints of every trajectory.
+    let mut d_upper = if basic {
+        0.0
+    } else {
+        obstacles
+            .iter()
+            .flat_map(|o| {
+                [
+                    o.side_clearance(xy(scenario.leader.start)),
+                    o.side_clearance(xy(scenario.leader.goal)),
+                ]
+            })
+            .fold(D_SAFE_CAP, f64::min)
+            .max(0.0)
+    };
+    if d_lower > d_upper {
+        return Err(MilpError::Infeasible {
+            likely_cause: format!(
+                "the start or goal is closer than v_max·t_s/2 = {d_lower:.3} m to an inflated \
+                 obstacle"
+            ),
+        });
+    }
+    let w = &scenario.milp;
+    let mut last: Option<Bounds> = None;
+    let rounds = if cutoff.is_some() && w.smooth_weight > 0.0 {
+        CUTOFF_ROUNDS
+    } else {
+        1
+    };
+    for _ in 0..rounds {
+        let d_max = d_upper;
+        let budget = |j: usize| match cutoff {
+            Some(u) if w.smooth_weight > 0.0 => {
+                let u = u + CUTOFF_TOL * u.abs().max(1.0);
+                (u + w.safety_weight * d_max - w.fast_weight * (j + 1) as f64) * dt
+                    / w.smooth_weight
+            }
+            _ => f64::INFINITY,
+        };
+        let r = reach_within(&input, &window, &budget).ok_or_else(unreachable)?;
+        if r.boxes
+            .iter()
+            .any(|b| b.p.iter().chain(&b.u).any(|i| i.is_empty()))
+        {
+            return Err(MilpError::GoalUnreachable {
+                reason: "no trajectory within the limits joins the start and goal states".into(),
+            });
+        }
+        if !basic {
+            d_upper = d_upper.min(box_margin_bound(
+                scenario,
+                obstacles,
+                &r.boxes,
+                (d_lower, d_upper),
+            )?);
+        }
+        let cells = cells::decompose(obstacles, d_lower, d_upper);
+        if let (false, Some(c)) = (basic, &cells) {
+            let crossing = crossing_bound(scenario, c, &r.boxes, (d_lower, d_upper));
+            d_upper = d_upper.min(crossing.max(d_lower));
+            if crossing < d_lower {
+                return Err(MilpError::Infeasible {
+                    likely_cause: format!(
+                        "every path has to cross a band of the corridor where no point keeps \
+                         {d_lower:.3} m from the inflated obstacles ({})",
+                        likely_infeasibility_cause(scenario)
+                    ),
+                });
+            }
+        }
+        let done = last.as_ref().is_some_and(|l| l.d_range.1 - d_upper <= 1e-9);
+        // Cells valid over a range stay valid over any part of it.
+        last = Some(Bounds {
+            boxes: r.boxes,
+            arrival_steps: r.arrival_steps,
+            d_range: (d_lower, d_upper),
+            cells,
+        });
+        if done {
+            break;
+        }
+    }
+    Ok(last.expect("at least one round"))
+}
+
+/// min over waypoints of the largest margin a point of its box can keep.
+fn box_margin_bound(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    boxes: &[StateBox],
+    d_range: (f64, f64),
+) -> Result<f64, MilpError> {
+    let mut d_upper = d_range.1;
+    for (i, b) in boxes.iter().enumerate() {
+        let xy_box = [0, 1].map(|a| (b.p[a].lo, b.p[a].hi));
+        match cells::max_margin(obstacles, xy_box, (d_range.0, d_upper), 1e-6) {
+            Some(d) => d_upper = d_upper.min(d),
+            None => {
+                return Err(MilpError::Infeasible {
+                    likely_cause: format!(
+                        "waypoint {} cannot keep {:.3} m from the inflated obstacles anywhere \
+                         it can reach within the speed and acceleration limits ({})",
+                        i + 1,
+                        d_range.0,
+                        likely_infeasibility_cause(scenario)
+                    ),
+                })
+            }
+        }
+    }
+    Ok(d_upper)
+}
+
+/// The bound from bands every path must cross: a band (cells sharing their
+/// y bounds) that is at least one step tall at every margin of the range,
+/// with the start below and the goal above it (or the reverse), holds some
+/// waypoint, because a step moves at most v_max·t_s. That waypoint is in one
+/// of the band's cells that a box reaches, so d_safe is at most the margin
+/// at which the last of those cells closes. Returns `d_range.1` if no band
+/// bounds it, and less than `d_range.0` if a band has no usable cell.
+fn crossing_bound(
+    scenario: &Scenario,
+    cells: &[Cell],
+    boxes: &[StateBox],
+    (d_lo, d_hi): (f64, f64),
+) -> f64 {
+    // A step is at most v_max·t_s long; the margin covers the facets'
+    // shrink and the solver's tolerance.
+    let step = scenario.limits.v_max * scenario.horizon.dt * (1.0 + 1e-6) + 1e-6;
+    let (y_start, y_goal) = (scenario.leader.start[1], scenario.leader.goal[1]);
+    let mut bound = d_hi;
+    let mut bands: Vec<(cells::Edge, cells::Edge)> = cells
+        .iter()
+        .filter_map(|c| Some((c.lo[1]?, c.hi[1]?)))
+        .collect();
+    bands.dedup();
+    for (lo, hi) in bands {
+        let crossed = [d_lo, d_hi].iter().all(|&d| {
+            let (a, b) = (lo.at(d), hi.at(d));
+            b - a >= step && ((y_start < a && y_goal > b) || (y_goal < a && y_start > b))
+        });
+        if !crossed {
+            continue;
+        }
+        let reached = cells.iter().filter(|c| {
+            c.lo[1] == Some(lo) && c.hi[1] == Some(hi) && {
+                let e = c.extent(d_lo, d_hi);
+                boxes
+                    .iter()
+                    .any(|b| (0..2).all(|a| e[a].0 <= b.p[a].hi && e[a].1 >= b.p[a].lo))
+            }
+        });
+        let band_bound = reached
+            .map(|c| c.closes_at(d_lo, d_hi))
+            .fold(f64::NEG_INFINITY, f64::max);
+        bound = bound.min(band_bound);
+    }
+    bound
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn corridor() -> Scenario {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-corridor.toml");
+        Scenario::load(&path).expect("reference scenario loads")
+    }
+
+    /// The corridor's boxes with x narrowed to the corridor's reach: the
+    /// far cells beyond the walls are then out of reach.
+    fn narrow(b: &Bounds, x: (f64, f64)) -> Vec<StateBox> {
+        let mut boxes = b.boxes.clone();
+        for bx in &mut boxes {
+            bx.p[0].lo = bx.p[0].lo.max(x.0);
+            bx.p[0].hi = bx.p[0].hi.min(x.1);
+        }
+        boxes
+    }
+
+    #[test]
+    fn a_band_every_path_crosses_bounds_d_safe() {
+        let s = corridor();
+        let obstacles = s.inflated_obstacles();
+        let b = bounds(&s, &obstacles, false, 0.8, None).expect("bounds");
+        let cells = b
+            .cells
+            .clone()
+            .expect("the corridor's bands keep their order");
+        // With the lateral reach of the loose boxes (±25 m) a path could go
+        // round the walls: no bound.
+        assert_eq!(crossing_bound(&s, &cells, &b.boxes, b.d_range), b.d_range.1);
+        // Within x ∈ [−5, 8] both bands where two wall pairs overlap (0.4 m
+        // plus 2·d_safe tall, taller than a 1.6 m step) have one cell each:
+        // the gap between the second pair's left wall and the first pair's
+        // right wall, and between the third pair's left and the second
+        // pair's right. The narrower one closes at half its width.
+        let boxes = narrow(&b, (-5.0, 8.0));
+        let got = crossing_bound(&s, &cells, &boxes, b.d_range);
+        let half = |l: &Rect, r: &Rect| (r.x_min - l.x_max) / 2.0;
+        let want = half(&obstacles[2], &obstacles[1]).min(half(&obstacles[4], &obstacles[3]));
+        assert!((got - want).abs() < 1e-9, "bound {got}, want {want}");
+        assert!(
+            (want - 1.14).abs() < 1e-9,
+            "inflated by 0.2 m and r_u = 0.16 m"
+        );
+        // A margin range whose bands are shorter than a step gives no bound.
+        let low = bounds(&s, &obstacles, false, 0.1, None).expect("bounds");
+        let boxes = narrow(&low, (-5.0, 8.0));
+        let cells = decompose(&obstacles, 0.1, 0.5);
+        let cells = cells.expect("stable");
+        assert_eq!(crossing_bound(&s, &cells, &boxes, (0.1, 0.5)), 0.5);
+    }
+}
