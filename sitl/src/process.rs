@@ -38,8 +38,8 @@ use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
 use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
 use crate::runner::{
-    check_launch_margin, progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, UplinkStats,
-    LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
+    check_launch_margin, progress, sitl_key, swarm_command, DroneRun, Outcome, RunOptions,
+    RunResult, UplinkStats, LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
 };
 use crate::trajectory::Trajectory;
 
@@ -274,6 +274,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut launch_copies = 0;
     let mut cmd_seq: u16 = 0;
     let mut end_at: Option<f64> = None;
+    // The safe outcome's command (Abort or Hold) for every drone, sent on
+    // the next tick, as in thread mode.
+    let mut broadcast: Option<CommandAction> = None;
     let mut neg_reported = false;
     let mut reports: Vec<Option<serde_json::Value>> = vec![None; k_count];
     let mut next_report_read = 0.0;
@@ -291,6 +294,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         // Ground: uplink, resend, launch.
         let mut out: Vec<(usize, Message)> = Vec::new();
+        if let Some(action) = broadcast.take() {
+            let m = swarm_command(plan_id, &mut cmd_seq, action);
+            out.extend((0..k_count).map(|k| (k, m.clone())));
+        }
         if outcome.is_none() {
             for k in 0..k_count {
                 if confirmed[k] || now < next_resend[k] {
@@ -310,6 +317,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             if !confirmed.iter().all(|&c| c) && now >= opts.uplink_timeout_s {
                 let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
                 outcome = Some(Outcome::UplinkFailed(missing));
+                broadcast = Some(CommandAction::Abort);
                 end_at = Some(now + 0.5);
             }
         }
@@ -325,6 +333,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                     .collect();
                 outcome = Some(Outcome::NegotiationFailed(why));
+                broadcast = Some(CommandAction::Hold);
                 end_at = Some(now + 0.5);
             }
         }
@@ -415,6 +424,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                                     k,
                                     format!("onboard error 0x{code:04x}; holding at the start"),
                                 )]));
+                                broadcast = Some(CommandAction::Hold);
                                 end_at = Some(now + 0.5);
                             }
                         }
@@ -505,6 +515,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                     .collect();
                 outcome = Some(Outcome::LaunchFailed(late));
+                broadcast = Some(CommandAction::Hold);
                 end_at = Some(now + 0.5);
             }
         }

@@ -836,7 +836,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
 }
 
 /// The next ground command to the whole swarm, effective on receipt.
-fn swarm_command(plan_id: u32, seq: &mut u16, action: CommandAction) -> Message {
+pub(crate) fn swarm_command(plan_id: u32, seq: &mut u16, action: CommandAction) -> Message {
     *seq = seq.wrapping_add(1);
     Message::Command(Command {
         plan_id,

@@ -341,6 +341,33 @@ fn a_cut_off_drone_is_named_and_nobody_flies() {
 }
 
 #[test]
+fn processes_mode_cut_off_drone_aborts_the_others() {
+    if let Err(e) = sitl::process::onboard_exe() {
+        skip_or_fail(&format!(
+            "processes_mode_cut_off_drone_aborts_the_others: {e}"
+        ));
+        return;
+    }
+    let (code, out) = sitl_run("processes-cut-off", &["--processes", "--cut-off", "2"]);
+    assert_eq!(code, 6, "uplink failure exit code");
+    let f = flight(&out);
+    assert_eq!(f["outcome"], "uplink_failed");
+    assert!(f["launch_s"].is_null());
+    for (k, d) in f["drones"].as_array().unwrap().iter().enumerate() {
+        assert!(
+            d["flown"]["t"].as_array().unwrap().is_empty(),
+            "drone {k} flew"
+        );
+        // The drones that hear the ground got its Abort: onboard error
+        // 0x0800 (ABORTED, 2048), reported in their last heartbeat.
+        let state = d["state"].to_string();
+        if k != 2 {
+            assert!(state.contains("2048"), "drone {k}: {state}");
+        }
+    }
+}
+
+#[test]
 fn a_drone_isolated_from_its_peers_holds_everyone() {
     // Drone 3 hears the ground but no other drone: it cannot agree on the timeline.
     let (code, out) = sitl_run("isolated", &["--topology", "edges:0-1,1-2"]);
