@@ -7,7 +7,8 @@
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
-//! [`runner`] ties it together. `--processes` runs the real `onboard`
+//! [`runner`] ties it together; [`uplink`] is the ground's side of the plan
+//! uplink in both modes. `--processes` runs the real `onboard`
 //! binary per drone instead ([`process`]), the same network between them
 //! as a UDP relay ([`relay`]).
 
@@ -28,3 +29,4 @@ pub mod relay;
 pub mod report;
 pub mod runner;
 pub mod trajectory;
+pub mod uplink;

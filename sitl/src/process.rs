@@ -27,10 +27,9 @@ use std::process::{Child, Command as Proc, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use protocol::uplink::PlanUplink;
 use protocol::{
-    AckStatus, Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, PlanAck,
-    Timestamp, MAX_FRAME_LEN,
+    Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, Timestamp,
+    MAX_FRAME_LEN,
 };
 
 use crate::autopilot::{Autopilot, AutopilotStats};
@@ -39,9 +38,10 @@ use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
 use crate::runner::{
     check_launch_margin, progress, sitl_key, swarm_command, DroneRun, Outcome, RunOptions,
-    RunResult, UplinkStats, LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
+    RunResult, LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
 };
 use crate::trajectory::Trajectory;
+use crate::uplink::GroundUplink;
 
 /// The ground's system id (as in thread mode).
 const GROUND_SYSID: u8 = crate::runner::GROUND_SYSID;
@@ -252,23 +252,11 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             start: crate::plans::start_position(&ground.formation, k),
         })
         .collect();
-    let uplinks: Vec<PlanUplink<'_>> = ground
-        .drone_plans
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            PlanUplink::new(p, (k + 1) as u8).map_err(|e| format!("drone {k}: plan invalid: {e}"))
-        })
-        .collect::<Result<_, _>>()?;
+    let mut uplink = GroundUplink::new(&ground.drone_plans)?;
     let plan_id = ground.drone_plans[0].plan_id;
     let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
     let mut dec = Decoder::with_key(key.clone());
-    let mut last_ack: Vec<Option<PlanAck>> = vec![None; k_count];
-    let mut confirmed = vec![false; k_count];
-    let mut next_resend = vec![0.0f64; k_count];
-    let mut first_sent = vec![false; k_count];
     let mut states: Vec<Option<DroneState>> = vec![None; k_count];
-    let mut uplink = UplinkStats::default();
     let mut outcome: Option<Outcome> = None;
     let mut launch: Option<(f64, f64)> = None; // (first copy, start), harness s
     let mut launch_copies = 0;
@@ -299,29 +287,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             out.extend((0..k_count).map(|k| (k, m.clone())));
         }
         if outcome.is_none() {
-            for k in 0..k_count {
-                if confirmed[k] || now < next_resend[k] {
-                    continue;
-                }
-                for i in uplinks[k].to_send(last_ack[k].as_ref()) {
-                    if let Some(m) = uplinks[k].message(i) {
-                        if first_sent[k] {
-                            uplink.resent += 1;
-                        }
-                        out.push((k, m));
-                    }
-                }
-                first_sent[k] = true;
-                next_resend[k] = now + 0.3;
-            }
-            if !confirmed.iter().all(|&c| c) && now >= opts.uplink_timeout_s {
-                let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
-                outcome = Some(Outcome::UplinkFailed(missing));
+            uplink.due(now, &mut out);
+            if !uplink.all_confirmed() && now >= opts.uplink_timeout_s {
+                outcome = Some(Outcome::UplinkFailed(uplink.missing()));
                 broadcast = Some(CommandAction::Abort);
                 end_at = Some(now + 0.5);
             }
         }
-        if let (Some(done), None, None) = (uplink.complete_s, launch, &outcome) {
+        if let (Some(done), None, None) = (uplink.stats.complete_s, launch, &outcome) {
             if now > done + opts.negotiation_timeout_s + 10.0 {
                 let why = (0..k_count)
                     .filter(|&k| states[k] != Some(DroneState::Ready))
@@ -375,10 +348,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         for (k, m) in out {
             let mut frame = [0u8; MAX_FRAME_LEN];
             if let Ok(n) = enc.encode(&m, Timestamp::now(), &mut frame) {
-                if matches!(m, Message::PlanHeader(_) | Message::PlanChunk(_)) {
-                    uplink.frames += 1;
-                    uplink.bytes += n as u64;
-                }
+                uplink.count(&m, n);
                 relay.send_from_ground(now_us, k, &frame[..n]);
             }
         }
@@ -393,32 +363,17 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 }
                 match frame.message {
                     Message::PlanAck(a) if a.plan_id == plan_id => {
-                        if a.status == AckStatus::Complete && !confirmed[k] {
-                            confirmed[k] = true;
-                            if confirmed.iter().all(|&c| c) {
-                                uplink.complete_s = Some(now);
-                                progress(
-                                    opts.verbose,
-                                    &mut phases,
-                                    wall0,
-                                    "uplink",
-                                    now,
-                                    &format!(
-                                        "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
-                                        uplink.frames, uplink.resent, uplink.bytes
-                                    ),
-                                );
-                            }
-                        } else if !confirmed[k] && last_ack[k] != Some(a) {
-                            last_ack[k] = Some(a);
-                            next_resend[k] = next_resend[k].min(now + 0.05);
+                        let completed = uplink.on_ack(k, a, now);
+                        if completed {
+                            let line = uplink.summary();
+                            progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
                         }
                     }
                     Message::Heartbeat(h) if h.plan_id == plan_id => {
                         states[k] = Some(h.state);
                         if let DroneState::Error { code } = h.state {
                             // An unconfirmed uplink is the root cause if any.
-                            let uplink_done = uplink.complete_s.is_some();
+                            let uplink_done = uplink.stats.complete_s.is_some();
                             if outcome.is_none() && launch.is_none() && uplink_done {
                                 outcome = Some(Outcome::NegotiationFailed(vec![(
                                     k,
@@ -555,6 +510,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     }
     drop(drones);
     let _ = std::fs::remove_dir_all(&dir);
+    let uplink = uplink.into_stats();
     Ok(RunResult {
         ground,
         drones: runs,

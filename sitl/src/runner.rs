@@ -14,10 +14,9 @@ use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use protocol::uplink::PlanUplink;
 use protocol::{
-    AckStatus, Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, PlanAck,
-    SigningKey, Timestamp, MAX_FRAME_LEN,
+    Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, SigningKey,
+    Timestamp, MAX_FRAME_LEN,
 };
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
@@ -25,6 +24,7 @@ use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
 use crate::net::{drone_node, Network, NetworkConfig, GROUND};
 use crate::onboard_node::OnboardAdapter;
 use crate::plans::GroundPlan;
+use crate::uplink::GroundUplink;
 
 /// Ground station's MAVLink system id.
 pub const GROUND_SYSID: u8 = 255;
@@ -390,24 +390,11 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     };
 
     // Ground station state.
-    let uplinks: Vec<PlanUplink<'_>> = ground
-        .drone_plans
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            PlanUplink::new(p, (k + 1) as u8).map_err(|e| format!("drone {k}: plan invalid: {e}"))
-        })
-        .collect::<Result<_, _>>()?;
+    let mut uplink = GroundUplink::new(&ground.drone_plans)?;
     let plan_id = ground.drone_plans[0].plan_id;
     let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
     let mut dec = Decoder::with_key(key.clone());
-    let mut last_ack: Vec<Option<PlanAck>> = vec![None; k_count];
-    let mut confirmed = vec![false; k_count];
-    let mut next_resend = vec![0.0f64; k_count];
-    let mut last_send = vec![f64::NEG_INFINITY; k_count];
-    let mut first_sent = vec![false; k_count];
     let mut states: Vec<Option<DroneState>> = vec![None; k_count];
-    let mut uplink = UplinkStats::default();
     let mut outcome = None;
     let mut launch_cmd_at: Option<f64> = None;
     let mut launch_copies = 0;
@@ -437,26 +424,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         // 1. Ground station: uplink, resend, launch.
         let mut ground_out: Vec<(usize, Message)> = Vec::new();
         if outcome.is_none() {
-            for k in 0..k_count {
-                if confirmed[k] || now < next_resend[k] {
-                    continue;
-                }
-                let set = uplinks[k].to_send(last_ack[k].as_ref());
-                for i in set {
-                    if let Some(m) = uplinks[k].message(i) {
-                        if first_sent[k] {
-                            uplink.resent += 1;
-                        }
-                        ground_out.push((k, m));
-                    }
-                }
-                first_sent[k] = true;
-                last_send[k] = now;
-                next_resend[k] = now + 0.3;
-            }
-            if !confirmed.iter().all(|&c| c) && now >= opts.uplink_timeout_s {
-                let missing: Vec<usize> = (0..k_count).filter(|&k| !confirmed[k]).collect();
-                outcome = Some(Outcome::UplinkFailed(missing));
+            uplink.due(now, &mut ground_out);
+            if !uplink.all_confirmed() && now >= opts.uplink_timeout_s {
+                outcome = Some(Outcome::UplinkFailed(uplink.missing()));
                 for k in 0..k_count {
                     ground_out.push((
                         k,
@@ -466,7 +436,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 end_at = Some(now + 0.5);
             }
         }
-        if let (Some(done), None, None) = (uplink.complete_s, launch_cmd_at, &outcome) {
+        if let (Some(done), None, None) = (uplink.stats.complete_s, launch_cmd_at, &outcome) {
             if now > done + opts.negotiation_timeout_s + 10.0 {
                 let why: Vec<(usize, String)> = (0..k_count)
                     .filter(|&k| states[k] != Some(DroneState::Ready))
@@ -529,10 +499,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         for (k, m) in ground_out {
             let mut frame = [0u8; MAX_FRAME_LEN];
             if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
-                if matches!(m, Message::PlanHeader(_) | Message::PlanChunk(_)) {
-                    uplink.frames += 1;
-                    uplink.bytes += n as u64;
-                }
+                uplink.count(&m, n);
                 net.send(now_us, GROUND, drone_node(k), &frame[..n]);
             }
         }
@@ -550,30 +517,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     }
                     match frame.message {
                         Message::PlanAck(a) if a.plan_id == plan_id => {
-                            if a.status == AckStatus::Complete && !confirmed[k] {
-                                confirmed[k] = true;
-                                if confirmed.iter().all(|&c| c) {
-                                    uplink.complete_s = Some(now);
-                                    progress(
-                                        opts.verbose,
-                                        &mut phases,
-                                        wall0,
-                                        "uplink",
-                                        now,
-                                        &format!(
-                                            "every drone confirmed its plan ({} frames, {} resent, {} bytes)",
-                                            uplink.frames, uplink.resent, uplink.bytes
-                                        ),
-                                    );
-                                }
-                            } else if !confirmed[k] {
-                                let resend_now = last_ack[k] != Some(a);
-                                last_ack[k] = Some(a);
-                                // What the ack reports missing goes again, but not
-                                // before copies sent 0.1 s ago have had time to land.
-                                if resend_now {
-                                    next_resend[k] = next_resend[k].min(last_send[k] + 0.1);
-                                }
+                            let completed = uplink.on_ack(k, a, now);
+                            if completed {
+                                let line = uplink.summary();
+                                progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
                             }
                         }
                         Message::Heartbeat(h) if h.plan_id == plan_id => states[k] = Some(h.state),
@@ -679,7 +626,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             // A drone without its plan is the root cause when there is one:
             // the others stall negotiating without it (3 s), but the run
             // reports the uplink failure (at `uplink_timeout_s`).
-            let uplink_done = uplink.complete_s.is_some();
+            let uplink_done = uplink.stats.complete_s.is_some();
             if !failed.is_empty() && launch_cmd_at.is_none() && uplink_done {
                 outcome = Some(Outcome::NegotiationFailed(failed));
                 let m = swarm_command(plan_id, &mut cmd_seq, CommandAction::Hold);
@@ -822,6 +769,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         let _ = d.2.join();
         runs[k].autopilot = autopilots[k].stats;
     }
+    let uplink = uplink.into_stats();
     Ok(RunResult {
         ground,
         drones: runs,
