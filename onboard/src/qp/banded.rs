@@ -1,10 +1,14 @@
-//! Banded Cholesky factorisation M = L·Lᵀ in fixed storage.
+//! Banded Cholesky factorisation, in its square-root-free form
+//! M = L·D·Lᵀ (L unit lower triangular), in fixed storage.
 //!
 //! The trajectory QP's reduced normal matrix couples only waypoints at most
 //! two steps apart, so with the (x, y) of each waypoint stored next to each
 //! other its half-bandwidth is 5. Factoring costs O(n·b²) and solving
 //! O(n·b), with no allocation: the caller owns a `BandedCholesky` whose
-//! capacity is in its type.
+//! capacity is in its type. Both are chains of dependent operations from
+//! row to row, so they are written to keep those chains short: no square
+//! root on the diagonal (that is what D is for), and in every sum the term
+//! that waits for the row just computed comes last.
 
 use core::fmt;
 
@@ -36,10 +40,10 @@ impl core::error::Error for BandError {}
 pub struct BandedCholesky<const N: usize, const W: usize> {
     n: usize,
     /// `band[i][d]` = M(i, i − d) before, L(i, i − d) after factoring,
-    /// except the diagonal `band[i][0]`, which holds 1 / L(i, i) after
-    /// factoring: the solves only ever divide by it, and a separate
-    /// reciprocal array would cost 8·N bytes (N × W, lower band; entries
-    /// with i − d < 0 unused).
+    /// except the diagonal `band[i][0]`, which holds 1 / D(i, i) after
+    /// factoring (L's unit diagonal is not stored): the solves only ever
+    /// divide by it, and a separate reciprocal array would cost 8·N bytes
+    /// (N × W, lower band; entries with i − d < 0 unused).
     band: [[f64; W]; N],
 }
 
@@ -88,28 +92,60 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         self.band[i][i - j] += v;
     }
 
+    /// Adds the 2 × 2 block `m` at rows i, i + 1 and columns j, j + 1
+    /// (i ≥ j); for i = j only its lower triangle is read (`m` is then
+    /// symmetric).
+    ///
+    /// # Panics
+    /// If the block reaches outside the lower band or past `dim()`: the
+    /// caller's sparsity pattern is wrong, a programming error.
+    #[inline]
+    pub fn add_lower_2x2(&mut self, i: usize, j: usize, m: &[[f64; 2]; 2]) {
+        assert!(
+            j <= i && i + 1 < self.n && i + 1 - j < W,
+            "block outside the band"
+        );
+        let d = i - j;
+        if d == 0 {
+            self.band[i][0] += m[0][0];
+            self.band[i + 1][1] += m[1][0];
+            self.band[i + 1][0] += m[1][1];
+        } else {
+            self.band[i][d] += m[0][0];
+            self.band[i][d - 1] += m[0][1];
+            self.band[i + 1][d + 1] += m[1][0];
+            self.band[i + 1][d] += m[1][1];
+        }
+    }
+
     /// Factors in place. On error the contents are unusable until `reset`.
     pub fn factor(&mut self) -> Result<(), BandError> {
         let kd = W - 1;
         for i in 0..self.n {
             let lo = i.saturating_sub(kd);
-            for j in lo..=i {
-                // M(i,j) − Σ_k L(i,k)·L(j,k) over k in [max(lo, j−kd), j).
-                let mut sum = self.band[i][i - j];
+            // u[d] = L(i, i − d)·D(i − d), the row's terms before scaling.
+            let mut u = [0.0; W];
+            let mut row = self.band[i];
+            for j in lo..i {
+                // M(i,j) − Σ_k L(i,k)·D(k)·L(j,k), k in [lo, j), nearest k
+                // (the one just computed) last.
+                let lj = &self.band[j];
+                let mut t = row[i - j];
                 for k in lo..j {
-                    sum -= self.band[i][i - k] * self.band[j][j - k];
+                    t -= u[i - k] * lj[j - k];
                 }
-                if j == i {
-                    if !(sum > 0.0 && sum.is_finite()) {
-                        return Err(BandError::NotPositiveDefinite(i));
-                    }
-                    // k < j keeps every product off the diagonal, so the
-                    // reciprocal stored there is never read as L(i, i).
-                    self.band[i][0] = 1.0 / libm::sqrt(sum);
-                } else {
-                    self.band[i][i - j] = sum * self.band[j][0];
-                }
+                u[i - j] = t;
+                row[i - j] = t * lj[0];
             }
+            let mut d = row[0];
+            for k in lo..i {
+                d -= u[i - k] * row[i - k];
+            }
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(BandError::NotPositiveDefinite(i));
+            }
+            row[0] = 1.0 / d;
+            self.band[i] = row;
         }
         Ok(())
     }
@@ -122,21 +158,22 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         let n = self.n;
         let kd = W - 1;
         let b = &mut b[..n];
-        // L·y = b
+        // L·y = b (unit diagonal), nearest term last
         for i in 0..n {
+            let row = &self.band[i];
             let mut sum = b[i];
             for k in i.saturating_sub(kd)..i {
-                sum -= self.band[i][i - k] * b[k];
+                sum -= row[i - k] * b[k];
             }
-            b[i] = sum * self.band[i][0];
+            b[i] = sum;
         }
-        // Lᵀ·x = y
+        // D·Lᵀ·x = y, nearest term last
         for i in (0..n).rev() {
-            let mut sum = b[i];
-            for k in (i + 1)..n.min(i + W) {
+            let mut sum = b[i] * self.band[i][0];
+            for k in ((i + 1)..n.min(i + W)).rev() {
                 sum -= self.band[k][k - i] * b[k];
             }
-            b[i] = sum * self.band[i][0];
+            b[i] = sum;
         }
     }
 }
@@ -179,6 +216,24 @@ mod tests {
         for i in 0..N {
             assert!((b[i] - x_true[i]).abs() < 1e-12, "{i}: {}", b[i]);
         }
+    }
+
+    #[test]
+    fn blocks_add_like_entries() {
+        let mut a = BandedCholesky::<6, 6>::new();
+        let mut b = BandedCholesky::<6, 6>::new();
+        a.reset(6).unwrap();
+        b.reset(6).unwrap();
+        let m = [[1.0, 2.0], [3.0, 4.0]];
+        a.add_lower_2x2(4, 0, &m);
+        a.add_lower_2x2(2, 2, &[[5.0, 6.0], [6.0, 7.0]]);
+        for (r, c, v) in [(4, 0, 1.0), (4, 1, 2.0), (5, 0, 3.0), (5, 1, 4.0)] {
+            b.add_lower(r, c, v);
+        }
+        for (r, c, v) in [(2, 2, 5.0), (3, 2, 6.0), (3, 3, 7.0)] {
+            b.add_lower(r, c, v);
+        }
+        assert_eq!(a.band, b.band);
     }
 
     #[test]

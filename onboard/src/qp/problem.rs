@@ -502,54 +502,144 @@ pub fn linear_row(inp: &QpInput, lay: &Layout, r: usize) -> Row {
     }
 }
 
-/// The four rows of SOC block `j` (the block of slack `j`).
-#[inline]
-pub fn soc_rows(inp: &QpInput, lay: &Layout, j: usize) -> [Row; 4] {
+/// A of SOC block `j` as a stencil, the form the solver's passes use
+/// ([`soc_rows`] is the same rows in generic form, for the reference):
+/// row 0 is −bound at the slack; rows 1 and 2 are the x and y parts of
+/// Σ_t coef_t·d_{w_t} over up to three waypoints (newest first; unused taps
+/// have coefficient 0 and repeat tap 0's index); row 3 (the vertical part)
+/// has no unknowns.
+#[derive(Debug, Clone, Copy)]
+pub struct SocStencil {
+    /// Index of the slack in x.
+    pub slack: usize,
+    /// v_max or a_max: row 0 of A is −bound at the slack.
+    pub bound: f64,
+    /// Index of the x offset of each tap's waypoint (y is the next one).
+    pub pos: [usize; 3],
+    /// A's coefficient of each tap (0 for unused taps).
+    pub coef: [f64; 3],
+    /// Taps in use (1..=3), in decreasing `pos`.
+    pub taps: usize,
+}
+
+impl SocStencil {
+    /// A·v over the block's four rows.
+    #[inline(always)]
+    pub fn a_mul(&self, v: &[f64]) -> [f64; 4] {
+        let [x, y] = self.xy_dot(v);
+        [-self.bound * v[self.slack], x, y, 0.0]
+    }
+
+    /// Rows 1 and 2 (x and y) of A·v.
+    #[inline(always)]
+    pub fn xy_dot(&self, v: &[f64]) -> [f64; 2] {
+        let (p, c) = (&self.pos, &self.coef);
+        [
+            c[0] * v[p[0]] + c[1] * v[p[1]] + c[2] * v[p[2]],
+            c[0] * v[p[0] + 1] + c[1] * v[p[1] + 1] + c[2] * v[p[2] + 1],
+        ]
+    }
+
+    /// out += Aᵀ·y over the four rows.
+    #[inline(always)]
+    pub fn add_at(&self, y: &[f64; 4], out: &mut [f64]) {
+        out[self.slack] -= self.bound * y[0];
+        self.xy_add([y[1], y[2]], out);
+    }
+
+    /// out += (rows 1 and 2)ᵀ·y.
+    #[inline(always)]
+    pub fn xy_add(&self, y: [f64; 2], out: &mut [f64]) {
+        for t in 0..3 {
+            let (p, c) = (self.pos[t], self.coef[t]);
+            out[p] += c * y[0];
+            out[p + 1] += c * y[1];
+        }
+    }
+}
+
+/// The stencil of SOC block `j` (the block of slack `j`); `inv_dt` is
+/// 1/t_s, passed in so that loops over the blocks divide once.
+#[inline(always)]
+pub fn soc_stencil(inp: &QpInput, lay: &Layout, inv_dt: f64, j: usize) -> SocStencil {
+    // s = b − A·x; a position term coef·P_v contributes −coef to A. Taps
+    // on waypoint 0 (the fixed start) are dropped.
+    let k = inv_dt;
+    if j < lay.n_speed {
+        // w = j + 1: (P_w − P_{w−1})/t_s
+        let p0 = 2 * j;
+        let older = j >= 1;
+        SocStencil {
+            slack: lay.n_pos + j,
+            bound: inp.v_max,
+            pos: [p0, if older { p0 - 2 } else { p0 }, p0],
+            coef: [-k, if older { k } else { 0.0 }, 0.0],
+            taps: 1 + usize::from(older),
+        }
+    } else {
+        // w = j − n_speed + 1: (P_{w+1} − 2P_w + P_{w−1})/t_s²
+        let i = j - lay.n_speed;
+        let k2 = k * k;
+        let p0 = 2 * (i + 1);
+        let oldest = i >= 1;
+        SocStencil {
+            slack: lay.n_pos + j,
+            bound: inp.a_max,
+            pos: [p0, p0 - 2, if oldest { p0 - 4 } else { p0 }],
+            coef: [-k2, 2.0 * k2, if oldest { -k2 } else { 0.0 }],
+            taps: 2 + usize::from(oldest),
+        }
+    }
+}
+
+/// b of SOC block `j`: 0 for the slack row, the fixed part (targets or the
+/// start) of the x and y rows, and the vertical component (`inv_dt` as
+/// for [`soc_stencil`]).
+#[inline(always)]
+pub fn soc_b(inp: &QpInput, lay: &Layout, inv_dt: f64, j: usize) -> [f64; 4] {
     let (w, speed) = slack_waypoint(lay, j);
     let z = &inp.altitude;
-    let mut rows = [Row::default(); 4];
-    // s = b − A·x; position terms coef·P_v contribute −coef to A and
-    // coef·(T_v or start) to b.
-    let (k, bound, zc) = if speed {
-        let k = 1.0 / inp.dt;
-        (k, inp.v_max, (z[w] - z[w - 1]) * k)
+    let mut b = [0.0; 4];
+    if speed {
+        let k = inv_dt;
+        for c in 0..2 {
+            b[c + 1] = k * (anchor(inp, w, c) - anchor(inp, w - 1, c));
+        }
+        b[3] = (z[w] - z[w - 1]) * k;
     } else {
-        let k = 1.0 / (inp.dt * inp.dt);
-        (k, inp.a_max, (z[w + 1] - 2.0 * z[w] + z[w - 1]) * k)
-    };
+        let k = inv_dt * inv_dt;
+        for c in 0..2 {
+            b[c + 1] =
+                k * (anchor(inp, w + 1, c) - 2.0 * anchor(inp, w, c) + anchor(inp, w - 1, c));
+        }
+        b[3] = (z[w + 1] - 2.0 * z[w] + z[w - 1]) * k;
+    }
+    b
+}
+
+/// The four rows of SOC block `j` (the block of slack `j`) in generic form:
+/// [`soc_stencil`] and [`soc_b`] as [`Row`]s.
+pub fn soc_rows(inp: &QpInput, lay: &Layout, j: usize) -> [Row; 4] {
+    let inv_dt = 1.0 / inp.dt;
+    let st = soc_stencil(inp, lay, inv_dt, j);
+    let b = soc_b(inp, lay, inv_dt, j);
+    let mut rows = [Row::default(); 4];
     rows[0] = Row {
-        idx: [lay.slack(j) as u16, 0, 0],
-        val: [-bound, 0.0, 0.0],
+        idx: [st.slack as u16, 0, 0],
+        val: [-st.bound, 0.0, 0.0],
         len: 1,
         b: 0.0,
     };
     for c in 0..2 {
         let r = &mut rows[c + 1];
-        if speed {
-            r.idx[0] = lay.pos(w, c) as u16;
-            r.val[0] = -k;
-            r.len = 1;
-            if w >= 2 {
-                r.idx[1] = lay.pos(w - 1, c) as u16;
-                r.val[1] = k;
-                r.len = 2;
-            }
-            r.b = k * (anchor(inp, w, c) - anchor(inp, w - 1, c));
-        } else {
-            r.idx[0] = lay.pos(w + 1, c) as u16;
-            r.val[0] = -k;
-            r.idx[1] = lay.pos(w, c) as u16;
-            r.val[1] = 2.0 * k;
-            r.len = 2;
-            if w >= 2 {
-                r.idx[2] = lay.pos(w - 1, c) as u16;
-                r.val[2] = -k;
-                r.len = 3;
-            }
-            r.b = k * (anchor(inp, w + 1, c) - 2.0 * anchor(inp, w, c) + anchor(inp, w - 1, c));
+        for t in 0..st.taps {
+            r.idx[t] = (st.pos[t] + c) as u16;
+            r.val[t] = st.coef[t];
         }
+        r.len = st.taps as u8;
+        r.b = b[c + 1];
     }
-    rows[3].b = zc;
+    rows[3].b = b[3];
     rows
 }
 
@@ -626,4 +716,79 @@ pub fn q_and_constant(inp: &QpInput, lay: &Layout, out: &mut [f64]) -> f64 {
         }
     }
     constant
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// b − A·x of every Q⁴ block, from the stencil, against the cone's
+    /// definition in positions P_w = T_w + d_w (P_0 the start).
+    #[test]
+    fn stencil_rows_are_the_kinematic_cones() {
+        let mut inp = QpInput::empty();
+        let n = 7;
+        inp.n_waypoints = n;
+        inp.dt = 0.4;
+        inp.v_max = 3.0;
+        inp.a_max = 1.5;
+        inp.start = [0.25, -0.5];
+        for w in 0..n {
+            inp.target[w] = [1.1 * w as f32, 0.3 * (w as f32).sin()];
+            inp.altitude[w] = 2.0 + 0.1 * (w * w) as f64;
+            inp.lateral[w].half_width = 1.0;
+        }
+        let lay = inp.validate().unwrap();
+        let x: [f64; MAX_VARS] = core::array::from_fn(|i| 0.1 * (i as f64 * 0.7).cos());
+        let p = |w: usize, c: usize| -> f64 {
+            if w == 0 {
+                inp.start[c]
+            } else {
+                f64::from(inp.target[w][c]) + x[lay.pos(w, c)]
+            }
+        };
+        let z = &inp.altitude;
+        let inv_dt = 1.0 / inp.dt;
+        for j in 0..lay.n_slack {
+            let st = soc_stencil(&inp, &lay, inv_dt, j);
+            let b = soc_b(&inp, &lay, inv_dt, j);
+            let ax = st.a_mul(&x);
+            let s: [f64; 4] = core::array::from_fn(|i| b[i] - ax[i]);
+            let (w, speed) = slack_waypoint(&lay, j);
+            let want = if speed {
+                let k = 1.0 / inp.dt;
+                [
+                    inp.v_max * x[lay.slack(j)],
+                    k * (p(w, 0) - p(w - 1, 0)),
+                    k * (p(w, 1) - p(w - 1, 1)),
+                    k * (z[w] - z[w - 1]),
+                ]
+            } else {
+                let k = 1.0 / (inp.dt * inp.dt);
+                let dd = |c: usize| k * (p(w + 1, c) - 2.0 * p(w, c) + p(w - 1, c));
+                [
+                    inp.a_max * x[lay.slack(j)],
+                    dd(0),
+                    dd(1),
+                    k * (z[w + 1] - 2.0 * z[w] + z[w - 1]),
+                ]
+            };
+            for i in 0..4 {
+                assert!(
+                    (s[i] - want[i]).abs() < 1e-9,
+                    "block {j} row {i}: {s:?} {want:?}"
+                );
+            }
+            // Aᵀ is the transpose of A, and the generic rows are the same.
+            let y = [0.3, -1.1, 0.7, 2.0];
+            let mut aty = [0.0; MAX_VARS];
+            st.add_at(&y, &mut aty);
+            let lhs: f64 = (0..MAX_VARS).map(|i| aty[i] * x[i]).sum();
+            let rhs: f64 = (0..4).map(|i| y[i] * ax[i]).sum();
+            assert!((lhs - rhs).abs() < 1e-9);
+            for (r, row) in soc_rows(&inp, &lay, j).iter().enumerate() {
+                assert!((row.dot(&x) - ax[r]).abs() < 1e-12 && row.b == b[r]);
+            }
+        }
+    }
 }

@@ -13,9 +13,14 @@
 
 use core::fmt;
 
-use super::cones::{self, Scaling, V4};
-use super::kkt::{inf_norm, lin_rhs, soc_block, soc_rhs, Block, StepKind, Workspace};
-use super::problem::{linear_row, p_mul, q_and_constant, slack_waypoint, QpInput, SetupError};
+use super::cones::{self, Scaling, Spectral, V4};
+use super::kkt::{
+    band_lin, band_soc, inf_norm, lin_rhs, soc_block, soc_rhs, LinRecip, SocBlock, StepKind,
+    Workspace,
+};
+use super::problem::{
+    linear_row, p_mul, q_and_constant, slack_waypoint, soc_stencil, QpInput, SetupError,
+};
 use super::settings::{Settings, SettingsError};
 use crate::MAX_WAYPOINTS;
 
@@ -233,7 +238,7 @@ impl QpSolver {
             blk.add_at(&blk.b(), &mut ws.dx_aff);
         }
         if ok {
-            ws.solve_normal(inp, self.settings.refinement_max_iter, 1e-12);
+            ws.solve_normal(inp);
             ws.x[..lay.n_var].copy_from_slice(&ws.dx[..lay.n_var]);
         } else {
             ws.x[..lay.n_var].fill(0.0);
@@ -320,6 +325,9 @@ impl QpSolver {
         let mut status = Status::Unsolved;
         let mut iter = 0;
         let mut m = measures(ws, inp, norm_b, norm_q);
+        // Whether `update` has assembled the current iterate's system (and
+        // whether every block was inside its cone for it).
+        let (mut assembled, mut inside) = (false, true);
         loop {
             status = check(&set, &m, false).unwrap_or(status);
             if status != Status::Unsolved {
@@ -331,7 +339,12 @@ impl QpSolver {
             }
             iter += 1;
 
-            if !ws.assemble(inp, set.static_regularization, true) {
+            let ready = if assembled {
+                inside && ws.factor()
+            } else {
+                ws.assemble(inp, set.static_regularization, true)
+            };
+            if !ready {
                 status = check(&set, &m, true).unwrap_or(Status::NumericalError);
                 break;
             }
@@ -347,12 +360,14 @@ impl QpSolver {
             let kind = StepKind::Combined {
                 sigma_mu: sigma * mu,
             };
+            ws.combined_rhs(sigma * mu);
             let alpha = set.max_step_fraction * solve_direction(ws, inp, kind, &set, m.level);
             if !(alpha.is_finite()) || alpha < set.min_step {
                 status = check(&set, &m, true).unwrap_or(Status::NumericalError);
                 break;
             }
-            m = update(ws, inp, kind, alpha, norm_b, norm_q);
+            (m, inside) = update(ws, inp, kind, alpha, norm_b, norm_q);
+            assembled = true;
         }
         self.finish(inp, status, iter, &m, constant)
     }
@@ -448,6 +463,7 @@ fn shift_into_cones(ws: &mut Workspace, primal: bool) {
 /// without equilibration).
 fn measures(ws: &mut Workspace, inp: &QpInput, norm_b: f64, norm_q: f64) -> Measures {
     let lay = ws.lay;
+    let inv_dt = 1.0 / inp.dt;
     let mut sums = BlockSums::default();
     ws.work[..lay.n_var].fill(0.0);
     for r in 0..lay.n_lin {
@@ -457,7 +473,7 @@ fn measures(ws: &mut Workspace, inp: &QpInput, norm_b: f64, norm_q: f64) -> Meas
         sums.add(row.dot(&ws.x), sr, zr, row.b);
     }
     for j in 0..lay.n_slack {
-        let blk = soc_block(inp, &lay, &ws.s_soc, &ws.z_soc, j);
+        let blk = soc_block(inp, &lay, inv_dt, &ws.s_soc, &ws.z_soc, j);
         blk.add_at(&blk.z, &mut ws.work);
         let ax = blk.a_mul(&ws.x);
         let b = blk.b();
@@ -596,8 +612,6 @@ fn solve_direction(
         set.static_regularization,
         set.refinement_max_iter,
         tol,
-        // `iterate` assembles with the predictor's right side.
-        matches!(kind, StepKind::Affine),
     )
 }
 
@@ -608,7 +622,7 @@ fn solve_direction(
 /// perturbs the complementarity, in the metric where it was made small.
 /// Nonnegative rows do the same in scalar form.
 #[inline]
-fn soc_dir(ws: &Workspace, blk: &Block, sc: &Scaling, w: &V4, r2: &V4, j: usize) -> (V4, V4) {
+fn soc_dir(ws: &Workspace, blk: &SocBlock, sc: &Spectral, w: &V4, r2: &V4, j: usize) -> (V4, V4) {
     let dz = sc.mul_winv(&ws.dz_soc(j));
     let adx = blk.a_mul(&ws.dx);
     let ds: V4 = core::array::from_fn(|i| r2[i] - adx[i] - w[i]);
@@ -617,6 +631,14 @@ fn soc_dir(ws: &Workspace, blk: &Block, sc: &Scaling, w: &V4, r2: &V4, j: usize)
 
 /// Takes the step (rows first, as their terms read the old x, then x) and
 /// returns the new iterate's measures, their row sums gathered on the way.
+///
+/// The same pass assembles the next iteration's reduced normal matrix and
+/// the predictor's right side −r_x + AᵀH̃g (into `dx`) for the new
+/// iterate, as [`Workspace::assemble`] would: every row and scaling is at
+/// hand here, and the new g of a row is its old one minus α·aΔx. The
+/// matrix is left unfactored (the next iteration factors it, unless the
+/// measures show convergence). The flag is false when a block left its
+/// cone.
 fn update(
     ws: &mut Workspace,
     inp: &QpInput,
@@ -624,14 +646,21 @@ fn update(
     alpha: f64,
     norm_b: f64,
     norm_q: f64,
-) -> Measures {
+) -> (Measures, bool) {
     let lay = ws.lay;
+    let inv_dt = 1.0 / inp.dt;
+    let reg = ws.reg;
     let mut sums = BlockSums::default();
     ws.work[..lay.n_var].fill(0.0);
+    // the next predictor's AᵀH̃g
+    ws.work2[..lay.n_var].fill(0.0);
+    let mut ok = ws.band_constant(inp);
     for r in 0..lay.n_lin {
         let row = linear_row(inp, &lay, r);
         let (s, z) = (ws.s_lin[r], ws.z_lin[r]);
-        let (w, r2, g) = lin_rhs(&row, s, z, &ws.x, &ws.dx_aff, kind);
+        // only 1/s and 1/z are read (the weight is the new iterate's)
+        let rc = LinRecip::new(s, z, 0.0);
+        let (w, r2, g) = lin_rhs(&row, s, &rc, &ws.x, &ws.dx_aff, kind);
         let adx = row.dot(&ws.dx);
         let ds = r2 - adx - w;
         let (s1, z1) = (s + alpha * ds, z + alpha * ws.dz_lin(r));
@@ -640,10 +669,16 @@ fn update(
         // the new iterate's row: a·x₁ = (b − g) + α·aΔx
         row.add_scaled_to(z1, &mut ws.work);
         sums.add(row.b - g + alpha * adx, s1, z1, row.b);
+        ok &= s1 > 0.0 && z1 > 0.0;
+        let h = z1 / (s1 + reg * z1);
+        if r >= lay.n_slack {
+            band_lin(&mut ws.band, &row, h);
+        }
+        row.add_scaled_to(h * (g - alpha * adx), &mut ws.work2);
     }
     for j in 0..lay.n_slack {
-        let blk = soc_block(inp, &lay, &ws.s_soc, &ws.z_soc, j);
-        let sc = Scaling::from_raw(&ws.sc_soc[j]);
+        let blk = soc_block(inp, &lay, inv_dt, &ws.s_soc, &ws.z_soc, j);
+        let sc = Scaling::from_raw(&ws.sc_soc[j]).spectral(reg);
         let (w, r2, g) = soc_rhs(&ws.x, &blk, &ws.corr_soc[j]);
         let (dz, ds) = soc_dir(ws, &blk, &sc, &w, &r2, j);
         let adx = blk.a_mul(&ws.dx);
@@ -652,13 +687,35 @@ fn update(
         ws.s_soc[j] = s1;
         ws.z_soc[j] = z1;
         blk.add_at(&z1, &mut ws.work);
-        let b = blk.b();
+        let b = blk.b;
         for i in 0..4 {
             sums.add(b[i] - g[i] + alpha * adx[i], s1[i], z1[i], b[i]);
         }
+        // corr_soc is free until the next predictor: it keeps the new g.
+        ws.corr_soc[j] = core::array::from_fn(|i| g[i] - alpha * adx[i]);
+    }
+    // The scalings in a loop of their own: each is a chain of square roots
+    // and divisions, and short loop bodies let consecutive blocks overlap.
+    for j in 0..lay.n_slack {
+        match Scaling::new(&ws.s_soc[j], &ws.z_soc[j]) {
+            Some(sc) => ws.sc_soc[j] = sc.to_raw(),
+            None => ok = false,
+        }
+    }
+    for j in 0..lay.n_slack {
+        let sc = Scaling::from_raw(&ws.sc_soc[j]);
+        let sp = sc.spectral(reg);
+        let st = soc_stencil(inp, &lay, inv_dt, j);
+        st.add_at(&sp.h_apply(&ws.corr_soc[j]), &mut ws.work2);
+        let (sb, zb) = (ws.s_lin[j], ws.z_lin[j]);
+        ws.dz_soc[j] = band_soc(&mut ws.band, &st, &sp, reg, sb, zb);
     }
     for i in 0..lay.n_var {
         ws.x[i] += alpha * ws.dx[i];
     }
-    finish_measures(ws, inp, &sums, norm_b, norm_q)
+    let m = finish_measures(ws, inp, &sums, norm_b, norm_q);
+    for i in 0..lay.n_var {
+        ws.dx[i] = -ws.rx[i] + ws.work2[i];
+    }
+    (m, ok)
 }
