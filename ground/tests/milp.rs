@@ -214,3 +214,73 @@ fn tightened_bounds_contain_an_independent_optimum() {
         }
     }
 }
+
+/// The reference scenario with its walls replaced: the part before the
+/// first `[[obstacles]]`, then `walls` as (centre, half size), inflated 0.2 m.
+fn with_walls(walls: &[([f64; 2], [f64; 2])]) -> Scenario {
+    let path = reference_scenario();
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let mut text = text
+        .split("[[obstacles]]")
+        .next()
+        .expect("head")
+        .to_string();
+    for (c, h) in walls {
+        text.push_str(&format!(
+            "[[obstacles]]\ncenter = [{}, {}]\nhalf_size = [{}, {}]\ninflation = 0.2\n\n",
+            c[0], c[1], h[0], h[1]
+        ));
+    }
+    Scenario::from_toml(&text, &path).expect("valid scenario")
+}
+
+/// Two more corridors, each solved by the default and by the formulation
+/// before cells and incumbent bounds: the same optimum. The first bounds
+/// d_safe by a band every path crosses, and the optimum sits on that bound;
+/// in the second, two walls one above the other (3 m apart) reorder their
+/// edges within d_safe's range, so the default falls back to sides.
+#[test]
+fn other_corridors_reach_the_same_optimum_either_way() {
+    let narrow = with_walls(&[
+        ([-7.5, 12.5], [5.0, 3.5]),
+        ([7.0, 12.5], [5.0, 3.5]),
+        ([-5.5, 20.0], [5.0, 4.0]),
+        ([8.0, 20.0], [5.0, 4.0]),
+    ]);
+    let stacked = with_walls(&[
+        ([-5.0, 12.0], [4.0, 2.0]),
+        ([-5.0, 18.0], [4.0, 1.5]),
+        ([7.0, 15.0], [4.0, 5.0]),
+    ]);
+    for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "sides")] {
+        let (a, ra) = solve(&s, &MilpOptions::default()).expect("default solves");
+        let old = MilpOptions {
+            sides: true,
+            no_cutoff: true,
+            ..MilpOptions::default()
+        };
+        let (b, rb) = solve(&s, &old).expect("old formulation solves");
+        assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
+        assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+        assert_eq!(ra.obstacle_form, form, "{name}");
+        let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
+        assert!(
+            (ra.objective - rb.objective).abs() <= tol,
+            "{name}: {} against {}",
+            ra.objective,
+            rb.objective
+        );
+        assert_eq!(a.arrival_step, b.arrival_step, "{name}");
+        assert!(a.d_safe <= ra.d_safe_upper + 1e-9, "{name}");
+        if name == "narrow" {
+            assert!(
+                (ra.d_safe_upper - a.d_safe).abs() < 1e-6,
+                "the crossing bound {} is the optimum's d_safe {}",
+                ra.d_safe_upper,
+                a.d_safe
+            );
+        }
+        let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
+        assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
+    }
+}
