@@ -46,6 +46,10 @@ enum Command {
         /// Print HiGHS's own log.
         #[arg(long)]
         solver_log: bool,
+        /// Keep waypoints clear with the paper's encoding, binaries per
+        /// obstacle side, instead of free-space cells (same optimum, slower).
+        #[arg(long)]
+        sides: bool,
     },
     /// Reproduce the seed's GA table (time and configuration error per row) and 32 drones.
     BenchGa,
@@ -71,6 +75,7 @@ fn main() -> ExitCode {
             basic,
             write_model,
             solver_log,
+            sides,
         } => run_plan(
             &scenario,
             &out,
@@ -78,6 +83,7 @@ fn main() -> ExitCode {
                 basic,
                 write_model,
                 solver_log,
+                sides,
                 ..MilpOptions::default()
             },
         ),

@@ -272,3 +272,35 @@ fn time_limit_gives_incumbent_with_warning_or_clear_error() {
         other => panic!("exit {other}: {err}"),
     }
 }
+
+#[test]
+fn plan_with_sides_writes_the_papers_encoding_with_the_same_optimum() {
+    let dir = scratch("plan-sides");
+    let run = |name: &str, extra: &[&str]| -> serde_json::Value {
+        let out = dir.join(name);
+        let scenario = reference_scenario();
+        let mut args = vec![
+            "plan",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = ground(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&std::fs::read_to_string(out.join("plan.json")).unwrap()).unwrap()
+    };
+    let cells = run("cells", &[]);
+    let sides = run("sides", &["--sides"]);
+    assert_eq!(cells["milp"]["obstacle_form"], "cells");
+    assert_eq!(sides["milp"]["obstacle_form"], "sides");
+    let (a, b) = (
+        cells["milp"]["objective"].as_f64().unwrap(),
+        sides["milp"]["objective"].as_f64().unwrap(),
+    );
+    assert!((a - b).abs() <= 1e-3, "{a} against {b}");
+    assert_eq!(
+        cells["leader"]["arrival_step"],
+        sides["leader"]["arrival_step"]
+    );
+}
