@@ -11,21 +11,37 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Crc16(u16);
 
-const CRC16_TABLE: [u16; 256] = {
-    let mut table = [0u16; 256];
+/// The table of a reflected (least significant bit first) CRC with the
+/// reflected polynomial `poly`: entry i is the register after shifting the
+/// byte i through it.
+const fn reflected_table(poly: u32) -> [u32; 256] {
+    let mut table = [0u32; 256];
     let mut i = 0;
     while i < 256 {
-        let mut crc = i as u16;
+        let mut crc = i as u32;
         let mut bit = 0;
         while bit < 8 {
             crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0x8408
+                (crc >> 1) ^ poly
             } else {
                 crc >> 1
             };
             bit += 1;
         }
         table[i] = crc;
+        i += 1;
+    }
+    table
+}
+
+const CRC16_TABLE: [u16; 256] = {
+    // The register never exceeds 16 bits: it starts below 256 and the
+    // polynomial is a 16-bit one.
+    let wide = reflected_table(0x8408);
+    let mut table = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        table[i] = wide[i] as u16;
         i += 1;
     }
     table
@@ -71,25 +87,7 @@ impl Default for Crc16 {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Crc32(u32);
 
-const CRC32_TABLE: [u32; 256] = {
-    let mut table = [0u32; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut crc = i as u32;
-        let mut bit = 0;
-        while bit < 8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xEDB8_8320
-            } else {
-                crc >> 1
-            };
-            bit += 1;
-        }
-        table[i] = crc;
-        i += 1;
-    }
-    table
-};
+const CRC32_TABLE: [u32; 256] = reflected_table(0xEDB8_8320);
 
 impl Crc32 {
     /// A fresh accumulator.
