@@ -61,6 +61,19 @@ pub struct GroundPlan {
     pub ga_s: f64,
 }
 
+impl GroundPlan {
+    /// The plan phase's line for the progress log.
+    pub fn summary(&self) -> String {
+        format!(
+            "MILP {:.3} s (d_safe {:.3} m, arrival waypoint {}), formation {:.1} ms",
+            self.milp_s,
+            self.planned.leader.d_safe,
+            self.planned.leader.arrival_step,
+            self.ga_s * 1e3
+        )
+    }
+}
+
 /// Plans `scenario`: `ground::pipeline::plan` (MILP, verification,
 /// corridor, formation search and schedule) and `ground::uplink::drone_plans`
 /// (one validated plan per drone, with the plan id naming its content).

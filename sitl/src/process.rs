@@ -169,13 +169,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         wall0,
         "plan",
         0.0,
-        &format!(
-            "MILP {:.3} s (d_safe {:.3} m, arrival waypoint {}), formation {:.1} ms",
-            ground.milp_s,
-            ground.planned.leader.d_safe,
-            ground.planned.leader.arrival_step,
-            ground.ga_s * 1e3
-        ),
+        &ground.summary(),
     );
 
     // Endpoints, then processes.
