@@ -645,17 +645,7 @@ fn processes_mode_flies_the_same_plan_and_timeline() {
     let f = flight(&out);
     assert_eq!(f["mode"], "processes");
     check_safety(&f, "processes");
-    let base = flight(default_run());
-    assert_eq!(
-        f["intervals"], base["intervals"],
-        "same timeline as thread mode"
-    );
-    for k in 0..4 {
-        assert_eq!(
-            f["drones"][k]["p"], base["drones"][k]["p"],
-            "drone {k}: same agreed trajectory (is target/release/onboard built from the same sources? cargo build --release -p onboard --features std)"
-        );
-    }
+    assert_same_plan_as_thread_mode(&f);
 }
 
 /// Issue: "the same with `--loss 0.2 --topology ring`, and in `--processes`
@@ -692,6 +682,11 @@ fn processes_mode_with_loss_on_a_ring() {
         f["uplink"]["resent"].as_u64().unwrap() > 0,
         "20 % loss must cause resends"
     );
+    assert_same_plan_as_thread_mode(&f);
+}
+
+/// The issue: both modes give the same plan and timeline for the scenario.
+fn assert_same_plan_as_thread_mode(f: &Value) {
     let base = flight(default_run());
     assert_eq!(
         f["intervals"], base["intervals"],
@@ -700,7 +695,7 @@ fn processes_mode_with_loss_on_a_ring() {
     for k in 0..4 {
         assert_eq!(
             f["drones"][k]["p"], base["drones"][k]["p"],
-            "drone {k}: same agreed trajectory as thread mode"
+            "drone {k}: same agreed trajectory as thread mode (is target/release/onboard built from the same sources? cargo build --release -p onboard --features std)"
         );
     }
 }

@@ -79,17 +79,7 @@ pub fn inv_circ(dim: usize, l: &V4, v: &V4) -> V4 {
     if dim == 1 {
         return [v[0] / l[0], 0.0, 0.0, 0.0];
     }
-    let idet = 1.0 / soc_det(l);
-    let il0 = 1.0 / l[0];
-    let l1v1 = dot3(l, v);
-    let u0 = (l[0] * v[0] - l1v1) * idet;
-    let c = (l1v1 * il0 - v[0]) * idet;
-    [
-        u0,
-        v[1] * il0 + c * l[1],
-        v[2] * il0 + c * l[2],
-        v[3] * il0 + c * l[3],
-    ]
+    inv_circ_and_inverse(l, v).0
 }
 
 /// λ\v (as [`inv_circ`]) and λ⁻¹ of a Q⁴ vector λ, sharing the
