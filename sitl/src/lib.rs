@@ -19,6 +19,7 @@ pub mod autopilot;
 pub mod cli;
 pub mod drone;
 pub mod flight;
+pub mod ground;
 pub mod mav;
 pub mod metrics;
 pub mod net;

@@ -18,8 +18,8 @@
 //! through the seeded link model of [`crate::net`] (topology, cut-off
 //! drones, loss, delay and jitter, duplication, reordering) and delivers it
 //! on the wall clock; the counters end in `network_stats` as in thread mode.
-//! The Launch goes out as in thread mode too ([`LAUNCH_COPIES`] copies,
-//! the start [`LAUNCH_LEAD_S`] after the first).
+//! The Launch goes out as in thread mode too ([`crate::ground::LAUNCH_COPIES`]
+//! copies, the start [`crate::ground::LAUNCH_LEAD_S`] after the first).
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -27,21 +27,15 @@ use std::process::{Child, Command as Proc, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use protocol::{
-    Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, Timestamp,
-    MAX_FRAME_LEN,
-};
+use protocol::{CommandAction, Decoder, Encoder, Message, Timestamp, MAX_FRAME_LEN};
 
-use crate::autopilot::{Autopilot, AutopilotStats};
+use crate::autopilot::Autopilot;
 use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
+use crate::ground::{check_launch_margin, GroundStation, Heard};
 use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
-use crate::runner::{
-    check_launch_margin, progress, sitl_key, swarm_command, DroneRun, Outcome, RunOptions,
-    RunResult, LAUNCH_COPIES, LAUNCH_COPY_SPACING_S, LAUNCH_LEAD_S,
-};
+use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult};
 use crate::trajectory::Trajectory;
-use crate::uplink::GroundUplink;
 
 /// The ground's system id (as in thread mode).
 const GROUND_SYSID: u8 = crate::runner::GROUND_SYSID;
@@ -236,29 +230,11 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .map(|k| Autopilot::new((k + 1) as u8, ap_params))
         .collect();
     let mut runs: Vec<DroneRun> = (0..k_count)
-        .map(|k| DroneRun {
-            report: NodeReport::waiting(),
-            flown_t: Vec::new(),
-            flown_p: Vec::new(),
-            flown_v: Vec::new(),
-            flown_a: Vec::new(),
-            autopilot: AutopilotStats::default(),
-            start: crate::plans::start_position(&ground.formation, k),
-        })
+        .map(|k| DroneRun::waiting(&ground, k))
         .collect();
-    let mut uplink = GroundUplink::new(&ground.drone_plans)?;
-    let plan_id = ground.drone_plans[0].plan_id;
+    let mut gs = GroundStation::new(&ground.drone_plans)?;
     let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
     let mut dec = Decoder::with_key(key.clone());
-    let mut states: Vec<Option<DroneState>> = vec![None; k_count];
-    let mut outcome: Option<Outcome> = None;
-    let mut launch: Option<(f64, f64)> = None; // (first copy, start), harness s
-    let mut launch_copies = 0;
-    let mut cmd_seq: u16 = 0;
-    let mut end_at: Option<f64> = None;
-    // The safe outcome's command (Abort or Hold) for every drone, sent on
-    // the next tick, as in thread mode.
-    let mut broadcast: Option<CommandAction> = None;
     let mut neg_reported = false;
     let mut reports: Vec<Option<serde_json::Value>> = vec![None; k_count];
     let mut next_report_read = 0.0;
@@ -276,39 +252,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         // Ground: uplink, resend, launch.
         let mut out: Vec<(usize, Message)> = Vec::new();
-        if let Some(action) = broadcast.take() {
-            let m = swarm_command(plan_id, &mut cmd_seq, action);
-            out.extend((0..k_count).map(|k| (k, m.clone())));
-        }
-        if outcome.is_none() {
-            uplink.due(now, &mut out);
-            if !uplink.all_confirmed() && now >= opts.uplink_timeout_s {
-                outcome = Some(Outcome::UplinkFailed(uplink.missing()));
-                broadcast = Some(CommandAction::Abort);
-                end_at = Some(now + 0.5);
-            }
-        }
-        if let (Some(done), None, None) = (uplink.stats.complete_s, launch, &outcome) {
-            if now > done + opts.negotiation_timeout_s + 10.0 {
-                let why = (0..k_count)
-                    .filter(|&k| states[k] != Some(DroneState::Ready))
-                    .map(|k| {
-                        (
-                            k,
-                            format!("not ready (last heartbeat state: {:?})", states[k]),
-                        )
-                    })
-                    .collect();
-                outcome = Some(Outcome::NegotiationFailed(why));
-                broadcast = Some(CommandAction::Hold);
-                end_at = Some(now + 0.5);
-            }
-        }
-        if launch.is_none()
-            && outcome.is_none()
-            && states.iter().all(|s| *s == Some(DroneState::Ready))
-        {
-            launch = Some((now, now + LAUNCH_LEAD_S));
+        let swarm_us = |t: f64| swarm0 + (t * 1e6).round() as u64;
+        let timeouts = (opts.uplink_timeout_s, opts.negotiation_timeout_s);
+        if gs.poll(now, timeouts, &swarm_us, &mut out) {
             progress(
                 opts.verbose,
                 &mut phases,
@@ -318,31 +264,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 "launch command sent to every drone",
             );
         }
-        if let Some((first, start)) = launch {
-            if launch_copies < LAUNCH_COPIES
-                && now >= first + LAUNCH_COPY_SPACING_S * f64::from(launch_copies)
-            {
-                launch_copies += 1;
-                cmd_seq = cmd_seq.wrapping_add(1);
-                let start_at = swarm0 + (start * 1e6).round() as u64;
-                for k in 0..k_count {
-                    out.push((
-                        k,
-                        Message::Command(Command {
-                            plan_id,
-                            targets: DroneMask::ALL,
-                            seq: cmd_seq,
-                            action: CommandAction::Launch,
-                            start_at,
-                        }),
-                    ));
-                }
-            }
-        }
         for (k, m) in out {
             let mut frame = [0u8; MAX_FRAME_LEN];
             if let Ok(n) = enc.encode(&m, Timestamp::now(), &mut frame) {
-                uplink.count(&m, n);
+                gs.uplink.count(&m, n);
                 relay.send_from_ground(now_us, k, &frame[..n]);
             }
         }
@@ -352,37 +277,28 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             for ev in dec.feed(&d.bytes) {
                 let Ok(frame) = ev else { continue };
                 let k = usize::from(frame.sysid).wrapping_sub(1);
-                if k >= k_count {
-                    continue;
-                }
-                match frame.message {
-                    Message::PlanAck(a) if a.plan_id == plan_id => {
-                        let completed = uplink.on_ack(k, a, now);
-                        if completed {
-                            let line = uplink.summary();
-                            progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
-                        }
+                match gs.on_message(k, &frame.message, now) {
+                    Heard::UplinkComplete => {
+                        let line = gs.uplink.summary();
+                        progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
                     }
-                    Message::Heartbeat(h) if h.plan_id == plan_id => {
-                        states[k] = Some(h.state);
-                        if let DroneState::Error { code } = h.state {
-                            // An unconfirmed uplink is the root cause if any.
-                            let uplink_done = uplink.stats.complete_s.is_some();
-                            if outcome.is_none() && launch.is_none() && uplink_done {
-                                outcome = Some(Outcome::NegotiationFailed(vec![(
-                                    k,
-                                    format!("onboard error 0x{code:04x}; holding at the start"),
-                                )]));
-                                broadcast = Some(CommandAction::Hold);
-                                end_at = Some(now + 0.5);
-                            }
-                        }
+                    // An unconfirmed uplink is the root cause if there is
+                    // one; the node's error is what the process shows.
+                    Heard::Error(code)
+                        if gs.launch.is_none() && gs.uplink.stats.complete_s.is_some() =>
+                    {
+                        let why = format!("onboard error 0x{code:04x}; holding at the start");
+                        gs.fail(
+                            Outcome::NegotiationFailed(vec![(k, why)]),
+                            CommandAction::Hold,
+                            now,
+                        );
                     }
                     _ => {}
                 }
             }
         }
-        if !neg_reported && states.iter().all(|s| *s == Some(DroneState::Ready)) {
+        if !neg_reported && gs.all_ready() {
             neg_reported = true;
             progress(
                 opts.verbose,
@@ -410,7 +326,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         while sim + opts.tick_s <= now {
             let next = sim + opts.tick_s;
             for k in 0..k_count {
-                if let (Some((_, start)), false) = (launch, autopilots[k].is_flying()) {
+                if let (Some((_, start)), false) = (gs.launch, autopilots[k].is_flying()) {
                     if next + 1e-9 >= start {
                         // The agreed trajectory's first state (as in
                         // thread mode: the node holds its first point until
@@ -442,7 +358,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             sim = next;
             tick += 1;
         }
-        if let (Some((_, start)), None) = (launch, end_at) {
+        if let (Some((_, start)), None) = (gs.launch, gs.end_at) {
             let durations: Vec<f64> = reports
                 .iter()
                 .filter_map(|r| {
@@ -453,7 +369,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 })
                 .collect();
             if durations.len() == k_count {
-                end_at = Some(start + durations.iter().copied().fold(0.0, f64::max));
+                gs.end_at = Some(start + durations.iter().copied().fold(0.0, f64::max));
             } else if now > start + 5.0 {
                 let late = (0..k_count)
                     .filter(|&k| {
@@ -463,12 +379,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                             .is_none()
                     })
                     .collect();
-                outcome = Some(Outcome::LaunchFailed(late));
-                broadcast = Some(CommandAction::Hold);
-                end_at = Some(now + 0.5);
+                gs.fail(Outcome::LaunchFailed(late), CommandAction::Hold, now);
             }
         }
-        if let Some(e) = end_at {
+        if let Some(e) = gs.end_at {
             if now > e {
                 break;
             }
@@ -484,7 +398,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         runs[k].autopilot = autopilots[k].stats;
     }
-    let launch_s = launch.map(|(_, s)| s).filter(|_| outcome.is_none());
+    let outcome = gs.outcome.take();
+    let launch_s = gs.launch.map(|(_, s)| s).filter(|_| outcome.is_none());
     if let Some(l) = launch_s {
         let skew = runs
             .iter()
@@ -504,7 +419,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     }
     drop(drones);
     let _ = std::fs::remove_dir_all(&dir);
-    let uplink = uplink.into_stats();
+    let uplink = gs.uplink.into_stats();
     Ok(RunResult {
         ground,
         drones: runs,

@@ -14,49 +14,19 @@ use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use protocol::{
-    Command, CommandAction, Decoder, DroneMask, DroneState, Encoder, Message, SigningKey,
-    Timestamp, MAX_FRAME_LEN,
-};
+use protocol::{CommandAction, Decoder, Encoder, Message, SigningKey, Timestamp, MAX_FRAME_LEN};
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
+use crate::ground::{check_launch_margin, GroundStation, Heard};
 use crate::net::{drone_node, Network, NetworkConfig, GROUND};
 use crate::onboard_node::OnboardAdapter;
 use crate::plans::GroundPlan;
-use crate::uplink::GroundUplink;
 
 /// Ground station's MAVLink system id.
 pub const GROUND_SYSID: u8 = 255;
 /// Signing timestamp of shared-clock 0 in thread mode (2026-01-01, fixed so runs repeat).
 pub const CLOCK_BASE_TICKS: u64 = 34_712_640_000_000;
-/// Copies of the Launch command the ground sends (each may be lost).
-pub const LAUNCH_COPIES: u32 = 5;
-/// Spacing of the Launch's copies, s.
-pub const LAUNCH_COPY_SPACING_S: f64 = 0.1;
-/// The shared start is this long after the Launch's first copy, s.
-pub const LAUNCH_LEAD_S: f64 = 1.0;
-const _: () = assert!(
-    (LAUNCH_COPIES - 1) as f64 * LAUNCH_COPY_SPACING_S + LAUNCH_MAX_DELAY_MS / 1e3 < LAUNCH_LEAD_S
-);
-
-/// Longest a Launch copy may take to arrive, ms: the copies span 0.4 s of
-/// the 1 s lead, and 0.1 s is kept spare.
-pub const LAUNCH_MAX_DELAY_MS: f64 = 500.0;
-
-/// Refuses a network whose delay could bring the Launch's last copy after
-/// the shared start (a reordered datagram is held back by two more delays).
-pub fn check_launch_margin(network: &NetworkConfig) -> Result<(), String> {
-    let worst_delay = 3.0 * network.delay_ms + 2.0 * network.jitter_ms + 1.0;
-    if worst_delay >= LAUNCH_MAX_DELAY_MS {
-        return Err(format!(
-            "network delay {} ms with jitter {} ms: the launch command's copies could arrive more than 0.5 s late (keep 3·delay + 2·jitter < 500 ms)",
-            network.delay_ms, network.jitter_ms
-        ));
-    }
-    Ok(())
-}
-
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -163,6 +133,21 @@ pub struct DroneRun {
     pub autopilot: AutopilotStats,
     /// The drone's start, ENU m.
     pub start: [f64; 3],
+}
+
+impl DroneRun {
+    /// Drone `k` of `ground`'s formation before anything happened.
+    pub fn waiting(ground: &GroundPlan, k: usize) -> DroneRun {
+        DroneRun {
+            report: NodeReport::waiting(),
+            flown_t: Vec::new(),
+            flown_p: Vec::new(),
+            flown_v: Vec::new(),
+            flown_a: Vec::new(),
+            autopilot: AutopilotStats::default(),
+            start: crate::plans::start_position(&ground.formation, k),
+        }
+    }
 }
 
 /// A phase and when it ended.
@@ -365,15 +350,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut ap_to_node: Vec<Vec<u8>> = vec![Vec::new(); k_count];
     let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
     let mut runs: Vec<DroneRun> = (0..k_count)
-        .map(|k| DroneRun {
-            report: NodeReport::waiting(),
-            flown_t: Vec::new(),
-            flown_p: Vec::new(),
-            flown_v: Vec::new(),
-            flown_a: Vec::new(),
-            autopilot: AutopilotStats::default(),
-            start: crate::plans::start_position(&ground.formation, k),
-        })
+        .map(|k| DroneRun::waiting(&ground, k))
         .collect();
     let udp = match &opts.mavlink_out {
         Some(_) => Some(
@@ -384,19 +361,12 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     };
 
     // Ground station state.
-    let mut uplink = GroundUplink::new(&ground.drone_plans)?;
-    let plan_id = ground.drone_plans[0].plan_id;
+    let mut gs = GroundStation::new(&ground.drone_plans)?;
     let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
     let mut dec = Decoder::with_key(key.clone());
-    let mut states: Vec<Option<DroneState>> = vec![None; k_count];
-    let mut outcome = None;
-    let mut launch_cmd_at: Option<f64> = None;
-    let mut launch_copies = 0;
     let mut launch_s: Option<f64> = None;
     let mut qp_reported = false;
     let mut neg_reported = false;
-    let mut end_at: Option<f64> = None;
-    let mut cmd_seq: u16 = 0;
     let stamp = |now: f64| Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
     let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
     let hard_end = 600.0;
@@ -417,83 +387,25 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         // 1. Ground station: uplink, resend, launch.
         let mut ground_out: Vec<(usize, Message)> = Vec::new();
-        if outcome.is_none() {
-            uplink.due(now, &mut ground_out);
-            if !uplink.all_confirmed() && now >= opts.uplink_timeout_s {
-                outcome = Some(Outcome::UplinkFailed(uplink.missing()));
-                for k in 0..k_count {
-                    ground_out.push((
-                        k,
-                        swarm_command(plan_id, &mut cmd_seq, CommandAction::Abort),
-                    ));
-                }
-                end_at = Some(now + 0.5);
-            }
-        }
-        if let (Some(done), None, None) = (uplink.stats.complete_s, launch_cmd_at, &outcome) {
-            if now > done + opts.negotiation_timeout_s + 10.0 {
-                let why: Vec<(usize, String)> = (0..k_count)
-                    .filter(|&k| states[k] != Some(DroneState::Ready))
-                    .map(|k| {
-                        (
-                            k,
-                            format!(
-                                "not ready after {:.1} s (last heartbeat state: {:?})",
-                                now - done,
-                                states[k]
-                            ),
-                        )
-                    })
-                    .collect();
-                outcome = Some(Outcome::NegotiationFailed(why));
-                end_at = Some(now + 0.5);
-            }
-        }
-        if launch_cmd_at.is_none()
-            && outcome.is_none()
-            && states.iter().all(|s| *s == Some(DroneState::Ready))
-        {
-            // First whole second at least 0.2 s ahead: copies go out in [T, T + 0.5).
-            launch_cmd_at = Some((now + 0.2).ceil());
-        }
-        if let Some(t) = launch_cmd_at {
-            if launch_copies < LAUNCH_COPIES
-                && now + 1e-9 >= t + LAUNCH_COPY_SPACING_S * f64::from(launch_copies)
-            {
-                launch_copies += 1;
-                cmd_seq = cmd_seq.wrapping_add(1);
-                for k in 0..k_count {
-                    ground_out.push((
-                        k,
-                        Message::Command(Command {
-                            plan_id,
-                            targets: DroneMask::ALL,
-                            seq: cmd_seq,
-                            action: CommandAction::Launch,
-                            // Every drone starts at t + 1 s on the shared
-                            // clock, whatever its link delay.
-                            start_at: CLOCK_BASE_TICKS * 10
-                                + ((t + LAUNCH_LEAD_S) * 1e6).round() as u64,
-                        }),
-                    ));
-                }
-                if launch_copies == 1 {
-                    progress(
-                        opts.verbose,
-                        &mut phases,
-                        wall0,
-                        "launch",
-                        now,
-                        "launch command sent to every drone",
-                    );
-                    launch_s = Some(t + LAUNCH_LEAD_S);
-                }
-            }
+        // Every drone starts LAUNCH_LEAD_S after the first copy on the
+        // shared clock, whatever its link delay.
+        let swarm_us = |t: f64| CLOCK_BASE_TICKS * 10 + (t * 1e6).round() as u64;
+        let timeouts = (opts.uplink_timeout_s, opts.negotiation_timeout_s);
+        if gs.poll(now, timeouts, &swarm_us, &mut ground_out) {
+            progress(
+                opts.verbose,
+                &mut phases,
+                wall0,
+                "launch",
+                now,
+                "launch command sent to every drone",
+            );
+            launch_s = gs.launch.map(|(_, start)| start);
         }
         for (k, m) in ground_out {
             let mut frame = [0u8; MAX_FRAME_LEN];
             if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
-                uplink.count(&m, n);
+                gs.uplink.count(&m, n);
                 net.send(now_us, GROUND, drone_node(k), &frame[..n]);
             }
         }
@@ -509,16 +421,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     if k >= k_count {
                         continue;
                     }
-                    match frame.message {
-                        Message::PlanAck(a) if a.plan_id == plan_id => {
-                            let completed = uplink.on_ack(k, a, now);
-                            if completed {
-                                let line = uplink.summary();
-                                progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
-                            }
-                        }
-                        Message::Heartbeat(h) if h.plan_id == plan_id => states[k] = Some(h.state),
-                        _ => {}
+                    if gs.on_message(k, &frame.message, now) == Heard::UplinkComplete {
+                        let line = gs.uplink.summary();
+                        progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
                     }
                 }
             } else {
@@ -608,7 +513,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 &format!("every drone committed the same intervals ({rounds} rounds)"),
             );
         }
-        if outcome.is_none() {
+        if gs.outcome.is_none() {
             let failed: Vec<(usize, String)> = reports
                 .iter()
                 .enumerate()
@@ -620,17 +525,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             // A drone without its plan is the root cause when there is one:
             // the others stall negotiating without it (3 s), but the run
             // reports the uplink failure (at `uplink_timeout_s`).
-            let uplink_done = uplink.stats.complete_s.is_some();
-            if !failed.is_empty() && launch_cmd_at.is_none() && uplink_done {
-                outcome = Some(Outcome::NegotiationFailed(failed));
-                let m = swarm_command(plan_id, &mut cmd_seq, CommandAction::Hold);
-                for k in 0..k_count {
-                    let mut frame = [0u8; MAX_FRAME_LEN];
-                    if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
-                        net.send(now_us, GROUND, drone_node(k), &frame[..n]);
-                    }
-                }
-                end_at = Some(now + 0.5);
+            let uplink_done = gs.uplink.stats.complete_s.is_some();
+            if !failed.is_empty() && gs.launch.is_none() && uplink_done {
+                gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
             }
         }
 
@@ -643,7 +540,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                 })
                 .collect();
-            eprintln!("t = {now:.2}: ground sees {states:?}; drones {st:?}");
+            eprintln!("t = {now:.2}: ground sees {:?}; drones {st:?}", gs.states);
         }
         // 4. Autopilots.
         let next = now + opts.tick_s;
@@ -673,7 +570,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 runs[k].flown_a.push(ap.a);
             }
         }
-        if let (Some(_), None) = (launch_s, end_at) {
+        if let (Some(_), None) = (launch_s, gs.end_at) {
             let launched = reports.iter().all(|r| {
                 r.as_ref()
                     .is_some_and(|r| r.trajectory.is_some() && r.launch_at.is_some())
@@ -694,10 +591,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
                     );
                 }
-                end_at = Some(end);
+                gs.end_at = Some(end);
             }
         }
-        if let (Some(t), None, None) = (launch_cmd_at, end_at, &outcome) {
+        if let (Some((t, _)), None, None) = (gs.launch, gs.end_at, &gs.outcome) {
             if now > t + 5.0 {
                 let late: Vec<usize> = (0..k_count)
                     .filter(|&k| {
@@ -706,24 +603,16 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                             .is_some_and(|r| r.launch_at.is_some() && r.trajectory.is_some())
                     })
                     .collect();
-                outcome = Some(Outcome::LaunchFailed(late));
-                let m = swarm_command(plan_id, &mut cmd_seq, CommandAction::Hold);
-                for k in 0..k_count {
-                    let mut frame = [0u8; MAX_FRAME_LEN];
-                    if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
-                        net.send(now_us, GROUND, drone_node(k), &frame[..n]);
-                    }
-                }
-                end_at = Some(now + 0.5);
+                gs.fail(Outcome::LaunchFailed(late), CommandAction::Hold, now);
             }
         }
-        if let Some(e) = end_at {
+        if let Some(e) = gs.end_at {
             if next > e + 1e-9 {
                 break;
             }
         }
-        if opts.mavlink_out.is_some() && launch_cmd_at.is_some() {
-            let target = Duration::from_secs_f64((next - launch_cmd_at.unwrap_or(0.0)).max(0.0));
+        if let (Some(_), Some((first, _))) = (&opts.mavlink_out, gs.launch) {
+            let target = Duration::from_secs_f64((next - first).max(0.0));
             let pace0 = *pace0.get_or_insert_with(Instant::now);
             let elapsed = pace0.elapsed();
             if target > elapsed {
@@ -737,6 +626,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
         .collect();
     let launch_s = launch_s.and(launches.iter().copied().reduce(f64::min));
+    let outcome = gs.outcome.take();
     if let (None, Some(l)) = (&outcome, launch_s) {
         let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
         progress(
@@ -763,7 +653,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         let _ = d.2.join();
         runs[k].autopilot = autopilots[k].stats;
     }
-    let uplink = uplink.into_stats();
+    let uplink = gs.uplink.into_stats();
     Ok(RunResult {
         ground,
         drones: runs,
@@ -774,18 +664,6 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         ground_network: opts.network.clone(),
         launch_s,
         wall_s: wall0.elapsed().as_secs_f64(),
-    })
-}
-
-/// The next ground command to the whole swarm, effective on receipt.
-pub(crate) fn swarm_command(plan_id: u32, seq: &mut u16, action: CommandAction) -> Message {
-    *seq = seq.wrapping_add(1);
-    Message::Command(Command {
-        plan_id,
-        targets: DroneMask::ALL,
-        seq: *seq,
-        action,
-        start_at: 0,
     })
 }
 
