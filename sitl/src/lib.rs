@@ -12,9 +12,6 @@
 //! binary per drone instead ([`process`]), the same network between them
 //! as a UDP relay ([`relay`]).
 
-// `u64::is_multiple_of` is newer than the workspace's rust-version (1.81).
-#![allow(clippy::manual_is_multiple_of)]
-
 pub mod autopilot;
 pub mod cli;
 pub mod drone;

@@ -347,7 +347,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 }
                 let mut back = Vec::new();
                 autopilots[k].advance(next, &mut back);
-                if autopilots[k].is_flying() && (tick + 1) % record_every == 0 {
+                if autopilots[k].is_flying() && (tick + 1).is_multiple_of(record_every) {
                     let ap = &autopilots[k];
                     runs[k].flown_t.push(ap.t);
                     runs[k].flown_p.push(ap.p);

@@ -531,7 +531,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             }
         }
 
-        if std::env::var_os("SITL_DEBUG").is_some() && tick % 200 == 0 {
+        if std::env::var_os("SITL_DEBUG").is_some() && tick.is_multiple_of(200) {
             let st: Vec<String> = reports
                 .iter()
                 .map(|r| {
@@ -562,7 +562,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             let mut back = Vec::new();
             autopilots[k].advance(next, &mut back);
             ap_to_node[k].extend(back);
-            if autopilots[k].is_flying() && (tick + 1) % record_every == 0 {
+            if autopilots[k].is_flying() && (tick + 1).is_multiple_of(record_every) {
                 let ap = &autopilots[k];
                 runs[k].flown_t.push(ap.t);
                 runs[k].flown_p.push(ap.p);
