@@ -7,10 +7,10 @@
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
-//! [`runner`] ties it together; [`uplink`] is the ground's side of the plan
-//! uplink in both modes. `--processes` runs the real `onboard`
-//! binary per drone instead ([`process`]), the same network between them
-//! as a UDP relay ([`relay`]).
+//! [`runner`] ties it together; [`ground`] is the ground station's logic
+//! in both modes, [`uplink`] its side of the plan uplink. `--processes`
+//! runs the real `onboard` binary per drone instead ([`process`]), the same
+//! network between them as a UDP relay ([`relay`]).
 
 pub mod autopilot;
 pub mod cli;
