@@ -218,16 +218,8 @@ impl<'a> GroundStation<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plans::reference_plans as plans;
     use protocol::{AckStatus, Heartbeat, PlanAck};
-    use std::path::Path;
-
-    fn plans() -> Vec<DronePlan> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-corridor.toml");
-        let file = crate::plans::load_scenario(&path).expect("reference scenario loads");
-        crate::plans::plan(file.scenario)
-            .expect("plans")
-            .drone_plans
-    }
 
     fn commands(out: &[(usize, Message)]) -> Vec<(usize, Command)> {
         out.iter()

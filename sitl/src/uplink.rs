@@ -129,16 +129,8 @@ impl<'a> GroundUplink<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plans::reference_plans as plans;
     use protocol::uplink::PlanAssembler;
-    use std::path::Path;
-
-    fn plans() -> Vec<DronePlan> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-corridor.toml");
-        let file = crate::plans::load_scenario(&path).expect("reference scenario loads");
-        crate::plans::plan(file.scenario)
-            .expect("plans")
-            .drone_plans
-    }
 
     #[test]
     fn resends_what_the_ack_reports_missing_and_names_who_confirmed() {
