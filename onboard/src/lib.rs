@@ -25,6 +25,7 @@ pub mod node;
 pub mod qp;
 pub mod reception;
 pub mod setpoint;
+pub mod stretch;
 pub mod time;
 pub mod timeline;
 

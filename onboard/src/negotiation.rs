@@ -56,8 +56,8 @@ use protocol::{DroneMask, Message};
 
 use crate::time::{earliest, Duration, Instant};
 use crate::timeline::{
-    propose, valid_code, Intervals, Limits, StretchMode, Timeline, TimelineError, Waypoints,
-    MAX_INTERVALS,
+    encode_interval, propose, valid_code, Intervals, Limits, StretchMode, Timeline, TimelineError,
+    Waypoints, MAX_INTERVALS,
 };
 use crate::MAX_DRONES;
 
@@ -65,6 +65,15 @@ use crate::MAX_DRONES;
 pub const MAX_PARTS: usize = MAX_INTERVALS.div_ceil(PROPOSAL_PART_LEN);
 /// Rounds allowed when the plan says 0.
 pub const DEFAULT_MAX_ROUNDS: u16 = 32;
+/// Default first round of the uniform fallback: rounds 0–5 use the
+/// per-interval stretch, round 6 the uniform one, round 7 confirms, so
+/// every negotiation ends within 8 rounds.
+pub const DEFAULT_UNIFORM_FROM_ROUND: u16 = 6;
+/// Longest interval a proposal may carry, in units of the plan's t_s. A
+/// peer's part with a longer one is refused (counted in
+/// [`NegotiationStats::rejected_absurd`]); a drone whose own trajectory would
+/// need one fails with [`TimelineError::TooLong`] instead of proposing it.
+pub const MAX_INTERVAL_STRETCH: f64 = 10.0;
 const _: () = assert!(MAX_DRONES <= 16, "masks are u16");
 
 /// Timing and strategy of the negotiation.
@@ -75,9 +84,11 @@ pub struct NegotiationConfig {
     /// No progress for this long → the drone gives up with the missing
     /// drones (default 3 s).
     pub stall_timeout: Duration,
-    /// First round whose contributions use the uniform stretch only
-    /// (default 0: the per-interval rule escalates on fast trajectories at
-    /// a_max, see `timeline::propose` and docs/method.md).
+    /// First round whose contributions use the uniform stretch only, the
+    /// fallback that ends the negotiation one round later whatever the
+    /// trajectories (default [`DEFAULT_UNIFORM_FROM_ROUND`]; it is brought
+    /// down to `max_rounds − 2` when the plan allows fewer rounds, so that
+    /// the fallback always fits).
     pub uniform_from_round: u16,
 }
 
@@ -86,7 +97,7 @@ impl Default for NegotiationConfig {
         NegotiationConfig {
             retransmit: Duration::from_millis(200),
             stall_timeout: Duration::from_secs(3),
-            uniform_from_round: 0,
+            uniform_from_round: DEFAULT_UNIFORM_FROM_ROUND,
         }
     }
 }
@@ -221,8 +232,16 @@ pub struct NegotiationStats {
     pub helps_sent: u32,
     /// Negotiation messages received for this plan.
     pub received: u32,
-    /// Parts or commits refused as malformed.
+    /// Parts or commits refused, for any of the reasons below.
     pub rejected: u32,
+    /// Parts or commits whose shape does not fit the negotiation (interval
+    /// count, offset, part length, sender).
+    pub rejected_malformed: u32,
+    /// Parts with an interval that is not a positive finite `f32` (NaN,
+    /// infinite, zero, negative).
+    pub rejected_invalid: u32,
+    /// Parts with an interval above [`MAX_INTERVAL_STRETCH`] × t_s.
+    pub rejected_absurd: u32,
 }
 
 /// The negotiation state machine of one drone (fixed size, no allocation).
@@ -292,6 +311,9 @@ impl Negotiator {
                 helps_sent: 0,
                 received: 0,
                 rejected: 0,
+                rejected_malformed: 0,
+                rejected_invalid: 0,
+                rejected_absurd: 0,
             },
         }
     }
@@ -420,7 +442,11 @@ impl Negotiator {
             self.fail(Failure::RoundsExceeded);
             return;
         }
-        let mode = if round >= self.cfg.uniform_from_round {
+        let uniform_from = self
+            .cfg
+            .uniform_from_round
+            .min(max_rounds.saturating_sub(2));
+        let mode = if round >= uniform_from {
             StretchMode::Uniform
         } else {
             StretchMode::PerInterval
@@ -433,7 +459,11 @@ impl Negotiator {
             s.stretch_factor,
             mode,
         ) {
-            Ok(c) => self.acc = c,
+            Ok(c) if c.max_code() <= self.interval_cap() => self.acc = c,
+            Ok(_) => {
+                self.fail(Failure::Setup(TimelineError::TooLong));
+                return;
+            }
             Err(e) => {
                 self.fail(Failure::Setup(e));
                 return;
@@ -462,6 +492,36 @@ impl Negotiator {
             self.timeline.intervals = self.acc;
             self.enter_round(now, self.round + 1);
         }
+    }
+
+    /// The code of the longest interval a proposal may carry.
+    fn interval_cap(&self) -> u32 {
+        encode_interval(f64::from(self.setup.dt) * MAX_INTERVAL_STRETCH)
+    }
+
+    /// Refuses a part unless it fits this negotiation and every interval is
+    /// a positive finite `f32` no longer than the cap, counting the reason.
+    fn accept_part(&mut self, p: &Proposal) -> bool {
+        let n = self.timeline.intervals.len();
+        let offset = usize::from(p.offset);
+        let well_formed = usize::from(p.n_intervals) == n
+            && offset % PROPOSAL_PART_LEN == 0
+            && offset < n
+            && p.intervals.len() == (n - offset).min(PROPOSAL_PART_LEN)
+            && p.sender < self.setup.n_drones
+            && p.sender != self.setup.own_index;
+        let counter = if !well_formed {
+            &mut self.stats.rejected_malformed
+        } else if !p.intervals.iter().all(|&c| valid_code(c)) {
+            &mut self.stats.rejected_invalid
+        } else if p.intervals.iter().any(|&c| c > self.interval_cap()) {
+            &mut self.stats.rejected_absurd
+        } else {
+            return true;
+        };
+        *counter += 1;
+        self.stats.rejected += 1;
+        false
     }
 
     fn round_complete(&self) -> bool {
@@ -504,19 +564,10 @@ impl Negotiator {
 
     fn on_part(&mut self, now: Instant, p: &Proposal) {
         self.stats.received += 1;
-        let n = self.timeline.intervals.len();
-        let offset = usize::from(p.offset);
-        let well_formed = usize::from(p.n_intervals) == n
-            && offset % PROPOSAL_PART_LEN == 0
-            && offset < n
-            && p.intervals.len() == (n - offset).min(PROPOSAL_PART_LEN)
-            && p.sender < self.setup.n_drones
-            && p.sender != self.setup.own_index
-            && p.intervals.iter().all(|&c| valid_code(c));
-        if !well_formed {
-            self.stats.rejected += 1;
+        if !self.accept_part(p) {
             return;
         }
+        let offset = usize::from(p.offset);
         self.neighbours = self.neighbours.with(p.sender);
         let part = offset / PROPOSAL_PART_LEN;
         let all = self.all();
@@ -552,6 +603,7 @@ impl Negotiator {
         let n = self.timeline.intervals.len();
         if usize::from(c.n_intervals) != n || c.sender >= self.setup.n_drones {
             self.stats.rejected += 1;
+            self.stats.rejected_malformed += 1;
             return;
         }
         if c.sender == self.setup.own_index {

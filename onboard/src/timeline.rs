@@ -26,13 +26,9 @@ use crate::MAX_WAYPOINTS;
 /// Most intervals of a trajectory.
 pub const MAX_INTERVALS: usize = MAX_WAYPOINTS - 1;
 
-/// Relative safety margin put on every computed stretch, so that rounding
+/// Relative safety margin put on the uniform stretch, so that rounding
 /// (f32 codes, f64 arithmetic) cannot leave a stretched interval a hair short.
 pub const STRETCH_MARGIN: f64 = 1e-5;
-
-/// Passes of the per-interval stretch over the drone's own trajectory before
-/// it falls back to one uniform stretch of its proposal.
-pub const LOCAL_PASSES: usize = 8;
 
 /// Why a timeline could not be formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,6 +41,9 @@ pub enum TimelineError {
     Mismatch,
     /// A waypoint coordinate is not finite.
     NotFinite,
+    /// Meeting the limits needs an interval longer than peers accept
+    /// (`negotiation::MAX_INTERVAL_STRETCH` × t_s).
+    TooLong,
 }
 
 impl fmt::Display for TimelineError {
@@ -54,6 +53,7 @@ impl fmt::Display for TimelineError {
             TimelineError::BadCode => "interval is not a positive finite f32",
             TimelineError::Mismatch => "waypoint and interval counts do not match",
             TimelineError::NotFinite => "waypoint is not finite",
+            TimelineError::TooLong => "the limits need an interval longer than peers accept",
         })
     }
 }
@@ -173,6 +173,25 @@ impl Intervals {
             }
         }
         grew
+    }
+
+    /// The code of Δt_j.
+    pub(crate) fn code(&self, j: usize) -> u32 {
+        self.codes[j]
+    }
+
+    /// Raises the code of Δt_j to `code` if that is larger; whether it grew.
+    pub(crate) fn raise_code(&mut self, j: usize, code: u32) -> bool {
+        let grew = code > self.codes[j];
+        if grew {
+            self.codes[j] = code;
+        }
+        grew
+    }
+
+    /// The largest code (0 when empty).
+    pub fn max_code(&self) -> u32 {
+        self.codes().iter().copied().max().unwrap_or(0)
     }
 
     fn set(&mut self, j: usize, seconds: f64) {
@@ -299,11 +318,33 @@ fn within(x: f64, limit: f64) -> bool {
     x <= limit
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+/// Speed ‖P_{j+1} − P_j‖/Δt_j of interval j flown in `dt` seconds.
+pub(crate) fn speed_of(p: &[[f64; 3]], j: usize, dt: f64) -> f64 {
+    norm(scale(sub(p[j + 1], p[j]), 1.0 / dt))
+}
+
+/// Blend acceleration and non-uniform second difference at interior
+/// waypoint i when interval i − 1 lasts `t0` and interval i lasts `t1`.
+/// [`Timeline::check`] and the per-interval stretch both decide with this
+/// one function, so they never disagree on a rounding.
+pub(crate) fn corner_accel(p: &[[f64; 3]], i: usize, t0: f64, t1: f64) -> (f64, f64) {
+    let u0 = scale(sub(p[i], p[i - 1]), 1.0 / t0);
+    let u1 = scale(sub(p[i + 1], p[i]), 1.0 / t1);
+    let dv = norm(sub(u1, u0));
+    (dv / t0.min(t1), 2.0 * dv / (t0 + t1))
+}
+
+/// Whether waypoint i meets a_max (both measures) with these intervals.
+pub(crate) fn corner_ok(p: &[[f64; 3]], i: usize, t0: f64, t1: f64, a_max: f64) -> bool {
+    let (a, sd) = corner_accel(p, i, t0, t1);
+    within(a, a_max) && within(sd, a_max)
+}
+
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-fn norm(a: [f64; 3]) -> f64 {
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
     libm::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 }
 
@@ -365,18 +406,18 @@ impl Timeline {
     /// Checks speed and acceleration on every interval and interior waypoint.
     pub fn check(&self, limits: Limits) -> Check {
         let n = self.waypoints.len();
+        let p = self.waypoints.points();
         let mut c = Check::default();
         for j in 0..n - 1 {
-            let v = norm(self.velocity(j));
+            let v = speed_of(p, j, self.intervals.seconds(j));
             c.max_speed = c.max_speed.max(v);
             if !within(v, limits.v_max) {
                 c.speed_violations = c.speed_violations.saturating_add(1);
             }
         }
         for i in 1..n - 1 {
-            let dv = norm(sub(self.velocity(i), self.velocity(i - 1)));
-            let a = dv / self.blend(i);
-            let sd = 2.0 * dv / (self.intervals.seconds(i - 1) + self.intervals.seconds(i));
+            let (t0, t1) = (self.intervals.seconds(i - 1), self.intervals.seconds(i));
+            let (a, sd) = corner_accel(p, i, t0, t1);
             c.max_accel = c.max_accel.max(a);
             c.max_second_difference = c.max_second_difference.max(sd);
             if !within(a, limits.a_max) || !within(sd, limits.a_max) {
@@ -390,8 +431,10 @@ impl Timeline {
 /// How a drone turns violations into a proposal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StretchMode {
-    /// Stretch only the violating intervals (the paper's rule, with the
-    /// stretch computed from the violation).
+    /// Raise each interval just as much as this drone's trajectory needs
+    /// (the least vector above the base in the drone's monotone feasible
+    /// set, see [`crate::stretch`]): max-consensus of these proposals
+    /// converges to the least common vector.
     PerInterval,
     /// Stretch every interval by one factor (the fallback that always
     /// converges: speed scales with 1/s and acceleration with 1/s²).
@@ -399,22 +442,23 @@ pub enum StretchMode {
 }
 
 /// The drone's proposal for one negotiation round: `base` (the vector all
-/// drones agreed on in the previous round) stretched until this drone's own
-/// trajectory meets `limits`; equal to `base` if it already does. Every
-/// stretch of a violating interval is at least `k_e` (≥ 1).
+/// drones agreed on in the previous round) raised until this drone's own
+/// trajectory meets `limits`.
 ///
-/// Per interval: speed needs Δt_j ≥ ‖P_{j+1} − P_j‖/v_max; an acceleration
-/// a_i > a_max needs both neighbouring intervals scaled by √(a_i/a_max). A
-/// stretch of one interval can raise the acceleration next to it, so the
-/// rule is applied for up to [`LOCAL_PASSES`] passes; its result is the
-/// proposal only if it meets the limits and its duration is not longer than
-/// that of one uniform factor applied to `base`, which is the proposal
-/// otherwise (on fast trajectories at a_max a local stretch creates speed
-/// steps that violate more than it fixes). In
-/// [`StretchMode::Uniform`] only the uniform factor is used, a function of
-/// `base` alone; the maximum of such proposals from several drones is the
-/// proposal of the drone with the largest factor, which therefore satisfies
-/// every one of them.
+/// [`StretchMode::PerInterval`]: the forward–backward sweeps of
+/// [`crate::stretch::raise`] from `base`, at most
+/// [`crate::stretch::MAX_SWEEPS`] of them. The result is a monotone function
+/// of `base` (a larger base never gives a smaller proposal), never below
+/// `base`, and equal to `base` exactly when `base` lies in the drone's
+/// feasible set; it may still violate when the sweeps were cut short, and
+/// the next round continues from there. `k_e` plays no part: a minimum step
+/// would break monotonicity.
+///
+/// [`StretchMode::Uniform`]: `base` itself if it meets the limits, else one
+/// factor s (at least `k_e`) on every interval, which divides every speed
+/// by s and every acceleration by s²: a function of `base` alone whose
+/// maximum over several drones is the largest of them, which satisfies
+/// every one.
 ///
 /// `base` must have one interval fewer than `waypoints` has points.
 pub fn propose(
@@ -429,62 +473,32 @@ pub fn propose(
     } else {
         1.0
     };
-    let mut t = Timeline::new(*waypoints, *base)?;
-    if t.check(limits).ok() {
+    let t = Timeline::new(*waypoints, *base)?;
+    if mode == StretchMode::PerInterval {
+        let mut x = *base;
+        let sweep = crate::stretch::raise(waypoints, &mut x, limits);
+        // A sweep that cannot place an interval (a rounding corner case)
+        // or that leaves an infeasible base unchanged would stall or commit
+        // a violation: this drone then asks for the uniform stretch.
+        let stuck = x == *base && !t.check(limits).ok();
+        if !sweep.fallback && !stuck {
+            return Ok(x);
+        }
+    } else if t.check(limits).ok() {
         return Ok(*base);
     }
-    // The uniform stretch of `base`: always meets the limits, and keeps the
-    // shape of `base`, so it adds no speed steps of its own.
-    let s = uniform_factor(&t, limits, k_e);
-    let mut uniform = *base;
-    for j in 0..uniform.len() {
-        uniform.set(j, base.seconds(j) * s);
-    }
-    if mode == StretchMode::PerInterval {
-        for _ in 0..LOCAL_PASSES {
-            if !stretch_pass(&mut t, limits, k_e) {
-                break;
-            }
-        }
-        // The per-interval rule is only worth it when it is cheaper: the
-        // waypoints are fixed, so stretching one interval of a fast
-        // trajectory by ε makes a speed step of ~v ε next to it, which on a
-        // trajectory at a_max is a new violation larger than the one fixed
-        // (v/(a_max Δt) ≈ 22 on the corridor), and repeated passes or
-        // rounds escalate. Then the uniform stretch, which needs only
-        // √(a/a_max), is the smaller proposal.
-        if t.check(limits).ok() && t.intervals.total() <= uniform.total() {
-            return Ok(t.intervals);
-        }
-    }
-    Ok(uniform)
+    Ok(uniform_stretch(&t, limits, k_e))
 }
 
-/// One pass of the per-interval rule; whether anything was stretched.
-fn stretch_pass(t: &mut Timeline, limits: Limits, k_e: f64) -> bool {
-    let n = t.waypoints.len();
-    let mut stretched = false;
-    for j in 0..n - 1 {
-        let p = t.waypoints.points();
-        let d = norm(sub(p[j + 1], p[j]));
-        let dt = t.intervals.seconds(j);
-        if d / dt > limits.v_max {
-            let need = (d / limits.v_max * (1.0 + STRETCH_MARGIN)).max(dt * k_e);
-            t.intervals.set(j, need);
-            stretched = true;
-        }
+/// `t`'s intervals times the [`uniform_factor`]: always meets the limits,
+/// and keeps the shape of the intervals, so it adds no speed steps of its own.
+fn uniform_stretch(t: &Timeline, limits: Limits, k_e: f64) -> Intervals {
+    let s = uniform_factor(t, limits, k_e);
+    let mut uniform = t.intervals;
+    for j in 0..uniform.len() {
+        uniform.set(j, t.intervals.seconds(j) * s);
     }
-    for i in 1..n - 1 {
-        let a = norm(t.blend_accel(i));
-        if a > limits.a_max {
-            let s = (libm::sqrt(a / limits.a_max) * (1.0 + STRETCH_MARGIN)).max(k_e);
-            let (l, r) = (t.intervals.seconds(i - 1), t.intervals.seconds(i));
-            t.intervals.set(i - 1, l * s);
-            t.intervals.set(i, r * s);
-            stretched = true;
-        }
-    }
-    stretched
+    uniform
 }
 
 /// The factor s ≥ 1 that, applied to every interval of `t`, meets the limits

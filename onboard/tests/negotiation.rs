@@ -250,7 +250,9 @@ fn perfect_network_agrees_in_few_rounds() {
             o.bytes,
             o.end_us as f64 * 1e-6
         );
-        assert!(o.rounds <= 6, "{} rounds", o.rounds);
+        // Rounds 0–5 per interval, the uniform fallback in round 6 and its
+        // confirmation: never more than 8.
+        assert!(o.rounds <= 8, "{} rounds", o.rounds);
     }
 }
 
@@ -457,6 +459,227 @@ fn corridor_qp_trajectories_with_plan_limits_stretch_only_slightly() {
         for j in 0..tl.intervals.len() {
             let dt = tl.intervals.seconds(j);
             assert!(dt < 0.4 * 1.003, "{what}: interval {j} is {dt} s");
+        }
+    }
+}
+
+#[path = "data/stretch_scenarios.rs"]
+mod stretch_scenarios;
+
+#[path = "optimum/mod.rs"]
+mod optimum;
+
+/// Issue #14: on four corridors (the QP trajectories the onboard node
+/// computes in `sitl run`), the negotiated vector arrives within 3 % of the
+/// shortest common vector with every Δt_i ≥ t_s, solved independently
+/// (`optimum`: log-barrier Newton on speed and second difference), in at
+/// most 8 rounds, and a ring with 20 % loss agrees on the same bits.
+#[test]
+fn per_interval_stretch_arrives_near_the_independent_optimum() {
+    for sc in &stretch_scenarios::SCENARIOS {
+        let limits = Limits::from_plan(sc.v_max, sc.a_max);
+        let k_e = f64::from(1.0001f32);
+        let dt = f64::from(sc.dt);
+        let w: Vec<Waypoints> = sc
+            .waypoints
+            .iter()
+            .map(|p| Waypoints::from_points(p).unwrap())
+            .collect();
+        let steps: Vec<optimum::Steps> =
+            sc.waypoints.iter().map(|p| optimum::Steps::of(p)).collect();
+        let problem = optimum::Problem {
+            drones: &steps,
+            v_max: limits.v_max,
+            a_max: limits.a_max,
+            dt,
+        };
+        let opt = problem.solve();
+        assert!(
+            opt.max_violation <= 1e-9,
+            "{}: optimum violates by {}",
+            sc.name,
+            opt.max_violation
+        );
+        let arrival = sc.arrival_step - 1;
+        let opt_arrival: f64 = opt.t[..arrival].iter().sum();
+        let opt_total: f64 = opt.t.iter().sum();
+        println!(
+            "{}: optimum after {} barrier steps, {} Newton steps",
+            sc.name, opt.outer, opt.newton
+        );
+        let mut first: Option<Vec<u32>> = None;
+        for (topo, model, what) in [
+            (Topology::Complete, LinkModel::PERFECT, "complete"),
+            (Topology::Ring, LinkModel::lossy(0.2), "ring 20 %"),
+        ] {
+            let o = run_with(limits, k_e, &w, topo, model, 11, &[]);
+            for (k, p) in o.phases.iter().enumerate() {
+                assert_eq!(
+                    *p,
+                    Phase::Agreed,
+                    "{} {what}: drone {k} ended {p:?}",
+                    sc.name
+                );
+            }
+            let codes = o.finals[0].clone().unwrap();
+            for f in &o.finals {
+                assert_eq!(
+                    f.as_ref().unwrap(),
+                    &codes,
+                    "{} {what}: drones differ",
+                    sc.name
+                );
+            }
+            for (k, tl) in o.agreed.iter().enumerate() {
+                let c = tl.as_ref().unwrap().check(limits);
+                assert!(c.ok(), "{} {what}: drone {k} violates: {c:?}", sc.name);
+            }
+            let tl = o.agreed[0].unwrap();
+            let got = tl.time_of(arrival);
+            let longest = (0..tl.intervals.len())
+                .map(|j| tl.intervals.seconds(j))
+                .fold(0.0, f64::max);
+            println!(
+                "{} ({} drones, {what}): {} rounds, arrival {got:.3} s vs optimum {opt_arrival:.3} s ({:+.2} %), total {:.3} s vs {opt_total:.3} s, longest interval {longest:.3} s, {} messages",
+                sc.name,
+                w.len(),
+                o.rounds,
+                100.0 * (got / opt_arrival - 1.0),
+                tl.duration(),
+                o.messages
+            );
+            assert!(o.rounds <= 8, "{} {what}: {} rounds", sc.name, o.rounds);
+            assert!(
+                got <= 1.03 * opt_arrival,
+                "{} {what}: arrival {got} vs {opt_arrival}",
+                sc.name
+            );
+            assert!((0..tl.intervals.len()).all(|j| tl.intervals.seconds(j) >= dt));
+            match &first {
+                None => first = Some(codes),
+                Some(f) => assert_eq!(f, &codes, "{}: {what} agreed another vector", sc.name),
+            }
+        }
+    }
+}
+
+/// Bad input: parts whose intervals are NaN, infinite, zero, negative or
+/// longer than `MAX_INTERVAL_STRETCH` × t_s are refused with a counted
+/// reason and never enter the maximum: the swarm then agrees on the vector
+/// it agrees on without them.
+#[test]
+fn bad_intervals_from_a_peer_are_refused_and_counted() {
+    use onboard::negotiation::MAX_INTERVAL_STRETCH;
+    use onboard::timeline::encode_interval;
+    use protocol::negotiation::{split_proposal, ProposalMeta};
+    use protocol::DroneMask;
+
+    let w = random_swarm(2, 30, 3);
+    let reference = run(&w, Topology::Complete, LinkModel::PERFECT, 1, &[]);
+    assert_agreed(&reference, "reference");
+    let mut d: Vec<Negotiator> = (0..2).map(|_| Negotiator::default()).collect();
+    for (k, dk) in d.iter_mut().enumerate() {
+        dk.start(Instant::ZERO, setup(2, k, 0.4, LIMITS, 1.0001), &w[k])
+            .unwrap();
+    }
+    let absurd = encode_interval(0.4 * MAX_INTERVAL_STRETCH * 1.001);
+    let bad = [
+        f32::NAN.to_bits(),
+        (-0.4f32).to_bits(),
+        0,
+        f32::INFINITY.to_bits(),
+        absurd,
+    ];
+    for (j, &code) in bad.iter().enumerate() {
+        let mut codes = [0.5f32.to_bits(); 29];
+        codes[3 + j] = code;
+        let meta = ProposalMeta {
+            plan_id: 7,
+            round: 0,
+            sender: 1,
+            agreed: DroneMask::EMPTY.with(1),
+            stable_rounds: 0,
+        };
+        let forged = split_proposal(meta, &codes).unwrap().next().unwrap();
+        d[0].handle(Instant::ZERO, &Message::Proposal(forged));
+    }
+    let s = d[0].stats();
+    assert_eq!(
+        (
+            s.rejected,
+            s.rejected_invalid,
+            s.rejected_absurd,
+            s.rejected_malformed
+        ),
+        (5, 4, 1, 0),
+        "{s:?}"
+    );
+    // Now the real exchange, directly between the two.
+    let mut now = 0u64;
+    while !d
+        .iter()
+        .all(|x| matches!(x.phase(), Phase::Agreed | Phase::Failed(_)))
+    {
+        assert!(now < 10_000_000, "no agreement");
+        for k in 0..2 {
+            let mut out = Vec::new();
+            d[k].poll(Instant::from_micros(now), &mut |m: &Message| {
+                out.push(m.clone())
+            });
+            for m in &out {
+                d[1 - k].handle(Instant::from_micros(now), m);
+            }
+        }
+        now += 10_000;
+    }
+    for (k, dk) in d.iter().enumerate() {
+        assert_eq!(dk.phase(), Phase::Agreed, "drone {k}");
+        assert_eq!(
+            dk.final_intervals().unwrap().codes(),
+            &reference.finals[0].as_ref().unwrap()[..],
+            "drone {k} adopted a forged interval"
+        );
+    }
+}
+
+/// The per-interval stretch is a monotone function of the base on the QP
+/// trajectories of every corridor: x ≤ y ⇒ raise(x) ≤ raise(y), the property
+/// the convergence argument of docs/method.md rests on.
+#[test]
+fn stretch_is_monotone_on_the_corridors() {
+    use onboard::timeline::{encode_interval, Intervals};
+    let mut rng = Rng::new(5);
+    for sc in &stretch_scenarios::SCENARIOS {
+        let limits = Limits::from_plan(sc.v_max, sc.a_max);
+        for p in sc.waypoints {
+            let w = Waypoints::from_points(p).unwrap();
+            let n = w.len() - 1;
+            for _ in 0..100 {
+                let mut a = Intervals::uniform(n, sc.dt).unwrap();
+                let mut b = a;
+                // Bases around the agreed profiles: up to 60 % longer, and
+                // b up to 2 % above a.
+                let (mut ca, mut cb) = (vec![0u32; n], vec![0u32; n]);
+                for j in 0..n {
+                    let t = f64::from(sc.dt) * (1.0 + 0.6 * rng.unit() * rng.unit());
+                    ca[j] = encode_interval(t);
+                    cb[j] = encode_interval(t * (1.0 + 0.02 * rng.unit()));
+                }
+                a.merge_max(0, &ca);
+                b.merge_max(0, &cb);
+                let (mut ra, mut rb) = (a, b);
+                onboard::stretch::raise(&w, &mut ra, limits);
+                onboard::stretch::raise(&w, &mut rb, limits);
+                for j in 0..n {
+                    assert!(
+                        ra.codes()[j] <= rb.codes()[j],
+                        "{}: interval {j}: {} > {}",
+                        sc.name,
+                        ra.seconds(j),
+                        rb.seconds(j)
+                    );
+                }
+            }
         }
     }
 }

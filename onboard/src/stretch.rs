@@ -1,0 +1,330 @@
+//! The per-interval stretch of the time reallocation: from the common vector
+//! B, the least interval vector X ≥ B (interval by interval, on `f32` codes)
+//! that this drone's own fixed waypoints can fly within v_max and a_max.
+//!
+//! The waypoints stay where the QP put them, so the velocity of interval j
+//! is u_j = d_j/Δt_j with d_j = P_{j+1} − P_j, and the acceleration at
+//! interior waypoint i (a *corner*) couples Δt_{i−1} and Δt_i. The set of
+//! feasible pairs is not upward-closed: lengthening one interval slows it
+//! and so makes a speed step at its corners. It is, after two restrictions,
+//! a *lattice* (closed under element-wise min and max), and on a lattice the
+//! least feasible vector above any base exists and is a monotone function
+//! of the base, which is what makes max-consensus of the drones' proposals
+//! converge to the least common vector. The restrictions, per corner with
+//! ρ = ‖d_i‖/‖d_{i−1}‖ (the ratio of the two intervals at equal speed):
+//!
+//! - both intervals at least the point q where the speed-matched ray
+//!   Δt_i = ρ Δt_{i−1} meets the limit (the turn alone at equal speeds:
+//!   q_{i−1} = √(‖d_{i−1}‖ κ / (a_max min(1, ρ))), κ = ‖e_i − e_{i−1}‖
+//!   of the unit directions, q_i = ρ q_{i−1}; q = 0 on a straight line);
+//! - the two speeds within a factor [`SPEED_BAND`] of each other.
+//!
+//! Corners with ρ outside the band or a step shorter than [`MIN_STEP`] use
+//! a box instead: both intervals at least √((‖d_{i−1}‖ + ‖d_i‖)/a_max), which
+//! bounds ‖u_i − u_{i−1}‖ ≤ ‖u_i‖ + ‖u_{i−1}‖ whatever the directions.
+//!
+//! Above q the feasible pairs of a corner are those with
+//! Δt_i ≥ λ(Δt_{i−1}) where the later interval is the faster (Δt_i < ρ
+//! Δt_{i−1}), and Δt_{i−1} ≥ μ(Δt_i) where it is the slower; the acceleration
+//! falls strictly as the faster interval is lengthened towards the ray, so λ
+//! and μ are found by bisection on the codes, exactly (the least `f32`
+//! whose check passes). Each corner step returns the least pair above its
+//! input that the corner accepts; sweeps forward and backward over the
+//! corners repeat until nothing moves. docs/method.md ("Per-interval
+//! stretch") has the argument and what the restrictions cost.
+//!
+//! Every feasibility decision is [`crate::timeline::corner_ok`], the same
+//! arithmetic as [`crate::timeline::Timeline::check`], so a vector this
+//! module accepts is one the check accepts, bit for bit.
+
+use crate::timeline::{
+    corner_ok, decode_interval, encode_interval, norm, speed_of, sub, Intervals, Limits, Waypoints,
+};
+use crate::MAX_WAYPOINTS;
+
+/// Forward–backward sweeps per proposal. A sweep that changes nothing ends
+/// the proposal early; one cut short is still a valid (monotone) proposal,
+/// and the next round goes on from it.
+pub const MAX_SWEEPS: usize = 16;
+
+/// Largest ratio between the speeds of two neighbouring intervals that the
+/// per-interval stretch considers (the band that keeps each corner's
+/// feasible set a lattice). At a_max Δt ≪ v neighbouring speeds differ by a
+/// few per cent, so the band never binds on a flyable trajectory.
+pub const SPEED_BAND: f64 = 2.0;
+
+/// Steps shorter than this (m) count as standing still: their corner uses
+/// the box rule.
+pub const MIN_STEP: f64 = 1e-6;
+
+/// Relative margin on the corner's lower bound q, so that the rounding of a
+/// ray point to `f32` (< 6e-8 relative) cannot push it over the limit.
+const Q_MARGIN: f64 = 1e-6;
+
+/// What [`raise`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Sweeps {
+    /// Forward–backward sweeps run.
+    pub sweeps: u8,
+    /// Intervals raised (counting each raise of each interval).
+    pub raises: u16,
+    /// The last sweep changed nothing: the vector is this drone's least
+    /// feasible vector above the base.
+    pub settled: bool,
+    /// A corner's bisection found no feasible end (a rounding corner case
+    /// that the margins are there to prevent): the caller must use the
+    /// uniform stretch instead.
+    pub fallback: bool,
+}
+
+/// How one corner bounds its two intervals (codes are lower bounds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Corner {
+    /// Speed-matched ratio ρ and the lower bounds q of both intervals.
+    Ray { ratio: f64, q0: u32, q1: u32 },
+    /// Both intervals at least `tau`.
+    Box { tau: u32 },
+}
+
+fn corner(p: &[[f64; 3]], i: usize, a_max: f64) -> Corner {
+    let (d0, d1) = (sub(p[i], p[i - 1]), sub(p[i + 1], p[i]));
+    let (l0, l1) = (norm(d0), norm(d1));
+    let ratio = l1 / l0;
+    let in_band = ratio <= SPEED_BAND && ratio * SPEED_BAND >= 1.0;
+    if !(l0 > MIN_STEP && l1 > MIN_STEP && in_band) {
+        let tau = libm::sqrt((l0 + l1) / a_max) * (1.0 + Q_MARGIN);
+        return Corner::Box {
+            tau: bound_code(tau),
+        };
+    }
+    let e = [
+        d1[0] / l1 - d0[0] / l0,
+        d1[1] / l1 - d0[1] / l0,
+        d1[2] / l1 - d0[2] / l0,
+    ];
+    let q0 = libm::sqrt(l0 * norm(e) / (a_max * ratio.min(1.0))) * (1.0 + Q_MARGIN);
+    Corner::Ray {
+        ratio,
+        q0: bound_code(q0),
+        q1: bound_code(q0 * ratio),
+    }
+}
+
+/// A lower bound as a code; NaN (a_max = 0) becomes +∞, which no
+/// interval cap accepts.
+fn bound_code(seconds: f64) -> u32 {
+    if seconds.is_nan() {
+        f32::INFINITY.to_bits()
+    } else {
+        encode_interval(seconds)
+    }
+}
+
+/// The least code in `(lo, hi]` that `ok` accepts, given that it rejects
+/// `lo` and accepts `hi` and is monotone in between (codes of positive
+/// floats are ordered like their values).
+fn least_code(mut lo: u32, mut hi: u32, ok: impl Fn(f64) -> bool) -> Option<u32> {
+    if hi <= lo || !ok(decode_interval(hi)) {
+        return None;
+    }
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if ok(decode_interval(mid)) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi)
+}
+
+/// Raises interval j to the least code whose speed meets v_max.
+fn settle_speed(p: &[[f64; 3]], x: &mut Intervals, j: usize, v_max: f64) -> bool {
+    let fast = |dt: f64| speed_of(p, j, dt) > v_max || dt.is_nan();
+    let mut grew = false;
+    if fast(x.seconds(j)) {
+        let mut code = encode_interval(norm(sub(p[j + 1], p[j])) / v_max);
+        // The division rounds; a few codes up at most.
+        while fast(decode_interval(code)) && code < f32::INFINITY.to_bits() {
+            code += 1;
+        }
+        grew = x.raise_code(j, code);
+    }
+    grew
+}
+
+/// Raises intervals i − 1 and i to the least pair above them that corner i
+/// accepts; `Err` if the bisection found no feasible end.
+fn settle_corner(
+    p: &[[f64; 3]],
+    x: &mut Intervals,
+    i: usize,
+    c: Corner,
+    a_max: f64,
+) -> Result<bool, ()> {
+    let mut grew = false;
+    match c {
+        Corner::Box { tau } => {
+            grew |= x.raise_code(i - 1, tau);
+            grew |= x.raise_code(i, tau);
+            if !corner_ok(p, i, x.seconds(i - 1), x.seconds(i), a_max) {
+                return Err(());
+            }
+        }
+        Corner::Ray { ratio, q0, q1 } => {
+            grew |= x.raise_code(i - 1, q0);
+            grew |= x.raise_code(i, q1);
+            let (t0, t1) = (x.seconds(i - 1), x.seconds(i));
+            grew |= x.raise_code(i, encode_interval(ratio * t0 / SPEED_BAND));
+            grew |= x.raise_code(i - 1, encode_interval(t1 / (ratio * SPEED_BAND)));
+            let (t0, t1) = (x.seconds(i - 1), x.seconds(i));
+            if corner_ok(p, i, t0, t1, a_max) {
+                return Ok(grew);
+            }
+            if t1 < ratio * t0 {
+                // Interval i is the faster: slow it towards the ray.
+                let hi = encode_interval(ratio * t0);
+                let ok = |t: f64| corner_ok(p, i, t0, t, a_max);
+                let code = least_code(x.code(i), hi, ok).ok_or(())?;
+                grew |= x.raise_code(i, code);
+            } else {
+                // Interval i − 1 is the faster.
+                let hi = encode_interval(t1 / ratio);
+                let ok = |t: f64| corner_ok(p, i, t, t1, a_max);
+                let code = least_code(x.code(i - 1), hi, ok).ok_or(())?;
+                grew |= x.raise_code(i - 1, code);
+            }
+        }
+    }
+    Ok(grew)
+}
+
+/// Raises `x` (on entry the base B) to the least vector above it that this
+/// drone's trajectory accepts, by forward–backward sweeps over the corners,
+/// at most [`MAX_SWEEPS`]. Never lowers an interval; leaves `x` unchanged
+/// exactly when it is already feasible for this drone (within the
+/// restrictions of the module doc).
+///
+/// `x` must have one interval fewer than `waypoints` has points.
+pub fn raise(waypoints: &Waypoints, x: &mut Intervals, limits: Limits) -> Sweeps {
+    let p = waypoints.points();
+    let n = p.len();
+    debug_assert_eq!(x.len() + 1, n);
+    let mut out = Sweeps::default();
+    let mut corners = [Corner::Box { tau: 0 }; MAX_WAYPOINTS];
+    for (i, c) in corners.iter_mut().enumerate().take(n - 1).skip(1) {
+        *c = corner(p, i, limits.a_max);
+    }
+    // Speed bounds are constants: once is enough.
+    for j in 0..n - 1 {
+        out.raises += u16::from(settle_speed(p, x, j, limits.v_max));
+    }
+    while usize::from(out.sweeps) < MAX_SWEEPS {
+        out.sweeps += 1;
+        let mut moved = false;
+        let forward = 1..n - 1;
+        for i in forward.clone().chain(forward.rev()) {
+            match settle_corner(p, x, i, corners[i], limits.a_max) {
+                Ok(grew) => {
+                    moved |= grew;
+                    out.raises = out.raises.saturating_add(u16::from(grew));
+                }
+                Err(()) => {
+                    out.fallback = true;
+                    return out;
+                }
+            }
+        }
+        if !moved {
+            out.settled = true;
+            break;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::timeline::Timeline;
+
+    const LIM: Limits = Limits {
+        v_max: 4.0,
+        a_max: 0.4,
+    };
+
+    /// A trajectory along y at `v` m/s per 0.4 s whose x swings by `amp`.
+    fn wiggle(n: usize, amp: f64, v: f64) -> Waypoints {
+        Waypoints::from_fn(n, |i| {
+            let s = i as f64 / (n - 1) as f64;
+            let bump = libm::exp(-((s - 0.5) * 8.0).powi(2));
+            [amp * bump, v * 0.4 * i as f64, 2.0]
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn settled_result_passes_the_check_and_is_least() {
+        let w = wiggle(40, 1.5, 3.5);
+        let base = Intervals::uniform(39, 0.4).unwrap();
+        assert!(!Timeline::new(w, base).unwrap().check(LIM).ok());
+        let mut x = base;
+        let s = raise(&w, &mut x, LIM);
+        assert!(s.settled && !s.fallback, "{s:?}");
+        assert!(Timeline::new(w, x).unwrap().check(LIM).ok());
+        // Least: 10 ppm less on any raised interval breaks a limit (the
+        // bound q carries a 1 ppm margin, a few codes).
+        for j in 0..x.len() {
+            if x.code(j) > base.code(j) {
+                let mut c = [0u32; 64];
+                c[..x.len()].copy_from_slice(x.codes());
+                c[j] = encode_interval(x.seconds(j) * (1.0 - 1e-5));
+                let y = Intervals::from_codes(&c[..x.len()]).unwrap();
+                assert!(
+                    !Timeline::new(w, y).unwrap().check(LIM).ok(),
+                    "interval {j}"
+                );
+            }
+        }
+        // Only the intervals near the swing need stretching.
+        assert_eq!(x.code(0), base.code(0));
+        assert_eq!(x.code(38), base.code(38));
+    }
+
+    #[test]
+    fn feasible_base_is_a_fixed_point() {
+        let w = wiggle(30, 0.0, 3.5);
+        let base = Intervals::uniform(29, 0.4).unwrap();
+        let mut x = base;
+        let s = raise(&w, &mut x, LIM);
+        assert!(s.settled && s.raises == 0 && x == base);
+    }
+
+    #[test]
+    fn raise_is_monotone_in_the_base() {
+        // x ≤ y element-wise ⇒ raise(x) ≤ raise(y), on random bases.
+        let w = wiggle(30, 1.2, 3.5);
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..200 {
+            let mut a = Intervals::uniform(29, 0.4).unwrap();
+            let mut b = a;
+            for j in 0..29 {
+                let t = 0.4 * (1.0 + 0.6 * next());
+                a.raise_code(j, encode_interval(t));
+                b.raise_code(j, encode_interval(t * (1.0 + 0.2 * next())));
+            }
+            let (mut ra, mut rb) = (a, b);
+            raise(&w, &mut ra, LIM);
+            raise(&w, &mut rb, LIM);
+            for j in 0..29 {
+                assert!(ra.code(j) <= rb.code(j), "interval {j}: {ra:?} vs {rb:?}");
+            }
+        }
+    }
+}
