@@ -241,8 +241,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let t0 = Instant::now();
     let swarm0 = swarm_now();
     let mut sim = 0.0f64; // autopilot time, s since t0
-    let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
-    let mut tick: u64 = 0;
+    let record_s = 1.0 / opts.record_hz;
     let mut buf = [0u8; MAX_DATAGRAM];
     loop {
         let now = t0.elapsed().as_secs_f64();
@@ -339,24 +338,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                                 (p, v)
                             });
                         autopilots[k].spawn(start, p, v);
-                        runs[k].flown_t.push(start);
-                        runs[k].flown_p.push(p);
-                        runs[k].flown_v.push(v);
-                        runs[k].flown_a.push([0.0; 3]);
+                        runs[k].record(&autopilots[k], record_s);
                     }
                 }
                 let mut back = Vec::new();
                 autopilots[k].advance(next, &mut back);
-                if autopilots[k].is_flying() && (tick + 1).is_multiple_of(record_every) {
-                    let ap = &autopilots[k];
-                    runs[k].flown_t.push(ap.t);
-                    runs[k].flown_p.push(ap.p);
-                    runs[k].flown_v.push(ap.v);
-                    runs[k].flown_a.push(ap.a);
-                }
+                runs[k].record(&autopilots[k], record_s);
             }
             sim = next;
-            tick += 1;
         }
         if let (Some((_, start)), None) = (gs.launch, gs.end_at) {
             let durations: Vec<f64> = reports

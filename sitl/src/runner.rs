@@ -133,6 +133,9 @@ pub struct DroneRun {
     pub autopilot: AutopilotStats,
     /// The drone's start, ENU m.
     pub start: [f64; 3],
+    /// When [`record`](Self::record) takes the next sample (autopilot
+    /// clock, s); `None` until the autopilot is spawned.
+    next_sample_s: Option<f64>,
 }
 
 impl DroneRun {
@@ -146,7 +149,40 @@ impl DroneRun {
             flown_a: Vec::new(),
             autopilot: AutopilotStats::default(),
             start: crate::plans::start_position(&ground.formation, k),
+            next_sample_s: None,
         }
+    }
+
+    /// Records `ap`'s state every `period_s` of its clock, the first sample
+    /// being the state it was spawned in. Both harnesses call it after the
+    /// spawn and after every advance: a call finds a sample due or not, so
+    /// no instant is recorded twice, whoever calls it how often (the spawn
+    /// state used to be pushed by the spawn and again by the tick-counting
+    /// recorder, since the spawn tick runs no physics step).
+    ///
+    /// # Panics
+    /// If `period_s` is not > 0.
+    pub fn record(&mut self, ap: &Autopilot, period_s: f64) {
+        assert!(period_s > 0.0, "the recording period must be > 0");
+        if !ap.is_flying() {
+            return;
+        }
+        let due = *self.next_sample_s.get_or_insert(ap.t);
+        // The autopilot's clock is a sum of physics steps: half a step of
+        // slack takes the step nearest to each sampling instant.
+        let slack = 0.5 * ap.step_s();
+        if ap.t + slack < due {
+            return;
+        }
+        self.flown_t.push(ap.t);
+        self.flown_p.push(ap.p);
+        self.flown_v.push(ap.v);
+        self.flown_a.push(ap.a);
+        let mut next = due + period_s;
+        while next <= ap.t + slack {
+            next += period_s;
+        }
+        self.next_sample_s = Some(next);
     }
 }
 
@@ -368,7 +404,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut qp_reported = false;
     let mut neg_reported = false;
     let stamp = |now: f64| Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
-    let record_every = (1.0 / (opts.record_hz * opts.tick_s)).round().max(1.0) as u64;
+    let record_s = 1.0 / opts.record_hz;
     let hard_end = 600.0;
 
     let mut pace0: Option<Instant> = None;
@@ -552,23 +588,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     if next + 1e-9 >= l {
                         let (p, v, _) = tr.sample(0.0);
                         autopilots[k].spawn(l, p, v);
-                        runs[k].flown_t.push(l);
-                        runs[k].flown_p.push(p);
-                        runs[k].flown_v.push(v);
-                        runs[k].flown_a.push([0.0; 3]);
+                        runs[k].record(&autopilots[k], record_s);
                     }
                 }
             }
             let mut back = Vec::new();
             autopilots[k].advance(next, &mut back);
             ap_to_node[k].extend(back);
-            if autopilots[k].is_flying() && (tick + 1).is_multiple_of(record_every) {
-                let ap = &autopilots[k];
-                runs[k].flown_t.push(ap.t);
-                runs[k].flown_p.push(ap.p);
-                runs[k].flown_v.push(ap.v);
-                runs[k].flown_a.push(ap.a);
-            }
+            runs[k].record(&autopilots[k], record_s);
         }
         if let (Some(_), None) = (launch_s, gs.end_at) {
             let launched = reports.iter().all(|r| {
@@ -699,4 +726,54 @@ pub fn bench_qp(plans: &[protocol::DronePlan]) -> Result<(Vec<f64>, Vec<f64>), S
         theirs.push(f64::NAN);
     }
     Ok((ours, theirs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nothing_flown() -> DroneRun {
+        DroneRun {
+            report: NodeReport::waiting(),
+            flown_t: Vec::new(),
+            flown_p: Vec::new(),
+            flown_v: Vec::new(),
+            flown_a: Vec::new(),
+            autopilot: AutopilotStats::default(),
+            start: [0.0; 3],
+            next_sample_s: None,
+        }
+    }
+
+    #[test]
+    fn the_spawn_state_is_recorded_once_then_every_period() {
+        let (tick, period) = (0.005, 0.02);
+        let mut ap = Autopilot::new(1, AutopilotParams::default());
+        let mut run = nothing_flown();
+        let mut out = Vec::new();
+        run.record(&ap, period);
+        assert!(
+            run.flown_t.is_empty(),
+            "nothing is recorded before the spawn"
+        );
+        ap.spawn(1.0, [0.5, 0.0, 2.0], [0.0, 3.5, 0.0]);
+        run.record(&ap, period);
+        // The spawn tick runs no physics step; the harness records again.
+        ap.advance(1.0, &mut out);
+        run.record(&ap, period);
+        for i in 1..=398 {
+            ap.advance(1.0 + i as f64 * tick, &mut out);
+            run.record(&ap, period);
+            run.record(&ap, period);
+        }
+        assert_eq!(run.flown_t[0], 1.0);
+        assert_eq!(run.flown_p[0], [0.5, 0.0, 2.0]);
+        assert_eq!(run.flown_v[0], [0.0, 3.5, 0.0]);
+        assert_eq!(run.flown_t.len(), 100, "1.00, 1.02, …, 2.98 s");
+        for w in run.flown_t.windows(2) {
+            assert!((w[1] - w[0] - period).abs() < 1e-9, "{w:?}");
+        }
+        let n = run.flown_t.len();
+        assert!(run.flown_p.len() == n && run.flown_v.len() == n && run.flown_a.len() == n);
+    }
 }

@@ -6,6 +6,8 @@ use std::sync::OnceLock;
 
 use serde_json::Value;
 
+mod time_arrays;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
@@ -270,6 +272,41 @@ fn paper_corridor_flies_safely() {
     assert_eq!(f["metrics"]["collisions"], 0);
 }
 
+/// flight.json's arrays sampled at a time array's instants, and how many
+/// fewer items they hold (docs/flight-format.md).
+const FLIGHT_PARALLEL: [(&str, usize); 5] = [
+    ("p", 0),
+    ("v", 0),
+    ("a", 0),
+    ("corridor_radius", 0),
+    ("intervals", 1),
+];
+
+/// Issue 10: every time array strictly increases (no repeated sample at
+/// the launch or the end), and its samples are as many as its times.
+fn check_time_arrays(f: &Value, what: &str) {
+    let drones = f["drones"].as_array().unwrap().len();
+    let (found, faults) = time_arrays::check(f, &FLIGHT_PARALLEL);
+    assert!(faults.is_empty(), "{what}: {faults:#?}");
+    // leader.t and times, then t and flown.t per drone.
+    assert_eq!(found, 2 + 2 * drones, "{what}: time arrays found");
+    let phase_s: Vec<f64> = f["phases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["sim_s"].as_f64().unwrap())
+        .collect();
+    assert!(
+        phase_s.windows(2).all(|w| w[0] <= w[1]),
+        "{what}: phases end out of order: {phase_s:?}"
+    );
+}
+
+#[test]
+fn flight_json_time_arrays_strictly_increase() {
+    check_time_arrays(&flight(default_run()), "default");
+}
+
 /// Issue 6: "no drone inside an inflated obstacle". Fails today: the
 /// onboard QP constrains waypoints, not the chords between them, and drone
 /// 0's chord from waypoint 13 to 14 cuts an inflated corner by ~3 cm (its
@@ -309,6 +346,7 @@ fn paper_corridor_with_loss_on_a_ring() {
     assert_eq!(code, 0);
     let f = flight(&out);
     check_safety(&f, "loss 0.2, ring");
+    check_time_arrays(&f, "loss 0.2, ring");
     assert!(
         f["uplink"]["resent"].as_u64().unwrap() > 0,
         "20 % loss must cause resends"
@@ -337,6 +375,7 @@ fn a_cut_off_drone_is_named_and_nobody_flies() {
         .unwrap()
         .iter()
         .all(|d| d["flown"]["t"].as_array().unwrap().is_empty()));
+    check_time_arrays(&f, "cut-off");
     assert!(t0.elapsed().as_secs() < 60, "bounded");
 }
 
@@ -645,6 +684,7 @@ fn processes_mode_flies_the_same_plan_and_timeline() {
     let f = flight(&out);
     assert_eq!(f["mode"], "processes");
     check_safety(&f, "processes");
+    check_time_arrays(&f, "processes");
     assert_same_plan_as_thread_mode(&f);
 }
 
@@ -666,6 +706,7 @@ fn processes_mode_with_loss_on_a_ring() {
     assert_eq!(f["mode"], "processes");
     assert_eq!(f["network"]["topology"], "ring");
     check_safety(&f, "processes, loss 0.2, ring");
+    check_time_arrays(&f, "processes, loss 0.2, ring");
     assert_eq!(f["metrics"]["collisions"], 0);
     // The loss happened, on every kind of link, at about the asked rate.
     let stats = &f["network_stats"];
