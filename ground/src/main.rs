@@ -121,16 +121,7 @@ fn run_plan(
             planned.report.mip_gap
         );
     }
-    let json = serde_json::to_string_pretty(&planned.plan_file())
-        .map_err(|e| PlanError::Output(format!("plan.json: {e}")))?;
-    let written = write_outputs(
-        out,
-        &[
-            ("plan.json", json),
-            ("plan.svg", planned.svg()),
-            ("formation.svg", planned.formation_svg()),
-        ],
-    )?;
+    let written = write_outputs(out, &planned.output_files()?)?;
     for w in written {
         say!("wrote         {}", w.display());
     }

@@ -150,6 +150,18 @@ impl Planned {
         )
     }
 
+    /// What `ground plan` writes, by file name: plan.json, plan.svg and
+    /// formation.svg (`sitl run` writes the same beside its flight).
+    pub fn output_files(&self) -> Result<Vec<(&'static str, String)>, PlanError> {
+        let json = serde_json::to_string_pretty(&self.plan_file())
+            .map_err(|e| PlanError::Output(format!("plan.json: {e}")))?;
+        Ok(vec![
+            ("plan.json", json),
+            ("plan.svg", self.svg()),
+            ("formation.svg", self.formation_svg()),
+        ])
+    }
+
     /// One plan per drone for the uplink.
     pub fn drone_plans(&self) -> Result<Vec<protocol::DronePlan>, crate::uplink::UplinkError> {
         crate::uplink::drone_plans(&self.scenario, &self.leader, &self.formation)

@@ -50,7 +50,7 @@ struct NetArgs {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Plan, uplink, negotiate, fly; write flight.json and report.html.
+    /// Plan, uplink, negotiate, fly; write plan.json, plan.svg, formation.svg, flight.json and report.html.
     Run {
         /// Scenario file (TOML; an optional [network] section).
         scenario: PathBuf,
@@ -204,10 +204,15 @@ fn run(
         m.clone(),
     );
     let json = serde_json::to_string(&f).map_err(|e| (5, e.to_string()))?;
-    let html = report::render(&f);
-    let written =
-        ground::pipeline::write_outputs(out, &[("flight.json", json), ("report.html", html)])
-            .map_err(|e| (5, e.to_string()))?;
+    // The plan beside the flight, as `ground plan` writes it; every file or none.
+    let mut files = result
+        .ground
+        .planned
+        .output_files()
+        .map_err(|e| (5, e.to_string()))?;
+    files.push(("flight.json", json));
+    files.push(("report.html", report::render(&f)));
+    let written = ground::pipeline::write_outputs(out, &files).map_err(|e| (5, e.to_string()))?;
     if let Some(m) = &m {
         println!("{}", summary(&f, m));
     }

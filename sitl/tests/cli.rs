@@ -61,3 +61,37 @@ fn network_section_of_a_scenario_is_read_and_checked() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("network.latency"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Bad input exits 2 naming what is wrong, and writes nothing: not the
+/// plan, the flight or the report, not even the output directory.
+#[test]
+fn bad_input_writes_nothing() {
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/paper-corridor.toml"
+    );
+    let text = std::fs::read_to_string(scenario).unwrap();
+    assert!(text.contains("v_max = 4.0"));
+    let dir = std::env::temp_dir().join(format!("sitl-cli-nothing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad-limit.toml");
+    std::fs::write(&bad, text.replace("v_max = 4.0", "v_max = -4.0")).unwrap();
+    let out = dir.join("out");
+    let out_arg = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["run", bad.to_str().unwrap()], "limits.v_max"),
+        (vec!["run", scenario, "--loss", "1.5"], "network.loss"),
+        (vec!["run", scenario, "--setpoint-hz", "1"], "--setpoint-hz"),
+    ] {
+        let run = sitl()
+            .args(&args)
+            .args(["--out", out_arg, "--quiet"])
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

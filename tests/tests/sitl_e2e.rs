@@ -307,6 +307,48 @@ fn flight_json_time_arrays_strictly_increase() {
     check_time_arrays(&flight(default_run()), "default");
 }
 
+/// Issue 10: `sitl run` writes the plan it flew beside the flight, the
+/// files `ground plan` writes, all of them or none.
+#[test]
+fn the_plan_it_flew_is_written_beside_the_flight() {
+    let dir = default_run();
+    let f = flight(dir);
+    let text = std::fs::read_to_string(dir.join("plan.json")).expect("plan.json written");
+    let plan: Value = serde_json::from_str(&text).expect("plan.json is JSON");
+    assert_eq!(plan["scenario"], f["scenario"]);
+    assert_eq!(plan["dt"], f["dt"]);
+    assert_eq!(plan["leader"]["arrival_step"], f["leader"]["arrival_step"]);
+    assert_eq!(plan["d_safe"], f["leader"]["d_safe"]);
+    assert_eq!(plan["leader"]["t"], f["leader"]["t"]);
+    assert_eq!(plan["leader"]["p"], f["leader"]["p"]);
+    assert_eq!(plan["corridor_radius"], f["leader"]["corridor_radius"]);
+    assert_eq!(plan["formation"]["slots"], f["formation"]["slots"]);
+    assert_eq!(plan["formation"]["narrowest"], f["formation"]["narrowest"]);
+    for (k, d) in f["drones"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(
+            plan["formation"]["positions"][0][k], d["start"],
+            "drone {k} started where the plan put it"
+        );
+    }
+    // plan.json's leader.a is per interval: one fewer than the times.
+    let (found, faults) = time_arrays::check(&plan, &[("p", 0), ("v", 0), ("a", 1)]);
+    assert!(faults.is_empty(), "plan.json: {faults:#?}");
+    assert_eq!(found, 1, "plan.json's time arrays: leader.t");
+    for svg in ["plan.svg", "formation.svg"] {
+        let text = std::fs::read_to_string(dir.join(svg)).expect("svg written");
+        assert!(
+            text.contains("<svg") && text.trim_end().ends_with("</svg>"),
+            "{svg} is not a whole SVG"
+        );
+    }
+    let partial: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.ends_with(".partial"))
+        .collect();
+    assert!(partial.is_empty(), "staged files left: {partial:?}");
+}
+
 /// Issue 6: "no drone inside an inflated obstacle". Fails today: the
 /// onboard QP constrains waypoints, not the chords between them, and drone
 /// 0's chord from waypoint 13 to 14 cuts an inflated corner by ~3 cm (its
@@ -376,6 +418,7 @@ fn a_cut_off_drone_is_named_and_nobody_flies() {
         .iter()
         .all(|d| d["flown"]["t"].as_array().unwrap().is_empty()));
     check_time_arrays(&f, "cut-off");
+    assert!(out.join("plan.json").exists(), "the plan is written too");
     assert!(t0.elapsed().as_secs() < 60, "bounded");
 }
 
