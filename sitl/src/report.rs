@@ -2,7 +2,9 @@
 //! external resources): the top-down corridor with the leader path and
 //! every drone's planned and flown path, the formation at several moments
 //! and an animation of the swarm, speed and acceleration against time with
-//! the limits, and the metric table beside the seed's numbers.
+//! the limits, and the metric table beside the seed's numbers. The plots
+//! keep their drawn size on a wide page and scale down (viewBox, CSS
+//! `max-width: 100%`) to fit a narrower one, with no horizontal scroll bar.
 
 use std::fmt::Write;
 
@@ -327,6 +329,7 @@ td, th {{ border-bottom: 1px solid #e3e3e3; padding: 3px 8px; text-align: right;
 td:first-child, th:first-child {{ text-align: left; }}
 .ok {{ color: #1a7f37; font-weight: bold; }} .bad {{ color: #c00; font-weight: bold; }}
 .legend span {{ display: inline-block; margin-right: 10px; }}
+svg {{ display: block; max-width: 100%; height: auto; }}
 </style></head><body>
 <h1>SITL report: {name}</h1>
 <div class="sub">mode {mode} · network: seed {seed}, loss {loss}, delay {delay} ms ± {jit} ms, duplicate {dup}, reorder {reo}, topology {topo} · outcome: <span class="{oc}">{outcome}</span></div>

@@ -501,10 +501,10 @@ fn report_renders_in_headless_chromium() {
         "--disable-component-update".into(),
         "--disable-sync".into(),
         format!("--user-data-dir={}", profile.display()),
-        "--window-size=1500,1100".into(),
     ];
     let shot = std::process::Command::new(chromium)
         .args(&common)
+        .arg("--window-size=1500,1100")
         .arg(format!("--screenshot={}", png.display()))
         .arg(&url)
         .output()
@@ -523,7 +523,7 @@ fn report_renders_in_headless_chromium() {
     // The script ran: it marks the body, and it placed the animated drones on the map.
     let dom = std::process::Command::new(chromium)
         .args(&common)
-        .arg("--dump-dom")
+        .args(["--window-size=1500,1100", "--dump-dom"])
         .arg(&url)
         .output()
         .expect("run chromium");
@@ -536,8 +536,48 @@ fn report_renders_in_headless_chromium() {
         !dom.contains("cx=\"-10\""),
         "the animation did not place the drones"
     );
+    // Issue 10: the page fits a 1400 px wide window (no horizontal scroll
+    // bar). A copy of the report measures itself after its own script ran.
+    let probe = dir.join("report-probe.html");
+    std::fs::write(
+        &probe,
+        html.replace("</body>", &format!("{FIT_PROBE}</body>")),
+    )
+    .unwrap();
+    let dom = std::process::Command::new(chromium)
+        .args(&common)
+        .args(["--window-size=1400,900", "--dump-dom"])
+        .arg(format!("file://{}", probe.display()))
+        .output()
+        .expect("run chromium");
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    let attr = |name: &str| {
+        let key = format!("{name}=\"");
+        let at = dom.find(&key).map(|i| i + key.len())?;
+        Some(dom[at..at + dom[at..].find('"')?].to_string())
+    };
+    let fits = attr("data-fit").expect("the probe ran");
+    assert_eq!(
+        fits,
+        "yes",
+        "at 1400 px: {} (wider than the window: {})",
+        attr("data-fit-widths").unwrap_or_default(),
+        attr("data-too-wide").unwrap_or_default()
+    );
     eprintln!("screenshot: {}", png.display());
 }
+
+/// Appended to a copy of report.html: whether the page is wider than the
+/// window, and which elements stick out.
+const FIT_PROBE: &str = r#"<script>
+const root = document.documentElement;
+const wide = [...document.querySelectorAll('body *')]
+  .filter((e) => e.getBoundingClientRect().right > root.clientWidth + 0.5)
+  .map((e) => e.id || e.tagName.toLowerCase());
+document.body.setAttribute('data-fit', root.scrollWidth <= root.clientWidth ? 'yes' : 'no');
+document.body.setAttribute('data-fit-widths', 'scrollWidth ' + root.scrollWidth + ', clientWidth ' + root.clientWidth);
+document.body.setAttribute('data-too-wide', [...new Set(wide)].slice(0, 8).join(' '));
+</script>"#;
 
 const RECEIVER: &str = r#"
 import json, socket, sys, time
