@@ -188,7 +188,8 @@ fn map_svg(f: &FlightFile) -> String {
         r##"<line x1="{MAP_LEFT}" y1="{bottom:.1}" x2="{right:.1}" y2="{bottom:.1}" stroke="#333"/><line x1="{MAP_LEFT}" y1="{MAP_TOP}" x2="{MAP_LEFT}" y2="{bottom:.1}" stroke="#333"/>"##
     );
     let step = 5.0;
-    let mut y = (v.y0 / step).ceil() * step;
+    // + 0.0 turns the -0.0 that ceil gives for (-1, 0) into 0.0: no "-0" tick.
+    let mut y = (v.y0 / step).ceil() * step + 0.0;
     while y <= v.y1 {
         let (px, _) = v.px(v.x0, y);
         let _ = write!(
@@ -199,7 +200,7 @@ fn map_svg(f: &FlightFile) -> String {
         );
         y += step;
     }
-    let mut x = (v.x0 / step).ceil() * step;
+    let mut x = (v.x0 / step).ceil() * step + 0.0;
     while x <= v.x1 {
         let (_, py) = v.px(x, v.y0);
         let _ = write!(
