@@ -213,6 +213,13 @@ pub struct NegotiationInfo {
     pub converged: bool,
     /// From the first QP to the last commit, ms (shared clock).
     pub duration_ms: f64,
+    /// The agreed interval profile Δt_i / t_s (N − 1 values; empty if not
+    /// agreed).
+    pub stretch: Vec<f64>,
+    /// How many agreed intervals are longer than t_s.
+    pub stretched: usize,
+    /// Largest Δt_i / t_s (null if not agreed).
+    pub max_stretch: f64,
 }
 
 /// Uplink totals.
@@ -289,7 +296,15 @@ pub fn negotiation(run: &RunResult) -> NegotiationInfo {
         .iter()
         .filter_map(|r| r.negotiation.committed_at)
         .fold(f64::NEG_INFINITY, f64::max);
+    let dt = run.ground.planned.leader.dt;
+    let stretch: Vec<f64> = reps
+        .iter()
+        .find_map(|r| r.trajectory.as_ref())
+        .map_or(Vec::new(), |t| t.dt.iter().map(|&x| x / dt).collect());
     NegotiationInfo {
+        stretched: stretch.iter().filter(|&&s| s > 1.0).count(),
+        max_stretch: stretch.iter().copied().reduce(f64::max).unwrap_or(f64::NAN),
+        stretch,
         rounds: reps.iter().map(|r| r.negotiation.rounds).max().unwrap_or(0),
         messages: reps.iter().map(|r| r.negotiation.messages).sum(),
         bytes: reps.iter().map(|r| r.negotiation.bytes).sum(),

@@ -309,6 +309,71 @@ fn chart(
     s
 }
 
+/// The agreed interval profile: one bar per Δt_i, in units of t_s, with
+/// t_s dashed, and the rounds the negotiation took in the title.
+fn interval_chart(f: &FlightFile) -> String {
+    let (w, h) = (440.0, 220.0);
+    let n = f.negotiation.stretch.len().max(1);
+    let y_max = f
+        .negotiation
+        .stretch
+        .iter()
+        .fold(1.2f64, |m, &s| m.max(s * 1.05));
+    let px = |i: f64, y: f64| {
+        (
+            50.0 + i / n as f64 * (w - 70.0),
+            h - 30.0 - y / y_max * (h - 50.0),
+        )
+    };
+    let mut s = format!(
+        r##"<svg id="intervals" xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11"><rect width="{w}" height="{h}" fill="#fff"/><text x="50" y="14" font-weight="bold">agreed Δt_i / t_s ({} rounds, {} of {} stretched)</text>"##,
+        f.negotiation.rounds,
+        f.negotiation.stretched,
+        f.negotiation.stretch.len()
+    );
+    for (i, &r) in f.negotiation.stretch.iter().enumerate() {
+        let (x0, y) = px(i as f64, r);
+        let (x1, y0) = px(i as f64 + 0.85, 0.0);
+        let _ = write!(
+            s,
+            r##"<rect x="{x0:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="{}"><title>Δt_{i} = {:.4} s</title></rect>"##,
+            x1 - x0,
+            y0 - y,
+            if r > 1.0 { "#d9822b" } else { "#8aa4c8" },
+            r * f.dt
+        );
+    }
+    let (_, ly) = px(0.0, 1.0);
+    let _ = write!(
+        s,
+        r##"<line x1="50" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="#000" stroke-dasharray="6 3"/><text x="{:.1}" y="{:.1}" text-anchor="end">t_s = {} s</text>"##,
+        w - 20.0,
+        w - 22.0,
+        ly - 4.0,
+        f.dt
+    );
+    for i in 0..=4 {
+        let yv = y_max * i as f64 / 4.0;
+        let (_, y) = px(0.0, yv);
+        let _ = write!(
+            s,
+            r##"<text x="46" y="{:.1}" text-anchor="end">{yv:.2}</text>"##,
+            y + 4.0
+        );
+    }
+    let _ = write!(
+        s,
+        r##"<line x1="50" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#333"/><text x="{:.1}" y="{:.1}" text-anchor="middle">interval i (0 … {})</text></svg>"##,
+        h - 30.0,
+        w - 20.0,
+        h - 30.0,
+        w / 2.0,
+        h - 10.0,
+        n - 1
+    );
+    s
+}
+
 fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
@@ -483,7 +548,8 @@ svg {{ display: block; max-width: 100%; height: auto; }}
     h.push_str("</table></div></div>");
     let _ = write!(
         h,
-        r#"<div class="row" style="margin-top:12px"><div class="card">{speed}</div><div class="card">{accel}</div><div class="card">{accel_flown}</div></div>"#
+        r#"<div class="row" style="margin-top:12px"><div class="card">{speed}</div><div class="card">{accel}</div><div class="card">{accel_flown}</div><div class="card">{}</div></div>"#,
+        interval_chart(f)
     );
     // Animation data: flown positions at 10 Hz, in map pixels.
     let mut data = String::from("[");
