@@ -216,7 +216,8 @@ pub struct NegotiationInfo {
     /// The agreed interval profile Δt_i / t_s (N − 1 values; empty if not
     /// agreed).
     pub stretch: Vec<f64>,
-    /// How many agreed intervals are longer than t_s.
+    /// How many agreed intervals are more than 1 ppm longer than t_s (t_s
+    /// itself travels as an `f32`, a few 1e-8 above the decimal value).
     pub stretched: usize,
     /// Largest Δt_i / t_s (null if not agreed).
     pub max_stretch: f64,
@@ -302,7 +303,7 @@ pub fn negotiation(run: &RunResult) -> NegotiationInfo {
         .find_map(|r| r.trajectory.as_ref())
         .map_or(Vec::new(), |t| t.dt.iter().map(|&x| x / dt).collect());
     NegotiationInfo {
-        stretched: stretch.iter().filter(|&&s| s > 1.0).count(),
+        stretched: stretch.iter().filter(|&&s| s > 1.0 + 1e-6).count(),
         max_stretch: stretch.iter().copied().reduce(f64::max).unwrap_or(f64::NAN),
         stretch,
         rounds: reps.iter().map(|r| r.negotiation.rounds).max().unwrap_or(0),

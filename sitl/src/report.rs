@@ -339,7 +339,7 @@ fn interval_chart(f: &FlightFile) -> String {
             r##"<rect x="{x0:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="{}"><title>Δt_{i} = {:.4} s</title></rect>"##,
             x1 - x0,
             y0 - y,
-            if r > 1.0 { "#d9822b" } else { "#8aa4c8" },
+            if r > 1.0 + 1e-6 { "#d9822b" } else { "#8aa4c8" },
             r * f.dt
         );
     }
