@@ -10,26 +10,35 @@
 //! a *lattice* (closed under element-wise min and max), and on a lattice the
 //! least feasible vector above any base exists and is a monotone function
 //! of the base, which is what makes max-consensus of the drones' proposals
-//! converge to the least common vector. The restrictions, per corner with
-//! ρ = ‖d_i‖/‖d_{i−1}‖ (the ratio of the two intervals at equal speed):
+//! converge to the least common vector.
 //!
-//! - both intervals at least the point q where the speed-matched ray
-//!   Δt_i = ρ Δt_{i−1} meets the limit (the turn alone at equal speeds:
-//!   q_{i−1} = √(‖d_{i−1}‖ κ / (a_max min(1, ρ))), κ = ‖e_i − e_{i−1}‖
-//!   of the unit directions, q_i = ρ q_{i−1}; q = 0 on a straight line);
-//! - the two speeds within a factor [`SPEED_BAND`] of each other.
+//! Per corner, with ρ = ‖d_i‖/‖d_{i−1}‖ (the ratio of the two intervals at
+//! equal speed) and c the cosine of the turn: for a fixed Δt_{i−1} the
+//! acceleration falls as Δt_i grows while interval i is faster than the
+//! projection of u_{i−1} on its direction (Δt_i < ρ Δt_{i−1}/c), and for a
+//! fixed Δt_i it falls as Δt_{i−1} grows while Δt_{i−1} < Δt_i/(ρ c). Any
+//! ray Δt_i = σ Δt_{i−1} in the wedge ρ c ≤ σ ≤ ρ/c therefore splits the
+//! plane into a half where only lengthening interval i can help and one
+//! where only lengthening interval i − 1 can, and on the ray itself the
+//! corner is feasible from a point q on (scaling both intervals by s
+//! divides the acceleration by s²). We take σ as near the uniform ray
+//! (σ = 1) as the wedge allows, so that a corner the uniform t_s already
+//! satisfies costs nothing, and restrict the corner to
 //!
-//! Corners with ρ outside the band or a step shorter than [`MIN_STEP`] use
-//! a box instead: both intervals at least √((‖d_{i−1}‖ + ‖d_i‖)/a_max), which
-//! bounds ‖u_i − u_{i−1}‖ ≤ ‖u_i‖ + ‖u_{i−1}‖ whatever the directions.
+//! - both intervals at least q (closed form:
+//!   q_{i−1} = √(‖d_i/σ − d_{i−1}‖ / (a_max min(1, σ))), q_i = σ q_{i−1});
+//! - the ratio Δt_i/Δt_{i−1} within a factor [`SPEED_BAND`] of σ.
 //!
-//! Above q the feasible pairs of a corner are those with
-//! Δt_i ≥ λ(Δt_{i−1}) where the later interval is the faster (Δt_i < ρ
-//! Δt_{i−1}), and Δt_{i−1} ≥ μ(Δt_i) where it is the slower; the acceleration
-//! falls strictly as the faster interval is lengthened towards the ray, so λ
-//! and μ are found by bisection on the codes, exactly (the least `f32`
-//! whose check passes). Each corner step returns the least pair above its
-//! input that the corner accepts; sweeps forward and backward over the
+//! Corners with ρ outside [1/[`SPEED_BAND`], [`SPEED_BAND`]], a turn of 90°
+//! or more, or a step shorter than [`MIN_STEP`] use a box instead: both
+//! intervals at least √((‖d_{i−1}‖ + ‖d_i‖)/a_max), which bounds
+//! ‖u_i − u_{i−1}‖ ≤ ‖u_i‖ + ‖u_{i−1}‖ whatever the directions.
+//!
+//! Above q the corner accepts Δt_i ≥ λ(Δt_{i−1}) below the ray and
+//! Δt_{i−1} ≥ μ(Δt_i) above it; the acceleration falls strictly towards the
+//! ray, so λ and μ are found exactly by bisection on the codes (the least
+//! `f32` whose check passes). Each corner step returns the least pair above
+//! its input that the corner accepts; sweeps forward and backward over the
 //! corners repeat until nothing moves. docs/method.md ("Per-interval
 //! stretch") has the argument and what the restrictions cost.
 //!
@@ -47,10 +56,11 @@ use crate::MAX_WAYPOINTS;
 /// and the next round goes on from it.
 pub const MAX_SWEEPS: usize = 16;
 
-/// Largest ratio between the speeds of two neighbouring intervals that the
-/// per-interval stretch considers (the band that keeps each corner's
-/// feasible set a lattice). At a_max Δt ≪ v neighbouring speeds differ by a
-/// few per cent, so the band never binds on a flyable trajectory.
+/// Largest factor between the ratio of two neighbouring intervals and the
+/// split ray σ that the per-interval stretch considers (and the largest ρ
+/// or 1/ρ a corner may have to use the ray at all). At a_max Δt ≪ v
+/// neighbouring speeds differ by a few per cent, so the band never binds
+/// on a flyable trajectory.
 pub const SPEED_BAND: f64 = 2.0;
 
 /// Steps shorter than this (m) count as standing still: their corner uses
@@ -80,8 +90,9 @@ pub struct Sweeps {
 /// How one corner bounds its two intervals (codes are lower bounds).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Corner {
-    /// Speed-matched ratio ρ and the lower bounds q of both intervals.
-    Ray { ratio: f64, q0: u32, q1: u32 },
+    /// The split ray Δt_i = σ Δt_{i−1} and the lower bounds q of both
+    /// intervals.
+    Ray { sigma: f64, q0: u32, q1: u32 },
     /// Both intervals at least `tau`.
     Box { tau: u32 },
 }
@@ -90,23 +101,28 @@ fn corner(p: &[[f64; 3]], i: usize, a_max: f64) -> Corner {
     let (d0, d1) = (sub(p[i], p[i - 1]), sub(p[i + 1], p[i]));
     let (l0, l1) = (norm(d0), norm(d1));
     let ratio = l1 / l0;
+    let cos = (d0[0] * d1[0] + d0[1] * d1[1] + d0[2] * d1[2]) / (l0 * l1);
     let in_band = ratio <= SPEED_BAND && ratio * SPEED_BAND >= 1.0;
-    if !(l0 > MIN_STEP && l1 > MIN_STEP && in_band) {
+    if !(l0 > MIN_STEP && l1 > MIN_STEP && in_band && cos > 0.0) {
         let tau = libm::sqrt((l0 + l1) / a_max) * (1.0 + Q_MARGIN);
         return Corner::Box {
             tau: bound_code(tau),
         };
     }
+    // The split ray Δt_i = σ Δt_{i−1}: as near the uniform ray as the
+    // wedge [ρ c, ρ/c] allows.
+    let c = cos.min(1.0);
+    let sigma = 1.0f64.clamp(ratio * c, ratio / c);
     let e = [
-        d1[0] / l1 - d0[0] / l0,
-        d1[1] / l1 - d0[1] / l0,
-        d1[2] / l1 - d0[2] / l0,
+        d1[0] / sigma - d0[0],
+        d1[1] / sigma - d0[1],
+        d1[2] / sigma - d0[2],
     ];
-    let q0 = libm::sqrt(l0 * norm(e) / (a_max * ratio.min(1.0))) * (1.0 + Q_MARGIN);
+    let q0 = libm::sqrt(norm(e) / (a_max * sigma.min(1.0))) * (1.0 + Q_MARGIN);
     Corner::Ray {
-        ratio,
+        sigma,
         q0: bound_code(q0),
-        q1: bound_code(q0 * ratio),
+        q1: bound_code(q0 * sigma),
     }
 }
 
@@ -171,25 +187,25 @@ fn settle_corner(
                 return Err(());
             }
         }
-        Corner::Ray { ratio, q0, q1 } => {
+        Corner::Ray { sigma, q0, q1 } => {
             grew |= x.raise_code(i - 1, q0);
             grew |= x.raise_code(i, q1);
             let (t0, t1) = (x.seconds(i - 1), x.seconds(i));
-            grew |= x.raise_code(i, encode_interval(ratio * t0 / SPEED_BAND));
-            grew |= x.raise_code(i - 1, encode_interval(t1 / (ratio * SPEED_BAND)));
+            grew |= x.raise_code(i, encode_interval(sigma * t0 / SPEED_BAND));
+            grew |= x.raise_code(i - 1, encode_interval(t1 / (sigma * SPEED_BAND)));
             let (t0, t1) = (x.seconds(i - 1), x.seconds(i));
             if corner_ok(p, i, t0, t1, a_max) {
                 return Ok(grew);
             }
-            if t1 < ratio * t0 {
-                // Interval i is the faster: slow it towards the ray.
-                let hi = encode_interval(ratio * t0);
+            if t1 < sigma * t0 {
+                // Below the ray: only lengthening interval i helps.
+                let hi = encode_interval(sigma * t0);
                 let ok = |t: f64| corner_ok(p, i, t0, t, a_max);
                 let code = least_code(x.code(i), hi, ok).ok_or(())?;
                 grew |= x.raise_code(i, code);
             } else {
-                // Interval i − 1 is the faster.
-                let hi = encode_interval(t1 / ratio);
+                // Above the ray: only lengthening interval i − 1 helps.
+                let hi = encode_interval(t1 / sigma);
                 let ok = |t: f64| corner_ok(p, i, t, t1, a_max);
                 let code = least_code(x.code(i - 1), hi, ok).ok_or(())?;
                 grew |= x.raise_code(i - 1, code);
