@@ -572,6 +572,7 @@ impl Negotiator {
         let part = offset / PROPOSAL_PART_LEN;
         let all = self.all();
         let theirs = DroneMask(p.agreed.0 & all.0);
+        let lagging = !theirs.includes(all) || p.stable_rounds == 0;
         match self.phase {
             Phase::Running if p.round == self.round => {
                 let grew = self.acc.merge_max(offset, &p.intervals);
@@ -587,11 +588,16 @@ impl Negotiator {
                 self.settle(now);
             }
             // A neighbour still in the round this drone finished last (or,
-            // once committed, in the final round): help it.
-            Phase::Running if p.round + 1 == self.round && !theirs.includes(all) => {
+            // once committed, in the final round): help it. Any part it
+            // broadcasts itself (not a round result, which carries
+            // `stable_rounds` 1) says it has not finished, even one whose
+            // own mask is full: its other part may be what it misses, and
+            // that part is the one that signing's replay check drops when
+            // the two frames of a vector arrive out of order.
+            Phase::Running if p.round + 1 == self.round && lagging => {
                 self.help_due = true;
             }
-            Phase::Committed | Phase::Agreed if p.round == self.round && !theirs.includes(all) => {
+            Phase::Committed | Phase::Agreed if p.round == self.round && lagging => {
                 self.help_due = true;
             }
             _ => {}
