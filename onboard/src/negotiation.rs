@@ -5,8 +5,12 @@
 //!
 //! Round r has a *base* vector B_r that every drone holds bit for bit (B_0 is
 //! the plan's uniform t_s). Each drone k computes its *contribution*
-//! C_k,r = [`propose`](crate::timeline::propose)(own waypoints, B_r) ≥ B_r,
-//! equal to B_r exactly when its trajectory already meets v_max and a_max.
+//! C_k,r = [`propose`](crate::timeline::propose)(own waypoints, B_r) ≥ B_r:
+//! the least vector above B_r that its own trajectory can fly
+//! ([`crate::stretch`]), equal to B_r exactly when B_r is already in its
+//! feasible set. That rule is monotone in B_r, so the bases rise to the
+//! least vector every drone accepts and never past it (docs/method.md,
+//! "Per-interval stretch").
 //! The round's result is M_r = max_k C_k,r, interval by interval, which is
 //! computed by flooding: a drone keeps `acc` (the maximum of the
 //! contributions it has folded in) and `known` (whose contributions those
@@ -26,7 +30,8 @@
 //! [`NegotiationConfig::uniform_from_round`] on, contributions use only a
 //! uniform stretch of B_r; the maximum of such contributions is the largest
 //! of them, which meets every drone's limits, so the next round ends it:
-//! termination is guaranteed, and `max_rounds` from the plan bounds it.
+//! termination is guaranteed (8 rounds by default), and `max_rounds` from
+//! the plan bounds it.
 //!
 //! A drone that finishes round r broadcasts M_r with a full mask once, and
 //! answers any part of round r it hears from a neighbour that has not
