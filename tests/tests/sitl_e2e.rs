@@ -30,11 +30,16 @@ fn out_dir(name: &str) -> PathBuf {
 
 /// Runs `sitl run` in-process; returns (exit code, output dir).
 fn sitl_run(name: &str, extra: &[&str]) -> (i32, PathBuf) {
+    sitl_run_file(name, &scenario(), extra)
+}
+
+/// [`sitl_run`] on another scenario file.
+fn sitl_run_file(name: &str, scenario: &str, extra: &[&str]) -> (i32, PathBuf) {
     let out = out_dir(name);
     let mut args = vec![
         "sitl".to_string(),
         "run".into(),
-        scenario(),
+        scenario.to_string(),
         "--out".into(),
         out.display().to_string(),
         "--quiet".into(),
@@ -142,7 +147,10 @@ fn check_safety(f: &Value, what: &str) {
     let v_max = f["formation"]["v_max"].as_f64().unwrap();
     let a_max = f["formation"]["a_max"].as_f64().unwrap();
     let drones = f["drones"].as_array().unwrap();
-    assert_eq!(drones.len(), 4);
+    assert_eq!(
+        drones.len(),
+        f["formation"]["slots"].as_array().unwrap().len()
+    );
     // Identical timelines, bit for bit.
     let intervals = nums(&f["intervals"]);
     assert_eq!(intervals.len(), 59);
@@ -832,4 +840,46 @@ fn skip_or_fail(why: &str) {
         panic!("required under CI: {why}");
     }
     eprintln!("SKIPPED {why}");
+}
+
+/// Issue #14: six drones abreast through the paper corridor. The uniform
+/// stretch arrived at 17.28 s; the per-interval reallocation stretches only
+/// around the narrow section, agrees within 8 rounds, and a ring with 20 %
+/// loss agrees on the same intervals. The report draws the profile.
+#[test]
+fn six_line_stretches_only_where_needed_and_agrees_under_loss() {
+    let file = root().join("scenarios/six-line.toml").display().to_string();
+    let (code, out) = sitl_run_file("six-line", &file, &[]);
+    assert_eq!(code, 0);
+    let f = flight(&out);
+    check_safety(&f, "six-line");
+    let n = &f["negotiation"];
+    assert!(n["rounds"].as_u64().unwrap() <= 8, "{}", n["rounds"]);
+    let arrival = f["metrics"]["arrival_time_s"].as_f64().unwrap();
+    assert!(arrival < 14.0, "arrival {arrival} s (uniform: 17.28 s)");
+    let stretch = nums(&n["stretch"]);
+    let dt = f["dt"].as_f64().unwrap();
+    let intervals = nums(&f["intervals"]);
+    assert_eq!(stretch.len(), intervals.len());
+    for (s, t) in stretch.iter().zip(&intervals) {
+        assert!((s * dt - t).abs() < 1e-12 && *s >= 1.0, "{s} vs {t}");
+    }
+    let max = n["max_stretch"].as_f64().unwrap();
+    assert!(max > 1.2, "the narrow section needs stretching: {max}");
+    let (lo, hi) = (stretch[0], max);
+    assert!(hi / lo > 1.2, "one factor everywhere: {lo} .. {hi}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains(r#"<svg id="intervals""#));
+    let (code, lossy) = sitl_run_file(
+        "six-line-ring",
+        &file,
+        &["--loss", "0.2", "--topology", "ring"],
+    );
+    assert_eq!(code, 0);
+    let g = flight(&lossy);
+    assert_eq!(
+        g["intervals"], f["intervals"],
+        "the lossy ring agreed another vector"
+    );
+    assert!(g["negotiation"]["converged"].as_bool().unwrap());
 }
