@@ -179,7 +179,7 @@ impl Default for MilpParams {
             fast_weight: 10.0,
             speed_facets: [8, 4],
             accel_facets: [8, 4],
-            time_limit_s: 60.0,
+            time_limit_s: 5.0,
             mip_rel_gap: 1e-6,
             threads: 2,
         }

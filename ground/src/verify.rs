@@ -15,6 +15,15 @@ use crate::scenario::Scenario;
 const STATE_TOL: f64 = 1e-6;
 /// Tolerance on clearance: the solver's feasibility tolerance.
 const CLEARANCE_TOL: f64 = 1e-6;
+/// Relative tolerance on the speed and acceleration limits: the rounding of
+/// this check's own arithmetic, nothing more. The model keeps its limit rows
+/// a margin of at least 1e-5 of the limit inside the ball
+/// (`milp::limit_margin`), so an optimal solve passes with room to spare.
+pub const LIMIT_TOL_REL: f64 = 1e-9;
+/// Tolerance on the goal state at the arrival waypoint, m and m/s: the
+/// solver's tolerance, plus (for velocity) the margin by which a goal
+/// velocity at the limit is pulled inside the polytope (2·m·v_max).
+pub const GOAL_TOL: f64 = 1e-4;
 
 /// What a check measured, for the summary and plan.json.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,9 +97,13 @@ pub fn verify(scenario: &Scenario, leader: &LeaderTrajectory) -> Result<Verified
         ));
     }
     let (pg, vg) = (leader.p[j - 1], leader.v[j - 1]);
-    if dist(pg, scenario.leader.goal) > 1e-4 || dist(vg, scenario.leader.goal_velocity) > 1e-4 {
+    let v_goal_tol = GOAL_TOL.max(1e-4 * scenario.limits.v_max);
+    if dist(pg, scenario.leader.goal) > GOAL_TOL
+        || dist(vg, scenario.leader.goal_velocity) > v_goal_tol
+    {
         return fail(format!(
-            "at the arrival waypoint {j} the state is {pg:?} / {vg:?}, not the goal"
+            "at the arrival waypoint {j} the state is {pg:?} / {vg:?}, not the goal (tolerance \
+             {GOAL_TOL} m, {v_goal_tol} m/s)"
         ));
     }
     for i in 1..n {
@@ -111,9 +124,10 @@ pub fn verify(scenario: &Scenario, leader: &LeaderTrajectory) -> Result<Verified
     for (i, v) in leader.v.iter().enumerate() {
         let s = norm(*v);
         max_speed = max_speed.max(s);
-        if s > v_max {
+        if s > v_max * (1.0 + LIMIT_TOL_REL) {
             return fail(format!(
-                "speed {s:.6} m/s at waypoint {} exceeds v_max = {v_max}",
+                "speed {s:.9} m/s at waypoint {} exceeds v_max = {v_max} (tolerance \
+                 {LIMIT_TOL_REL:e} relative)",
                 i + 1
             ));
         }
@@ -122,9 +136,10 @@ pub fn verify(scenario: &Scenario, leader: &LeaderTrajectory) -> Result<Verified
     for i in 0..n - 1 {
         let a = norm([0, 1, 2].map(|k| (leader.v[i + 1][k] - leader.v[i][k]) / dt));
         max_accel = max_accel.max(a);
-        if a > a_max {
+        if a > a_max * (1.0 + LIMIT_TOL_REL) {
             return fail(format!(
-                "acceleration {a:.6} m/s² between waypoints {} and {} exceeds a_max = {a_max}",
+                "acceleration {a:.9} m/s² between waypoints {} and {} exceeds a_max = {a_max} \
+                 (tolerance {LIMIT_TOL_REL:e} relative)",
                 i + 1,
                 i + 2
             ));

@@ -98,7 +98,10 @@ fn improved_milp_on_paper_corridor() {
 
 #[test]
 fn basic_milp_arrives_last_and_keeps_less_margin() {
-    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let mut s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    // The basic model has no warm start and takes ~3.5 s alone; this test is
+    // about its formulation, not the default budget.
+    s.milp.time_limit_s = 60.0;
     let (improved, _) = solve(&s, &MilpOptions::default()).expect("improved solves");
     let basic_opts = MilpOptions {
         basic: true,
@@ -283,4 +286,71 @@ fn other_corridors_reach_the_same_optimum_either_way() {
         let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
         assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
     }
+}
+
+/// The paper's start, goal and limits with `obstacles` (TOML) instead of the
+/// corridor.
+fn paper_limits_with(obstacles: &str) -> Scenario {
+    let base = reference_text();
+    let head = base
+        .split("[[obstacles]]")
+        .next()
+        .expect("the reference text");
+    Scenario::from_toml(
+        &format!("{head}{obstacles}"),
+        std::path::Path::new("t.toml"),
+    )
+    .expect("valid scenario")
+}
+
+/// A straight corridor whose optimum accelerates at exactly a_max: it used to
+/// come back 3e-16 m/s² over the limit and be refused by the verifier.
+#[test]
+fn a_straight_corridor_at_the_acceleration_limit_plans_and_verifies() {
+    let mut s = paper_limits_with(
+        "[[obstacles]]\ncenter = [-8.0, 20.0]\nhalf_size = [5.0, 15.0]\ninflation = 0.2\n\
+         [[obstacles]]\ncenter = [8.0, 20.0]\nhalf_size = [5.0, 15.0]\ninflation = 0.2\n",
+    );
+    s.leader.goal = [0.0, 40.0, 2.0];
+    let (leader, report) = solve(&s, &MilpOptions::default()).expect("plans");
+    assert_eq!(report.status, MilpStatus::Optimal);
+    let verified = ground::verify::verify(&s, &leader).expect("verifies");
+    assert!(verified.max_accel <= s.limits.a_max, "{verified:?}");
+    // The optimum does use the limit: the margin is 1e-5 of it, no more.
+    assert!(
+        verified.max_accel > s.limits.a_max * (1.0 - 1e-4),
+        "{verified:?}"
+    );
+}
+
+/// A start at the speed limit is no reason to refuse: no facet applies to the
+/// fixed start waypoint.
+#[test]
+fn a_start_at_the_speed_limit_plans() {
+    let mut s = paper_limits_with("");
+    s.leader.start_velocity = [0.0, 4.0, 0.0];
+    s.leader.goal_velocity = [0.0, 4.0, 0.0];
+    let (leader, _) = solve(&s, &MilpOptions::default()).expect("plans");
+    ground::verify::verify(&s, &leader).expect("verifies");
+}
+
+/// A pillar just before the goal leaves no trajectory at the paper's limits;
+/// the reach boxes prove it before HiGHS runs, and the message names it.
+#[test]
+fn a_pillar_before_the_goal_is_proven_infeasible_and_named() {
+    let s = paper_limits_with(
+        "[[obstacles]]\ncenter = [-2.0, 15.0]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n\
+         [[obstacles]]\ncenter = [3.0, 37.0]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n",
+    );
+    match solve(&s, &MilpOptions::default()) {
+        Err(ground::milp::MilpError::Infeasible { likely_cause }) => {
+            assert!(likely_cause.contains("obstacles[1]"), "{likely_cause}");
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+    // Without that pillar the same map plans.
+    let s = paper_limits_with(
+        "[[obstacles]]\ncenter = [-2.0, 15.0]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n",
+    );
+    solve(&s, &MilpOptions::default()).expect("plans without the blocking pillar");
 }

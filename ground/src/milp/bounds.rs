@@ -123,7 +123,43 @@ pub fn bounds(
             }
             _ => f64::INFINITY,
         };
-        let r = reach_within(&input, &window, &budget).ok_or_else(unreachable)?;
+        // A waypoint whose whole box lies inside an obstacle grown by the
+        // least margin rules its arrival step out; remember the first such
+        // obstacle to name it if no step is left.
+        let culprit = std::cell::Cell::new(None);
+        let blocked = |i: usize, b: &StateBox| {
+            let hit = obstacles.iter().position(|o| {
+                let g = o.grown(d_lower);
+                b.p[0].lo > g.x_min
+                    && b.p[0].hi < g.x_max
+                    && b.p[1].lo > g.y_min
+                    && b.p[1].hi < g.y_max
+            });
+            if let (Some(k), None) = (hit, culprit.get()) {
+                culprit.set(Some((k, i)));
+            }
+            hit.is_some()
+        };
+        let r = match reach_within(&input, &window, &budget, &blocked) {
+            Some(r) => r,
+            None => match culprit.get() {
+                Some((k, i)) if reach_within(&input, &window, &budget, &|_, _| false).is_some() => {
+                    return Err(MilpError::Infeasible {
+                        likely_cause: format!(
+                            "inflated obstacles[{k}] blocks the way: for every arrival step \
+                             some waypoint (waypoint {} for the first) can only stand inside \
+                             it at v_max = {} m/s and a_max = {} m/s², so the leader cannot \
+                             swerve round it; move it away from the start or goal, or raise \
+                             the limits",
+                            i + 1,
+                            lim.v_max,
+                            lim.a_max
+                        ),
+                    })
+                }
+                _ => return Err(unreachable()),
+            },
+        };
         if r.boxes
             .iter()
             .any(|b| b.p.iter().chain(&b.u).any(|i| i.is_empty()))

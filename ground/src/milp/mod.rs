@@ -9,6 +9,7 @@
 
 pub mod bounds;
 pub mod cells;
+pub mod guide;
 pub mod polytope;
 pub mod reach;
 
@@ -25,10 +26,28 @@ use bounds::Bounds;
 use polytope::{inscribed_facets, Facet};
 use reach::StateBox;
 
-/// Facet offsets are shrunk by this relative amount so that HiGHS's
-/// feasibility tolerance (1e-7 absolute) cannot push a speed or acceleration
-/// past the Euclidean limit.
-const LIMIT_SHRINK: f64 = 1e-6;
+/// HiGHS's feasibility tolerances, set explicitly (these are its defaults)
+/// because the limit margin below is derived from them: a row of the final
+/// solution may be violated by up to this much in its own units.
+const FEASIBILITY_TOL: f64 = 1e-6;
+
+/// Smallest relative margin kept between the speed and acceleration facets
+/// and the Euclidean limit. The limit rows are written in units of the limit
+/// (‖u‖/v_max, ‖Δu‖/(t_s·a_max)), so HiGHS's absolute tolerance is a
+/// relative one there; see [`limit_margin`].
+const LIMIT_MARGIN_MIN: f64 = 1e-5;
+
+/// The relative margin m of the limit rows: facet offsets are multiplied by
+/// (1 − m). A point that violates every facet of the shrunk polytope by at
+/// most τ = [`FEASIBILITY_TOL`] lies in the polytope scaled by
+/// (1 − m + τ/o_min), o_min the smallest facet offset; the polytope lies in
+/// the unit ball, so m ≥ 4τ/o_min keeps every solution at least 3τ/o_min
+/// inside the Euclidean limit, and the verifier needs no tolerance beyond
+/// the rounding of its own arithmetic.
+pub fn limit_margin(facets: &[Facet]) -> f64 {
+    let o_min = facets.iter().map(|f| f.offset).fold(1.0, f64::min);
+    LIMIT_MARGIN_MIN.max(4.0 * FEASIBILITY_TOL / o_min)
+}
 
 /// Which formulation to build.
 #[derive(Debug, Clone, Default)]
@@ -75,11 +94,16 @@ struct Incumbent {
 
 type Built = (RowProblem, Columns, usize, usize);
 
-/// Fixes every binary from a straight guide path (start to goal at constant
-/// pace, then on along the goal velocity) and solves the remaining LP. The
-/// first arrival step whose LP is feasible gives the incumbent.
+/// Fixes every binary from a guide path and solves the remaining LP: the
+/// straight line from start to goal, and the shortest paths around the
+/// obstacles grown by the segment guard's margin and by a wider berth
+/// ([`guide::shortest_path`]), each at a constant pace arriving at the
+/// earliest reachable steps and then on along the goal velocity. The
+/// first arrival step with a feasible LP gives the incumbent, the best of
+/// its guides.
 fn warm_start(
     scenario: &Scenario,
+    obstacles: &[Rect],
     arrival_steps: &[usize],
     d_lower: f64,
     build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
@@ -87,34 +111,95 @@ fn warm_start(
 ) -> Option<Incumbent> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
-    let (s, g, gv) = (
-        scenario.leader.start,
-        scenario.leader.goal,
-        scenario.leader.goal_velocity,
-    );
+    let (s, g) = (xy(scenario.leader.start), xy(scenario.leader.goal));
+    let mut paths: Vec<Vec<[f64; 2]>> = vec![vec![s, g]];
+    for margin in [d_lower, 2.0 * d_lower + 0.3] {
+        if let Some(p) = guide::shortest_path(obstacles, margin, s, g) {
+            if !paths.contains(&p) {
+                paths.push(p);
+            }
+        }
+    }
     for &j in arrival_steps.iter().take(4) {
-        let path: Vec<[f64; 2]> = (0..n)
-            .map(|i| {
-                if i <= j {
-                    let f = i as f64 / j.max(1) as f64;
-                    [s[0] + f * (g[0] - s[0]), s[1] + f * (g[1] - s[1])]
-                } else {
-                    let t = (i - j) as f64 * dt;
-                    [g[0] + gv[0] * t, g[1] + gv[1] * t]
-                }
+        let best = paths
+            .iter()
+            .filter_map(|path| {
+                let guide = Guide {
+                    arrival: j,
+                    path: guide::sample(path, n, j, dt, scenario.leader.goal_velocity),
+                    margin: d_lower,
+                };
+                solve_guided(build, guide, threads)
             })
-            .collect();
-        let guide = Guide {
-            arrival: j,
-            path,
-            margin: d_lower,
-        };
-        let Some(best) = solve_guided(build, guide, threads) else {
-            continue;
-        };
-        return Some(best);
+            .min_by(|a, b| a.objective.total_cmp(&b.objective));
+        if best.is_some() {
+            return best;
+        }
     }
     None
+}
+
+/// A first feasible trajectory: its arrival step (0-based) and horizontal
+/// waypoints.
+type FeasiblePath = (usize, Vec<[f64; 2]>);
+
+/// Longest the plain feasibility model may run, s (at most half of what is
+/// left of the budget): proving infeasibility or finding a first trajectory
+/// is fast when it is possible at all.
+const FEASIBILITY_BUDGET_S: f64 = 2.0;
+
+/// The plain feasibility model: the same constraints with every weight zero
+/// and d_safe fixed at its lower bound. Returns the arrival step (0-based)
+/// and horizontal waypoints of its first feasible trajectory, `None` when it
+/// ran out of time, and the infeasibility when HiGHS proves it.
+fn feasible_trajectory(
+    scenario: &Scenario,
+    b0: &Bounds,
+    d_lower: f64,
+    build: &dyn Fn(&Scenario, &Bounds) -> Result<Built, MilpError>,
+    params: &crate::scenario::MilpParams,
+    budget_s: f64,
+) -> Result<Option<FeasiblePath>, MilpError> {
+    let mut plain = scenario.clone();
+    plain.milp.smooth_weight = 0.0;
+    plain.milp.safety_weight = 0.0;
+    plain.milp.fast_weight = 0.0;
+    let b = Bounds {
+        d_range: (d_lower, d_lower),
+        ..b0.clone()
+    };
+    let (pb, cols, ..) = build(&plain, &b)?;
+    let mut model = pb
+        .try_optimise(Sense::Minimise)
+        .map_err(|s| MilpError::Solver(format!("model rejected ({s:?})")))?;
+    model.make_quiet();
+    set(&mut model, "time_limit", budget_s)?;
+    set(&mut model, "threads", params.threads as i32)?;
+    set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
+    let solved = model
+        .try_solve()
+        .map_err(|s| MilpError::Solver(format!("run failed ({s:?})")))?;
+    match solved.status() {
+        HighsModelStatus::Infeasible => Err(MilpError::Infeasible {
+            likely_cause: likely_infeasibility_cause(scenario),
+        }),
+        _ if solved.primal_solution_status() == HighsSolutionStatus::Feasible => {
+            let x = solved.get_solution().columns().to_vec();
+            let path = cols
+                .p
+                .iter()
+                .map(|c| [x[c[0].index()], x[c[1].index()]])
+                .collect();
+            let arrival = cols
+                .arrival
+                .iter()
+                .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
+                .map(|&(j, _)| j)
+                .unwrap_or(scenario.horizon.steps - 1);
+            Ok(Some((arrival, path)))
+        }
+        _ => Ok(None),
+    }
 }
 
 /// The LP left when `guide` fixes every binary, if it is feasible.
@@ -360,9 +445,11 @@ pub fn solve(
     } else {
         options.guard
     };
-    match solve_with_guard(scenario, options, guard) {
+    // One budget for the whole solve, the fallback guard included.
+    let deadline = Instant::now() + std::time::Duration::from_secs_f64(scenario.milp.time_limit_s);
+    match solve_with_guard(scenario, options, guard, deadline) {
         Err(MilpError::Infeasible { .. }) if guard == SegmentGuard::StepMargin => {
-            solve_with_guard(scenario, options, SegmentGuard::SharedSides)
+            solve_with_guard(scenario, options, SegmentGuard::SharedSides, deadline)
         }
         other => other,
     }
@@ -372,27 +459,41 @@ fn solve_with_guard(
     scenario: &Scenario,
     options: &MilpOptions,
     guard: SegmentGuard,
+    deadline: Instant,
 ) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
+    let left = || {
+        deadline
+            .saturating_duration_since(Instant::now())
+            .as_secs_f64()
+            .max(0.05)
+    };
     let built_at = Instant::now();
+    let speed = inscribed_facets(scenario.milp.speed_facets[0], scenario.milp.speed_facets[1]);
+    let accel = inscribed_facets(scenario.milp.accel_facets[0], scenario.milp.accel_facets[1]);
+    // The start waypoint is fixed and no speed facet applies to it (the
+    // first acceleration row leads from it into the polytope), so a start at
+    // the limit is fine. The goal must lie in the polytope, inside its
+    // margin: the model (reach boxes, arrival rows) uses the goal velocity
+    // that `arrival_velocity` returns.
+    let margin = (limit_margin(&speed), limit_margin(&accel));
+    let goal_velocity = arrival_velocity(
+        &speed,
+        scenario.limits.v_max,
+        margin.0,
+        "leader.goal_velocity",
+        scenario.leader.goal_velocity,
+    )?;
+    let adjusted = (goal_velocity != scenario.leader.goal_velocity).then(|| {
+        let mut s = scenario.clone();
+        s.leader.goal_velocity = goal_velocity;
+        s
+    });
+    let scenario = adjusted.as_ref().unwrap_or(scenario);
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
     let lim = &scenario.limits;
     let params = &scenario.milp;
     let obstacles = scenario.inflated_obstacles();
-    let speed = inscribed_facets(params.speed_facets[0], params.speed_facets[1]);
-    let accel = inscribed_facets(params.accel_facets[0], params.accel_facets[1]);
-    check_boundary_velocity(
-        &speed,
-        lim.v_max,
-        "leader.start_velocity",
-        scenario.leader.start_velocity,
-    )?;
-    check_boundary_velocity(
-        &speed,
-        lim.v_max,
-        "leader.goal_velocity",
-        scenario.leader.goal_velocity,
-    )?;
 
     let d_lower = match guard {
         SegmentGuard::StepMargin => lim.v_max * dt / 2.0,
@@ -400,11 +501,17 @@ fn solve_with_guard(
     };
     let shared = guard == SegmentGuard::SharedSides;
     let b0 = bounds::bounds(scenario, &obstacles, options.basic, d_lower, None)?;
-    let build = |b: &Bounds, guide: Option<&Guide>, sides: bool| -> Result<Built, MilpError> {
+    // `costs` is the scenario whose weights the objective takes: the
+    // scenario itself, or the plain feasibility model's, all weights zero.
+    let build = |costs: &Scenario,
+                 b: &Bounds,
+                 guide: Option<&Guide>,
+                 sides: bool|
+     -> Result<Built, MilpError> {
         let mut pb = RowProblem::default();
         let cols = add_columns(
             &mut pb,
-            scenario,
+            costs,
             &b.boxes,
             &b.arrival_steps,
             b.d_range,
@@ -412,8 +519,15 @@ fn solve_with_guard(
             guide,
         );
         add_kinematics(&mut pb, &cols, dt);
-        add_limits(&mut pb, &cols, &speed, &accel, lim.v_max, lim.a_max, dt);
-        let smooth = add_smoothness(&mut pb, &cols, dt, params.smooth_weight);
+        add_limits(
+            &mut pb,
+            &cols,
+            (&speed, &accel),
+            margin,
+            (lim.v_max, lim.a_max),
+            dt,
+        );
+        let smooth = add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
         add_arrival(&mut pb, scenario, &cols, &b.boxes);
         // With the step-margin guard a waypoint only has to stand in the free
         // space: one binary per reachable cell instead of one per side.
@@ -465,14 +579,42 @@ fn solve_with_guard(
     } else {
         warm_start(
             scenario,
+            &obstacles,
             &b0.arrival_steps,
             d_lower,
             // Sides leave a waypoint more room than one cell (a guide point
             // between two bands keeps both), which gives a better first
             // incumbent: 248.29 against 250.77 on paper-corridor.
-            &|g| build(&b0, g, true),
+            &|g| build(scenario, &b0, g, true),
             params.threads,
         )
+    };
+    // No guide fits: the plain feasibility model (no objective, d_safe at its
+    // lower bound) either proves quickly that no trajectory exists or hands
+    // over its first feasible one, whose binaries then fix the guided LP.
+    let warm0 = match warm0 {
+        None if !options.basic && !options.no_warm_start => {
+            let found = feasible_trajectory(
+                scenario,
+                &b0,
+                d_lower,
+                &|sc, b| build(sc, b, None, true),
+                params,
+                FEASIBILITY_BUDGET_S.min(left() / 2.0),
+            )?;
+            found.and_then(|path| {
+                solve_guided(
+                    &|g| build(scenario, &b0, g, true),
+                    Guide {
+                        arrival: path.0,
+                        path: path.1,
+                        margin: d_lower,
+                    },
+                    params.threads,
+                )
+            })
+        }
+        w => w,
     };
     // The incumbent's objective U tightens the bounds (only trajectories with
     // J ≤ U matter); the incumbent is then solved again in the layout of the
@@ -481,7 +623,11 @@ fn solve_with_guard(
         None => (b0, None),
         Some(w) => {
             let follow = |b: &Bounds| {
-                solve_guided(&|g| build(b, g, options.sides), w.follow(), params.threads)
+                solve_guided(
+                    &|g| build(scenario, b, g, options.sides),
+                    w.follow(),
+                    params.threads,
+                )
             };
             let tightened = (!options.no_cutoff)
                 .then(|| bounds::bounds(scenario, &obstacles, false, d_lower, Some(w.objective)))
@@ -496,7 +642,7 @@ fn solve_with_guard(
             }
         }
     };
-    let (pb, cols, smooth, obstacle_binaries) = build(&b, None, options.sides)?;
+    let (pb, cols, smooth, obstacle_binaries) = build(scenario, &b, None, options.sides)?;
     let obstacle_form = if b.cells.is_some() && !shared && !options.sides {
         "cells"
     } else {
@@ -536,7 +682,13 @@ fn solve_with_guard(
         set(&mut model, "output_flag", true)?;
         set(&mut model, "log_to_console", true)?;
     }
-    set(&mut model, "time_limit", params.time_limit_s)?;
+    set(&mut model, "time_limit", left())?;
+    set(
+        &mut model,
+        "primal_feasibility_tolerance",
+        FEASIBILITY_TOL.min(1e-7),
+    )?;
+    set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
     set(&mut model, "threads", params.threads as i32)?;
     // With the guide-path incumbent in hand, the sub-MIP heuristics (RINS,
@@ -601,10 +753,13 @@ fn solve_with_guard(
         .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
         .map(|&(j, _)| j + 1)
         .unwrap_or(n);
+    // The margin the re-integrated waypoints really keep: the solver's
+    // tolerance and the re-integration may leave one a few µm short of the
+    // model's d_safe, and d_safe is a claim the verifier checks.
     let d_safe = if options.basic {
         min_clearance(&p, &obstacles)
     } else {
-        x[cols.d_safe.index()]
+        x[cols.d_safe.index()].min(min_clearance(&p, &obstacles))
     };
     let report = MilpReport {
         status,
@@ -662,26 +817,36 @@ fn set<V: highs::HighsOptionValue>(
         .map_err(|e| MilpError::Solver(format!("option {name}: {e:?}")))
 }
 
-fn check_boundary_velocity(
+/// The velocity the arrival rows ask for at the goal: the scenario's own,
+/// or, when it lies within the facets' margin of the polytope's boundary
+/// (a goal speed at the limit), the same direction shortened by at most
+/// twice the margin, which the verifier's goal-velocity tolerance covers.
+fn arrival_velocity(
     facets: &[Facet],
     v_max: f64,
+    margin: f64,
     field: &'static str,
     u: [f64; 3],
-) -> Result<(), MilpError> {
+) -> Result<[f64; 3], MilpError> {
     let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
     if speed == 0.0 {
-        return Ok(());
+        return Ok(u);
     }
     let dir = u.map(|c| c / speed);
-    let usable = polytope::extent(facets, dir) * v_max * (1.0 - LIMIT_SHRINK);
-    if speed > usable {
+    let reach = polytope::extent(facets, dir) * v_max;
+    if speed > reach * (1.0 + 1e-12) {
         return Err(MilpError::VelocityOutsidePolytope {
             field,
             speed,
-            usable,
+            usable: reach,
         });
     }
-    Ok(())
+    let usable = reach * (1.0 - 2.0 * margin);
+    Ok(if speed > usable {
+        u.map(|c| c * usable / speed)
+    } else {
+        u
+    })
 }
 
 fn add_columns(
@@ -758,14 +923,16 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
 }
 
 /// Speed facets at every waypoint after the first (fixed), acceleration
-/// facets on every interval including the first.
+/// facets on every interval including the first. Each row is in units of its
+/// limit (n·u/v_max ≤ o(1 − m), n·Δu/(t_s a_max) ≤ o(1 − m)), so that the
+/// solver's absolute tolerance is relative to the limit; see
+/// [`limit_margin`].
 fn add_limits(
     pb: &mut RowProblem,
     c: &Columns,
-    speed: &[Facet],
-    accel: &[Facet],
-    v_max: f64,
-    a_max: f64,
+    (speed, accel): (&[Facet], &[Facet]),
+    (speed_margin, accel_margin): (f64, f64),
+    (v_max, a_max): (f64, f64),
     dt: f64,
 ) {
     let n = c.p.len();
@@ -773,21 +940,22 @@ fn add_limits(
         for f in speed {
             let terms: Vec<_> = (0..3)
                 .filter(|&a| f.normal[a] != 0.0)
-                .map(|a| (c.u[i][a], f.normal[a]))
+                .map(|a| (c.u[i][a], f.normal[a] / v_max))
                 .collect();
-            pb.add_row(..=f.offset * v_max * (1.0 - LIMIT_SHRINK), terms);
+            pb.add_row(..=f.offset * (1.0 - speed_margin), terms);
         }
     }
+    let scale = dt * a_max;
     for i in 0..n - 1 {
         for f in accel {
             let mut terms = Vec::with_capacity(6);
             for a in 0..3 {
                 if f.normal[a] != 0.0 {
-                    terms.push((c.u[i + 1][a], f.normal[a] / dt));
-                    terms.push((c.u[i][a], -f.normal[a] / dt));
+                    terms.push((c.u[i + 1][a], f.normal[a] / scale));
+                    terms.push((c.u[i][a], -f.normal[a] / scale));
                 }
             }
-            pb.add_row(..=f.offset * a_max * (1.0 - LIMIT_SHRINK), terms);
+            pb.add_row(..=f.offset * (1.0 - accel_margin), terms);
         }
     }
 }

@@ -92,7 +92,7 @@ fn meet(a: Interval, b: Interval) -> Option<Interval> {
 /// Computes the boxes for arrival at any of `candidates` (0-based steps).
 /// Returns `None` if the goal cannot be reached at any candidate step.
 pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
-    reach_within(input, candidates, &|_| f64::INFINITY)
+    reach_within(input, candidates, &|_| f64::INFINITY, &|_, _| false)
 }
 
 /// The per-arrival budget of velocity change: for arrival at step j, no
@@ -101,13 +101,24 @@ pub fn reach(input: &ReachInput, candidates: &[usize]) -> Option<Reach> {
 /// an incumbent's objective (see `bounds`); `f64::INFINITY` is no budget.
 pub type Budget<'a> = &'a dyn Fn(usize) -> f64;
 
+/// `blocked(i, box)`: whether no point of waypoint i's box is allowed (it
+/// lies inside an obstacle). An arrival step one of whose boxes is blocked
+/// is impossible.
+pub type Blocked<'a> = &'a dyn Fn(usize, &StateBox) -> bool;
+
 /// The boxes of every trajectory that arrives at one of `candidates` within
 /// `budget(j)`. For each arrival step j on its own: velocity intervals from
 /// the acceleration ramps out of both fixed states, the speed limit and the
 /// budget; then positions integrated from those intervals forward from the
 /// start, back from the goal and on past it, each pass tightening the last.
-/// The hull over the arrival steps that stay non-empty is the answer.
-pub fn reach_within(input: &ReachInput, candidates: &[usize], budget: Budget) -> Option<Reach> {
+/// The hull over the arrival steps that stay non-empty and unblocked is the
+/// answer.
+pub fn reach_within(
+    input: &ReachInput,
+    candidates: &[usize],
+    budget: Budget,
+    blocked: Blocked,
+) -> Option<Reach> {
     let n = input.steps;
     let dv = input.a_max * input.dt;
     let (u0, ug) = (input.start.1, input.goal.1);
@@ -121,6 +132,9 @@ pub fn reach_within(input: &ReachInput, candidates: &[usize], budget: Budget) ->
         let Some(boxes) = arrival_boxes(input, j, budget(j), spread, dv) else {
             continue;
         };
+        if boxes.iter().enumerate().any(|(i, b)| blocked(i, b)) {
+            continue;
+        }
         arrival_steps.push(j);
         hull = Some(match hull {
             None => boxes,

@@ -1,0 +1,240 @@
+//! Random scenarios: an optimal solve is never refused by the verifier, and a
+//! scenario that has an easy safe answer (open space, a gap that the straight
+//! line fits through) always plans.
+//!
+//! The limits are re-checked here with the test's own arithmetic as well.
+//! The suite runs 200 cases in four parallel tests with a 1 s MILP budget
+//! each; the ignored `random_scenarios_many` runs `RANDOM_CASES` (default
+//! 2000) with the scenario default budget of 5 s.
+//!
+//! What is asserted: every trajectory the solver returns (optimal or at the
+//! time limit) passes the verifier and the limits checked here, and open
+//! space is always solved to optimality. Gaps and jogs may also end at the
+//! budget with no trajectory, or be proven infeasible (a jog too sharp for
+//! the limits); those are counted and printed, not hidden.
+
+use ground::milp::{solve, MilpError, MilpOptions, MilpStatus};
+use ground::scenario::Scenario;
+use ground::verify::{verify, LIMIT_TOL_REL};
+
+/// splitmix64: a tiny seeded generator, so every case can be replayed from
+/// its index.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+    fn pick(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    /// Nothing near the path.
+    Open,
+    /// Two walls with a gap that the straight line passes through.
+    Gap,
+    /// Two pairs of walls whose gaps are offset sideways: the path must jog.
+    Jog,
+}
+
+/// A scenario of `kind` from the documented ranges (docs/method.md, item
+/// 11): v_max 1–10 m/s, a_max 0.2–4 m/s², t_s 0.1–1 s, 10–64 waypoints;
+/// half the cases start (and end) at the speed limit.
+fn scenario(seed: u64, kind: Kind) -> (String, Scenario) {
+    let mut r = Rng(seed);
+    let v_max = r.range(1.0, 10.0);
+    let a_max = r.range(0.2, 4.0);
+    let dt = r.range(0.1, 1.0);
+    let steps = 10 + r.pick(55);
+    let window = (steps / 2).max(1);
+    let at_limit = r.unit() < 0.5;
+    let cruise = if at_limit {
+        v_max
+    } else {
+        v_max * r.range(0.3, 0.95)
+    };
+    // The goal lies where flying straight on at the cruise speed (0.01 %
+    // slower when that is the limit, to stay inside the facets' margin)
+    // arrives at a waypoint of the window: open space and the gap always
+    // have that trajectory.
+    let k = steps - 1 - r.pick(window);
+    let slower = if at_limit { 1.0 - 1e-4 } else { 1.0 };
+    let length = cruise * slower * k as f64 * dt;
+    // Jogs may climb too; the others keep the straight trajectory feasible.
+    let climb = r.range(-1.0, 1.0) * (kind == Kind::Jog && r.unit() < 0.3) as i32 as f64;
+    let goal_speed = if at_limit { v_max } else { cruise };
+    let mut text = format!(
+        "name = \"random-{seed}\"\n\
+         [leader]\nstart = [0.0, 0.0, 2.0]\nstart_velocity = [0.0, {cruise}, 0.0]\n\
+         goal = [0.0, {length}, {}]\ngoal_velocity = [0.0, {goal_speed}, 0.0]\n\
+         [limits]\nv_max = {v_max}\na_max = {a_max}\n\
+         [horizon]\nsteps = {steps}\ndt = {dt}\narrival_window = {window}\n\
+         [drones]\nradius = 0.16\nmin_separation = 1.0\nslots = [[0.0, 0.0]]\n",
+        2.0 + climb
+    );
+    let mut wall = |cx: f64, cy: f64, hx: f64, hy: f64| {
+        text.push_str(&format!(
+            "[[obstacles]]\ncenter = [{cx}, {cy}]\nhalf_size = [{hx}, {hy}]\ninflation = 0.2\n"
+        ));
+    };
+    // The walls stand in the middle third of the path, each pair a gap of
+    // `gap` metres (the leader's free width, inflation and radius added).
+    let grow = 0.2 + 0.16;
+    match kind {
+        Kind::Open => {}
+        Kind::Gap => {
+            let gap = r.range(0.5, 4.0);
+            let offset = r.range(-0.4, 0.4) * gap;
+            let y = length * r.range(0.35, 0.65);
+            let hy = (length * 0.1).min(4.0);
+            let half = gap / 2.0 + grow;
+            wall(offset - half - 5.0, y, 5.0, hy);
+            wall(offset + half + 5.0, y, 5.0, hy);
+        }
+        Kind::Jog => {
+            let gap = r.range(1.0, 4.0);
+            let jog = r.range(0.5, 3.0) * if r.unit() < 0.5 { -1.0 } else { 1.0 };
+            let hy = (length * 0.08).min(3.0);
+            let half = gap / 2.0 + grow;
+            for (y, off) in [(length * 0.35, 0.0), (length * 0.6, jog)] {
+                wall(off - half - 5.0, y, 5.0, hy);
+                wall(off + half + 5.0, y, 5.0, hy);
+            }
+        }
+    }
+    let parsed = Scenario::from_toml(&text, std::path::Path::new("random.toml"))
+        .unwrap_or_else(|e| panic!("case {seed}: generated scenario refused: {e}\n{text}"));
+    (text, parsed)
+}
+
+/// The test's own check of the limits, in Euclidean norm.
+fn check_limits(s: &Scenario, v: &[[f64; 3]], what: &str) {
+    let norm = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+    let dt = s.horizon.dt;
+    for (i, u) in v.iter().enumerate() {
+        assert!(
+            norm(*u) <= s.limits.v_max * (1.0 + LIMIT_TOL_REL),
+            "{what}: speed {} > {} at waypoint {i}",
+            norm(*u),
+            s.limits.v_max
+        );
+    }
+    for (i, w) in v.windows(2).enumerate() {
+        let a = norm([0, 1, 2].map(|k| (w[1][k] - w[0][k]) / dt));
+        assert!(
+            a <= s.limits.a_max * (1.0 + LIMIT_TOL_REL),
+            "{what}: acceleration {a} > {} on interval {i}",
+            s.limits.a_max
+        );
+    }
+}
+
+#[derive(Default, Debug)]
+struct Tally {
+    optimal: usize,
+    time_limit: usize,
+    infeasible: usize,
+    /// Jogs with no trajectory found within the budget, and no proof either
+    /// way.
+    unsolved: usize,
+}
+
+fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
+    let kinds = [Kind::Open, Kind::Gap, Kind::Jog];
+    let mut tally = Tally::default();
+    let options = MilpOptions::default();
+    let count = cases.end - cases.start;
+    for case in cases {
+        let kind = kinds[(case % 3) as usize];
+        let seed = 0x5EED_0000 + case;
+        let (text, mut s) = scenario(seed, kind);
+        s.milp.threads = 1;
+        s.milp.time_limit_s = time_limit_s;
+        let what = format!("case {case} ({kind:?}, seed {seed:#x})");
+        let started = std::time::Instant::now();
+        let outcome = solve(&s, &options);
+        if std::env::var_os("RANDOM_VERBOSE").is_some() {
+            eprintln!(
+                "{what}: {:.3} s, {}",
+                started.elapsed().as_secs_f64(),
+                match &outcome {
+                    Ok((_, r)) => r.status.as_str().to_string(),
+                    Err(e) => e.to_string(),
+                }
+            );
+        }
+        match outcome {
+            Ok((leader, report)) => {
+                if let Err(e) = verify(&s, &leader) {
+                    panic!(
+                        "{what}: {} solve refused: {e}\n{text}",
+                        report.status.as_str()
+                    );
+                }
+                check_limits(&s, &leader.v, &what);
+                match report.status {
+                    MilpStatus::Optimal => tally.optimal += 1,
+                    MilpStatus::TimeLimit if kind != Kind::Open => tally.time_limit += 1,
+                    MilpStatus::TimeLimit => panic!("{what}: open space not solved\n{text}"),
+                }
+            }
+            Err(MilpError::Infeasible { .. } | MilpError::GoalUnreachable { .. })
+                if kind == Kind::Jog =>
+            {
+                tally.infeasible += 1
+            }
+            Err(MilpError::NoSolution { .. }) if kind != Kind::Open => tally.unsolved += 1,
+            Err(e) => panic!("{what}: no plan: {e}\n{text}"),
+        }
+    }
+    eprintln!("{count} random scenarios: {tally:?}");
+    assert_eq!(
+        tally.optimal + tally.time_limit + tally.infeasible + tally.unsolved,
+        count as usize
+    );
+    tally
+}
+
+// Four quarters of the suite's 200 cases, so that they run in parallel.
+#[test]
+fn random_scenarios_0() {
+    run(0..50, 1.0);
+}
+
+#[test]
+fn random_scenarios_1() {
+    run(50..100, 1.0);
+}
+
+#[test]
+fn random_scenarios_2() {
+    run(100..150, 1.0);
+}
+
+#[test]
+fn random_scenarios_3() {
+    run(150..200, 1.0);
+}
+
+#[test]
+#[ignore = "2000 cases at the default 5 s budget: about an hour; run with --ignored"]
+fn random_scenarios_many() {
+    let n = std::env::var("RANDOM_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2000);
+    run(0..n, 5.0);
+}
