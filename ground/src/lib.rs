@@ -11,6 +11,7 @@ pub mod corridor;
 pub mod formation;
 pub mod geometry;
 pub mod milp;
+pub mod pillars;
 pub mod pipeline;
 pub mod plan;
 pub mod scenario;

@@ -53,6 +53,19 @@ enum Command {
     },
     /// Reproduce the seed's GA table (time and configuration error per row) and 32 drones.
     BenchGa,
+    /// Time the MILP on generated pillar fields (the reference scenario's
+    /// limits, its walls replaced by 1 m pillars): one JSON line per field.
+    BenchPillars {
+        /// Pillar counts, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [8, 12, 20])]
+        pillars: Vec<usize>,
+        /// Seeds per count (1..=N).
+        #[arg(long, default_value_t = 5)]
+        seeds: u64,
+        /// Add a pillar 3 m before the goal, which leaves no trajectory.
+        #[arg(long)]
+        blocker: bool,
+    },
     /// Time the MILP on a scenario: repeated solves, one JSON line per run and a summary.
     Bench {
         /// Scenario file (TOML).
@@ -92,6 +105,11 @@ fn main() -> ExitCode {
             runs,
             variant,
         } => run_bench(&scenario, runs, variant),
+        Command::BenchPillars {
+            pillars,
+            seeds,
+            blocker,
+        } => run_bench_pillars(&pillars, seeds, blocker),
         Command::BenchGa => {
             let rows = ground::formation::bench::ga_table();
             say!("{}", ground::formation::bench::render(&rows).trim_end());
@@ -139,6 +157,67 @@ enum Variant {
     NoCutoff,
     /// Per-obstacle sides, feasibility bounds only.
     SidesNoCutoff,
+}
+
+fn run_bench_pillars(counts: &[usize], seeds: u64, blocker: bool) -> Result<(), PlanError> {
+    for &count in counts {
+        let mut times = Vec::new();
+        let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
+        for seed in 1..=seeds {
+            let (_, scenario) =
+                ground::pillars::pillar_field(count, seed, blocker).map_err(PlanError::Scenario)?;
+            let started = std::time::Instant::now();
+            let solved = ground::milp::solve(&scenario, &MilpOptions::default());
+            let total = started.elapsed().as_secs_f64();
+            let mut line = serde_json::json!({
+                "pillars": count,
+                "seed": seed,
+                "blocker": blocker,
+                "total_s": (total * 1e4).round() / 1e4,
+            });
+            let outcome = match &solved {
+                Ok((leader, r)) => {
+                    line["objective"] = r.objective.into();
+                    line["mip_gap"] = r.mip_gap.into();
+                    line["d_safe"] = leader.d_safe.into();
+                    line["arrival_step"] = leader.arrival_step.into();
+                    line["nodes"] = r.nodes.into();
+                    line["binaries"] = r.binaries.into();
+                    line["obstacle_form"] = r.obstacle_form.into();
+                    line["guard"] = r.guard.as_str().into();
+                    match ground::verify::verify(&scenario, leader) {
+                        Ok(_) => r.status.as_str().to_string(),
+                        Err(e) => {
+                            line["error"] = e.to_string().into();
+                            "refused".to_string()
+                        }
+                    }
+                }
+                Err(ground::milp::MilpError::Infeasible { likely_cause }) => {
+                    line["cause"] = likely_cause.clone().into();
+                    "infeasible".into()
+                }
+                Err(ground::milp::MilpError::NoSolution { .. }) => "no_solution".into(),
+                Err(e) => {
+                    line["error"] = e.to_string().into();
+                    "error".into()
+                }
+            };
+            line["outcome"] = outcome.clone().into();
+            say!("{line}");
+            times.push(total);
+            *outcomes.entry(outcome).or_default() += 1;
+        }
+        times.sort_by(f64::total_cmp);
+        say!(
+            "{count} pillars: median {:.3} s, max {:.3} s over {} fields; {:?}",
+            times[times.len() / 2],
+            times[times.len() - 1],
+            times.len(),
+            outcomes
+        );
+    }
+    Ok(())
 }
 
 fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Result<(), PlanError> {
