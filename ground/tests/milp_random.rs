@@ -14,23 +14,20 @@
 //! the limits); those are counted and printed, not hidden.
 
 use ground::milp::{solve, MilpError, MilpOptions, MilpStatus};
+use ground::pillars::SplitMix;
 use ground::scenario::Scenario;
 use ground::verify::{verify, LIMIT_TOL_REL};
 
-/// splitmix64: a tiny seeded generator, so every case can be replayed from
-/// its index.
-struct Rng(u64);
+/// The seeded generator of `ground::pillars`, so every case can be
+/// replayed from its index.
+struct Rng(SplitMix);
 
 impl Rng {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     fn unit(&mut self) -> f64 {
-        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.unit()
     }
     fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
@@ -54,7 +51,7 @@ enum Kind {
 /// 11): v_max 1–10 m/s, a_max 0.2–4 m/s², t_s 0.1–1 s, 10–64 waypoints;
 /// half the cases start (and end) at the speed limit.
 fn scenario(seed: u64, kind: Kind) -> (String, Scenario) {
-    let mut r = Rng(seed);
+    let mut r = Rng(SplitMix(seed));
     let v_max = r.range(1.0, 10.0);
     let a_max = r.range(0.2, 4.0);
     let dt = r.range(0.1, 1.0);

@@ -288,15 +288,7 @@ fn chart(
         );
         t += 4.0;
     }
-    for i in 0..=4 {
-        let yv = y_max * i as f64 / 4.0;
-        let (_, y) = px(0.0, yv);
-        let _ = write!(
-            s,
-            r##"<text x="46" y="{:.1}" text-anchor="end">{yv:.2}</text>"##,
-            y + 4.0
-        );
-    }
+    y_ticks(&mut s, y_max, |y| px(0.0, y).1);
     let _ = write!(
         s,
         r##"<text x="{:.1}" y="{:.1}" text-anchor="middle">time since launch (s)</text><text x="8" y="{:.1}" transform="rotate(-90 8 {:.1})" text-anchor="middle">{}</text></svg>"##,
@@ -352,15 +344,7 @@ fn interval_chart(f: &FlightFile) -> String {
         ly - 4.0,
         f.dt
     );
-    for i in 0..=4 {
-        let yv = y_max * i as f64 / 4.0;
-        let (_, y) = px(0.0, yv);
-        let _ = write!(
-            s,
-            r##"<text x="46" y="{:.1}" text-anchor="end">{yv:.2}</text>"##,
-            y + 4.0
-        );
-    }
+    y_ticks(&mut s, y_max, |y| px(0.0, y).1);
     let _ = write!(
         s,
         r##"<line x1="50" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#333"/><text x="{:.1}" y="{:.1}" text-anchor="middle">interval i (0 … {})</text></svg>"##,
@@ -640,5 +624,18 @@ fn map_svg_transform(f: &FlightFile) -> MapView {
         y0,
         y1,
         scale,
+    }
+}
+
+/// Five labels on a plot's y axis, 0 to `y_max`; `y_px` maps a value to its
+/// pixel row.
+fn y_ticks(s: &mut String, y_max: f64, y_px: impl Fn(f64) -> f64) {
+    for i in 0..=4 {
+        let yv = y_max * i as f64 / 4.0;
+        let _ = write!(
+            s,
+            r##"<text x="46" y="{:.1}" text-anchor="end">{yv:.2}</text>"##,
+            y_px(yv) + 4.0
+        );
     }
 }
