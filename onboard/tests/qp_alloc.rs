@@ -6,7 +6,8 @@
 #![cfg(feature = "std")]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use onboard::qp::check::{self, Candidate};
 use onboard::qp::synthetic::Scenario;
@@ -14,14 +15,22 @@ use onboard::qp::{build_input, QpInput, QpSolver, Settings, Status};
 
 struct Counting;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
+thread_local! {
+    // Only the test's own thread counts: libtest's main thread may allocate
+    // (output, timing) while the solve runs, which once failed this test.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
 // SAFETY: forwards to the system allocator unchanged; it only counts.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::SeqCst) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
         }
         // SAFETY: same contract as the caller's.
@@ -32,7 +41,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::SeqCst) {
+        if counting() {
             ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
         }
         // SAFETY: same contract as the caller's.
@@ -52,7 +61,7 @@ fn qp_build_and_solve_allocate_nothing() {
     let mut inp = Box::new(QpInput::empty());
     let mut statuses = [Status::Unsolved; 8];
 
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     for (k, view) in views.iter().enumerate() {
         build_input(view, &mut inp).unwrap();
         statuses[k] = solver.solve(&inp).unwrap();
@@ -68,7 +77,7 @@ fn qp_build_and_solve_allocate_nothing() {
         assert!(v.max() <= 1e-4);
         statuses[4 + k] = solver.resolve(&inp).unwrap();
     }
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
 
     assert!(
         statuses.iter().all(|s| *s == Status::Solved),
