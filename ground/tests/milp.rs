@@ -7,6 +7,17 @@ use common::*;
 use ground::milp::{solve, MilpOptions, MilpStatus, SegmentGuard};
 use ground::scenario::Scenario;
 
+/// These tests are about the formulations and their optimum, not the default
+/// 5 s budget: on a loaded machine the slower variants would end at the time
+/// limit, so every scenario here gets 60 s.
+const TEST_BUDGET_S: f64 = 60.0;
+
+fn reference() -> Scenario {
+    let mut s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    s.milp.time_limit_s = TEST_BUDGET_S;
+    s
+}
+
 /// Checks the leader trajectory from first principles and returns the smallest
 /// waypoint and segment distances to the inflated obstacles.
 fn check_leader(s: &Scenario, p: &[[f64; 3]], v: &[[f64; 3]], arrival: usize) -> (f64, f64) {
@@ -69,7 +80,7 @@ fn check_leader(s: &Scenario, p: &[[f64; 3]], v: &[[f64; 3]], arrival: usize) ->
 
 #[test]
 fn improved_milp_on_paper_corridor() {
-    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let s = reference();
     let (leader, report) = solve(&s, &MilpOptions::default()).expect("solves");
     assert_eq!(report.status, MilpStatus::Optimal);
     assert!(report.mip_gap <= 1e-4, "gap {}", report.mip_gap);
@@ -98,10 +109,8 @@ fn improved_milp_on_paper_corridor() {
 
 #[test]
 fn basic_milp_arrives_last_and_keeps_less_margin() {
-    let mut s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
-    // The basic model has no warm start and takes ~3.5 s alone; this test is
-    // about its formulation, not the default budget.
-    s.milp.time_limit_s = 60.0;
+    // The basic model has no warm start and takes ~3.5 s alone.
+    let s = reference();
     let (improved, _) = solve(&s, &MilpOptions::default()).expect("improved solves");
     let basic_opts = MilpOptions {
         basic: true,
@@ -121,7 +130,7 @@ fn basic_milp_arrives_last_and_keeps_less_margin() {
 
 #[test]
 fn shared_sides_guard_keeps_whole_segments_at_d_safe() {
-    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let s = reference();
     let opts = MilpOptions {
         guard: SegmentGuard::SharedSides,
         ..MilpOptions::default()
@@ -141,7 +150,7 @@ fn shared_sides_guard_keeps_whole_segments_at_d_safe() {
 /// only (the formulation before them) reach the same optimum.
 #[test]
 fn cells_and_tightened_bounds_keep_the_optimum() {
-    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let s = reference();
     let (fast, rf) = solve(&s, &MilpOptions::default()).expect("default solves");
     assert_eq!(rf.status, MilpStatus::Optimal);
     assert_eq!(rf.obstacle_form, "cells");
@@ -175,7 +184,7 @@ fn cells_and_tightened_bounds_keep_the_optimum() {
 /// U contain an optimum found without them.
 #[test]
 fn tightened_bounds_contain_an_independent_optimum() {
-    let s = Scenario::load(&reference_scenario()).expect("reference scenario loads");
+    let s = reference();
     let opts = MilpOptions {
         sides: true,
         no_cutoff: true,
@@ -234,7 +243,9 @@ fn with_walls(walls: &[([f64; 2], [f64; 2])]) -> Scenario {
             c[0], c[1], h[0], h[1]
         ));
     }
-    Scenario::from_toml(&text, &path).expect("valid scenario")
+    let mut s = Scenario::from_toml(&text, &path).expect("valid scenario");
+    s.milp.time_limit_s = TEST_BUDGET_S;
+    s
 }
 
 /// Two more corridors, each solved by the default and by the formulation
@@ -296,11 +307,13 @@ fn paper_limits_with(obstacles: &str) -> Scenario {
         .split("[[obstacles]]")
         .next()
         .expect("the reference text");
-    Scenario::from_toml(
+    let mut s = Scenario::from_toml(
         &format!("{head}{obstacles}"),
         std::path::Path::new("t.toml"),
     )
-    .expect("valid scenario")
+    .expect("valid scenario");
+    s.milp.time_limit_s = TEST_BUDGET_S;
+    s
 }
 
 /// A straight corridor whose optimum accelerates at exactly a_max: it used to

@@ -81,6 +81,11 @@ struct Guide {
     path: Vec<[f64; 2]>,
     /// The margin at which the cells are compared.
     margin: f64,
+    /// Soften the guide's sides: each waypoint keeps only the side its guide
+    /// point clears best, with a penalised slack, so the LP is feasible
+    /// whenever the dynamics are and its trajectory shows where the guide
+    /// was wrong (see [`repair_guide`]).
+    elastic: bool,
 }
 
 /// A feasible trajectory found before the search, given to HiGHS as its
@@ -106,8 +111,7 @@ fn warm_start(
     obstacles: &[Rect],
     arrival_steps: &[usize],
     d_lower: f64,
-    build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
-    threads: u32,
+    guided: &Guided,
 ) -> Option<Incumbent> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
@@ -128,13 +132,54 @@ fn warm_start(
                     arrival: j,
                     path: guide::sample(path, n, j, dt, scenario.leader.goal_velocity),
                     margin: d_lower,
+                    elastic: false,
                 };
-                solve_guided(build, guide, threads)
+                guided.solve(guide)
             })
             .min_by(|a, b| a.objective.total_cmp(&b.objective));
         if best.is_some() {
             return best;
         }
+    }
+    // No guide fits as it stands: repair the last one (the widest berth)
+    // at the earliest arrival steps.
+    let path = paths.last()?;
+    arrival_steps.iter().take(2).find_map(|&j| {
+        let guide = Guide {
+            arrival: j,
+            path: guide::sample(path, n, j, dt, scenario.leader.goal_velocity),
+            margin: d_lower,
+            elastic: true,
+        };
+        repair_guide(guided, guide)
+    })
+}
+
+/// Rounds of [`repair_guide`].
+const REPAIR_ROUNDS: usize = 8;
+/// Cost of a metre of slack on an elastic guide's side, against the
+/// objective's weights of order 10–100.
+const ELASTIC_WEIGHT: f64 = 1e4;
+
+/// Sequential repair of a guide that does not fit: solve the elastic LP
+/// (every binary fixed, each waypoint held beyond one side with a penalised
+/// slack), take its trajectory as the new guide (sides re-read from where
+/// its points stand), and repeat until the plain guided LP of that
+/// trajectory is feasible.
+fn repair_guide(guided: &Guided, mut guide: Guide) -> Option<Incumbent> {
+    for _ in 0..REPAIR_ROUNDS {
+        let moved = guided.solve(guide)?;
+        let exact = Guide {
+            elastic: false,
+            ..moved.follow()
+        };
+        if let Some(found) = guided.solve(exact) {
+            return Some(found);
+        }
+        guide = Guide {
+            elastic: true,
+            ..moved.follow()
+        };
     }
     None
 }
@@ -202,34 +247,82 @@ fn feasible_trajectory(
     }
 }
 
-/// The LP left when `guide` fixes every binary, if it is feasible.
-fn solve_guided(
-    build: &dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
-    guide: Guide,
+/// Solves the LPs left when a guide fixes every binary, in one layout of
+/// the model.
+struct Guided<'a> {
+    build: &'a dyn Fn(Option<&Guide>) -> Result<Built, MilpError>,
     threads: u32,
-) -> Option<Incumbent> {
-    let (pb, cols, ..) = build(Some(&guide)).ok()?;
-    let mut model = pb.try_optimise(Sense::Minimise).ok()?;
-    model.make_quiet();
-    let _ = model.try_set_option("threads", threads as i32);
-    let solved = model.try_solve().ok()?;
-    if solved.status() != HighsModelStatus::Optimal {
-        return None;
+    /// The inflated obstacles and whether segments share sides: an
+    /// incumbent must be checked against them before its objective bounds
+    /// anything (a guide point outside its waypoint's box can pick a side
+    /// the box cannot reach, which leaves that obstacle unconstrained).
+    obstacles: &'a [Rect],
+    shared: bool,
+    /// Past this instant no more LPs are started (the warm start's share of
+    /// the budget).
+    deadline: Instant,
+}
+
+impl Guided<'_> {
+    /// The LP's solution, if it is feasible and (unless `guide` is elastic)
+    /// its waypoints really keep its d_safe from every obstacle.
+    fn solve(&self, guide: Guide) -> Option<Incumbent> {
+        let elastic = guide.elastic;
+        let left = self.deadline.checked_duration_since(Instant::now())?;
+        let (pb, cols, ..) = (self.build)(Some(&guide)).ok()?;
+        let mut model = pb.try_optimise(Sense::Minimise).ok()?;
+        model.make_quiet();
+        let _ = model.try_set_option("threads", self.threads as i32);
+        let _ = model.try_set_option("time_limit", left.as_secs_f64().max(0.01));
+        let solved = model.try_solve().ok()?;
+        if solved.status() != HighsModelStatus::Optimal {
+            return None;
+        }
+        let x = solved.get_solution().columns().to_vec();
+        let guide = Guide {
+            arrival: guide.arrival,
+            path: cols
+                .p
+                .iter()
+                .map(|c| [x[c[0].index()], x[c[1].index()]])
+                .collect(),
+            margin: x[cols.d_safe.index()],
+            elastic: false,
+        };
+        if !elastic && !keeps_clear(self.obstacles, self.shared, &guide.path, guide.margin) {
+            return None;
+        }
+        Some(Incumbent {
+            objective: solved.objective_value(),
+            x,
+            guide,
+        })
     }
-    let x = solved.get_solution().columns().to_vec();
-    let guide = Guide {
-        arrival: guide.arrival,
-        path: cols
-            .p
-            .iter()
-            .map(|c| [x[c[0].index()], x[c[1].index()]])
-            .collect(),
-        margin: x[cols.d_safe.index()],
-    };
-    Some(Incumbent {
-        objective: solved.objective_value(),
-        x,
-        guide,
+}
+
+/// Whether every waypoint of `path` is at least `d` (less the solver's
+/// tolerance) beyond some side of every obstacle; with `shared`, both ends
+/// of every segment beyond one common side.
+fn keeps_clear(obstacles: &[Rect], shared: bool, path: &[[f64; 2]], d: f64) -> bool {
+    let tol = 10.0 * FEASIBILITY_TOL;
+    obstacles.iter().all(|o| {
+        let beyond = |q: [f64; 2]| {
+            [
+                o.x_min - q[0],
+                q[0] - o.x_max,
+                o.y_min - q[1],
+                q[1] - o.y_max,
+            ]
+            .map(|m| m >= d - tol)
+        };
+        if shared {
+            path.windows(2).all(|w| {
+                let (a, b) = (beyond(w[0]), beyond(w[1]));
+                (0..4).any(|k| a[k] && b[k])
+            })
+        } else {
+            path.iter().all(|&q| beyond(q).iter().any(|&k| k))
+        }
     })
 }
 
@@ -241,6 +334,7 @@ impl Incumbent {
             arrival: self.guide.arrival,
             path: self.guide.path.clone(),
             margin: self.guide.margin,
+            elastic: false,
         }
     }
 }
@@ -447,8 +541,13 @@ pub fn solve(
     };
     // One budget for the whole solve, the fallback guard included.
     let deadline = Instant::now() + std::time::Duration::from_secs_f64(scenario.milp.time_limit_s);
+    // The step margin's extra d_safe ≥ v_max·t_s/2 can close gaps that the
+    // shared sides leave open: when it is proven infeasible, or finds no
+    // first trajectory at all, the rest of the budget goes to shared sides.
     match solve_with_guard(scenario, options, guard, deadline) {
-        Err(MilpError::Infeasible { .. }) if guard == SegmentGuard::StepMargin => {
+        Err(MilpError::Infeasible { .. } | MilpError::NoSolution { .. })
+            if guard == SegmentGuard::StepMargin =>
+        {
             solve_with_guard(scenario, options, SegmentGuard::SharedSides, deadline)
         }
         other => other,
@@ -574,20 +673,23 @@ fn solve_with_guard(
     // A feasible incumbent from a cheap guide path lets HiGHS prune from the
     // first node, and its objective bounds what is worth searching; neither
     // changes what is proven optimal.
+    // Sides leave a waypoint more room than one cell (a guide point between
+    // two bands keeps both), which gives a better first incumbent: 248.29
+    // against 250.77 on paper-corridor.
+    let build_sides0 = |g: Option<&Guide>| build(scenario, &b0, g, true);
+    let guided0 = Guided {
+        build: &build_sides0,
+        threads: params.threads,
+        obstacles: &obstacles,
+        shared,
+        // The guides may use a quarter of what is left (the paper corridor's
+        // take 0.1 s).
+        deadline: Instant::now() + std::time::Duration::from_secs_f64((left() / 4.0).max(0.2)),
+    };
     let warm0 = if options.basic || options.no_warm_start {
         None
     } else {
-        warm_start(
-            scenario,
-            &obstacles,
-            &b0.arrival_steps,
-            d_lower,
-            // Sides leave a waypoint more room than one cell (a guide point
-            // between two bands keeps both), which gives a better first
-            // incumbent: 248.29 against 250.77 on paper-corridor.
-            &|g| build(scenario, &b0, g, true),
-            params.threads,
-        )
+        warm_start(scenario, &obstacles, &b0.arrival_steps, d_lower, &guided0)
     };
     // No guide fits: the plain feasibility model (no objective, d_safe at its
     // lower bound) either proves quickly that no trajectory exists or hands
@@ -603,19 +705,21 @@ fn solve_with_guard(
                 FEASIBILITY_BUDGET_S.min(left() / 2.0),
             )?;
             found.and_then(|path| {
-                solve_guided(
-                    &|g| build(scenario, &b0, g, true),
-                    Guide {
-                        arrival: path.0,
-                        path: path.1,
-                        margin: d_lower,
-                    },
-                    params.threads,
-                )
+                guided0.solve(Guide {
+                    arrival: path.0,
+                    path: path.1,
+                    margin: d_lower,
+                    elastic: false,
+                })
             })
         }
         w => w,
     };
+    if warm0.is_none() && guard == SegmentGuard::StepMargin && !options.no_warm_start {
+        return Err(MilpError::NoSolution {
+            status: "no first trajectory with the step-margin guard".into(),
+        });
+    }
     // The incumbent's objective U tightens the bounds (only trajectories with
     // J ≤ U matter); the incumbent is then solved again in the layout of the
     // model HiGHS gets, which it fits by construction.
@@ -623,11 +727,14 @@ fn solve_with_guard(
         None => (b0, None),
         Some(w) => {
             let follow = |b: &Bounds| {
-                solve_guided(
-                    &|g| build(scenario, b, g, options.sides),
-                    w.follow(),
-                    params.threads,
-                )
+                let build_final = |g: Option<&Guide>| build(scenario, b, g, options.sides);
+                Guided {
+                    build: &build_final,
+                    // One LP, which the incumbent fits: its own short budget.
+                    deadline: Instant::now() + std::time::Duration::from_secs_f64(left().min(1.0)),
+                    ..guided0
+                }
+                .solve(w.follow())
             };
             let tightened = (!options.no_cutoff)
                 .then(|| bounds::bounds(scenario, &obstacles, false, d_lower, Some(w.objective)))
@@ -1052,16 +1159,21 @@ impl Side {
     }
 }
 
-/// The side of `o` (0 left, 1 right, 2 below, 3 above) that the guide points
-/// `ends` keep the most clearance beyond.
-fn guide_side(o: &Rect, path: &[[f64; 2]], ends: &[usize]) -> usize {
+/// Of the sides `usable` (0 left, 1 right, 2 below, 3 above) of `o`, the one
+/// that the guide points `ends` keep the most clearance beyond. Only usable
+/// sides can be chosen: a guide point outside its waypoint's box may clear
+/// best beyond a side the box cannot reach, and fixing every usable side's
+/// binary to "relaxed" would break the row that keeps one of them.
+fn guide_side(o: &Rect, path: &[[f64; 2]], ends: &[usize], usable: &[usize]) -> usize {
     let all = sides(o);
     let clear = |r: usize| {
         ends.iter()
             .map(|&w| all[r].sign * path[w][all[r].axis] - all[r].bound)
             .fold(f64::INFINITY, f64::min)
     };
-    (0..4)
+    usable
+        .iter()
+        .copied()
         .max_by(|&a, &b| clear(a).total_cmp(&clear(b)))
         .unwrap_or(0)
 }
@@ -1106,19 +1218,17 @@ fn add_obstacles(
             if usable.is_empty() {
                 return Err((n, i));
             }
+            let usable_sides: Vec<usize> = usable.iter().map(|(r, _)| *r).collect();
+            let chosen = guide.map(|g| guide_side(o, &g.path, ends, &usable_sides));
             let zs: Vec<Option<highs::Col>> = if usable.len() == 1 {
                 vec![None]
             } else {
                 binaries += usable.len();
                 let zs: Vec<_> = usable
                     .iter()
-                    .map(|(r, _)| match guide {
-                        Some(g) => {
-                            let v = if guide_side(o, &g.path, ends) == *r {
-                                0.0
-                            } else {
-                                1.0
-                            };
+                    .map(|(r, _)| match chosen {
+                        Some(c) => {
+                            let v = if c == *r { 0.0 } else { 1.0 };
                             Some(pb.add_column(0.0, v..=v))
                         }
                         None => Some(pb.add_integer_column(0.0, 0..=1)),
@@ -1128,24 +1238,27 @@ fn add_obstacles(
                 pb.add_row(..=(usable.len() - 1) as f64, terms);
                 zs
             };
-            for ((_, s), z) in usable.iter().zip(&zs) {
+            // An elastic guide softens the side it keeps (the only one whose
+            // binary is 0) with a penalised slack.
+            let elastic_side = chosen.filter(|_| guide.is_some_and(|g| g.elastic));
+            for ((r, s), z) in usable.iter().zip(&zs) {
                 for &w in ends {
                     let (lo, _) = s.range(&boxes[w]);
                     if lo - d_upper >= s.bound {
                         continue; // this endpoint satisfies the side anywhere in its box
                     }
                     let col = c.p[w][s.axis];
-                    match z {
-                        // sign·p − d + M z ≥ bound, with M so that z = 1
-                        // relaxes it for every point of the box.
-                        Some(z) => {
-                            let m = s.bound + d_upper - lo;
-                            pb.add_row(s.bound.., [(col, s.sign), (c.d_safe, -1.0), (*z, m)]);
-                        }
-                        None => {
-                            pb.add_row(s.bound.., [(col, s.sign), (c.d_safe, -1.0)]);
-                        }
+                    let mut terms = vec![(col, s.sign), (c.d_safe, -1.0)];
+                    if elastic_side == Some(*r) {
+                        terms.push((pb.add_column(ELASTIC_WEIGHT, 0.0..), 1.0));
+                        binaries += 1;
                     }
+                    // sign·p − d + M z ≥ bound, with M so that z = 1 relaxes
+                    // it for every point of the box.
+                    if let Some(z) = z {
+                        terms.push((*z, s.bound + d_upper - lo));
+                    }
+                    pb.add_row(s.bound.., terms);
                 }
             }
         }
