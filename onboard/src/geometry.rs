@@ -3,9 +3,10 @@
 //! Point–segment and segment–segment minimum distances in the plane (the
 //! formation's (h, l) Frenet plane) and in 3D (Cartesian), plus the one rule of
 //! the formation schedule that a drone must be able to re-evaluate on its own:
-//! [`scheduled_slot`], the point of the transformation segment E_k at a given
-//! lateral limit. The ground computes the schedule with this same function, so
-//! a drone that knows S_k', G_k',min and d_i,safe reproduces G_k',i bit for bit.
+//! [`shared_progress`] and [`slot_at_progress`], the points of the
+//! transformation segments E_k at a given lateral limit. The ground computes
+//! the schedule with these same functions, so a drone that knows every
+//! S_k', G_k',min and d_i,safe reproduces G_k',i bit for bit.
 //!
 //! Everything here is `no_std`, allocation-free and panic-free; square roots
 //! come from `libm` so that every target gets the same correctly rounded result.
@@ -206,6 +207,65 @@ pub fn scheduled_slot(slot: [f64; 2], narrowest: [f64; 2], d_i_safe: f64) -> [f6
     [side * d_i_safe, slot[1] + s * (narrowest[1] - slot[1])]
 }
 
+/// How far along E_k (S_k → G_k,min, parameter 0 → 1) drone k must have
+/// moved before it fits a lateral limit `d_i_safe`: 0 when |S_k,h| ≤
+/// `d_i_safe`, else the parameter of the first point with |h| = `d_i_safe`,
+/// and 1 when E_k never gets that narrow. [`scheduled_slot`] is the point
+/// at this parameter (with h set exactly to the limit).
+pub fn segment_progress(slot: [f64; 2], narrowest: [f64; 2], d_i_safe: f64) -> f64 {
+    let sh = slot[0];
+    let abs_sh = if sh < 0.0 { -sh } else { sh };
+    if abs_sh <= d_i_safe || abs_sh.is_nan() || d_i_safe.is_nan() {
+        return 0.0;
+    }
+    let side = if sh < 0.0 { -1.0 } else { 1.0 };
+    let inward = -side * (narrowest[0] - sh);
+    if inward <= 0.0 {
+        return 1.0;
+    }
+    let s = (abs_sh - d_i_safe) / inward;
+    if s >= 1.0 {
+        1.0
+    } else {
+        s
+    }
+}
+
+/// The schedule's shared progress σ_i at a waypoint with lateral limit
+/// `d_i_safe`: the largest [`segment_progress`] of all drones, given as
+/// `[S_h, S_l, G_min,h, G_min,l]`. Every drone then sits at
+/// [`slot_at_progress`]`(σ_i)`; since |h| is convex along a segment and
+/// |G_k,min,h| ≤ `d_i_safe`, every drone that fits at its own progress still
+/// fits at the larger σ_i. One parameter for all drones is what the
+/// assignment-based formation change needs (its pairs stay apart only when
+/// they move in step, see docs/method.md); the GA's segments are apart at
+/// any progress, so the rule serves both.
+pub fn shared_progress(segments: &[[f64; 4]], d_i_safe: f64) -> f64 {
+    segments.iter().fold(0.0, |acc, e| {
+        let s = segment_progress([e[0], e[1]], [e[2], e[3]], d_i_safe);
+        if s > acc {
+            s
+        } else {
+            acc
+        }
+    })
+}
+
+/// The point of E_k at parameter `sigma` ∈ [0, 1]: exactly S_k at 0 and
+/// exactly G_k,min at 1.
+pub fn slot_at_progress(slot: [f64; 2], narrowest: [f64; 2], sigma: f64) -> [f64; 2] {
+    if sigma <= 0.0 {
+        return slot;
+    }
+    if sigma >= 1.0 {
+        return narrowest;
+    }
+    [
+        slot[0] + sigma * (narrowest[0] - slot[0]),
+        slot[1] + sigma * (narrowest[1] - slot[1]),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -372,6 +432,29 @@ mod tests {
             assert!(exact <= brute + 1e-12);
             assert!(brute - exact <= distance_3d(a, b) / SAMPLES as f64);
         }
+    }
+
+    #[test]
+    fn shared_progress_moves_every_drone_in_step() {
+        // Two drones squeezed from ±2 to ±0.5 and one that already fits.
+        let segs = [
+            [-2.0, 0.0, -0.5, 1.0],
+            [2.0, 0.0, 0.5, 0.0],
+            [0.2, 2.0, 0.0, 3.0],
+        ];
+        assert_eq!(shared_progress(&segs, 3.0), 0.0);
+        let s = shared_progress(&segs, 1.25);
+        assert!((s - 0.5).abs() < 1e-15);
+        // The drone that fits moves too, by the same parameter.
+        assert_eq!(slot_at_progress([0.2, 2.0], [0.0, 3.0], s), [0.1, 2.5]);
+        for e in &segs {
+            let g = slot_at_progress([e[0], e[1]], [e[2], e[3]], s);
+            assert!(g[0].abs() <= 1.25 + 1e-12);
+        }
+        // Below every segment's reach: everybody at G_k,min.
+        assert_eq!(shared_progress(&segs, 0.1), 1.0);
+        assert_eq!(slot_at_progress([1.0, 2.0], [3.0, 4.0], 1.0), [3.0, 4.0]);
+        assert_eq!(segment_progress([2.0, 0.0], [2.5, 0.0], 1.0), 1.0);
     }
 
     #[test]

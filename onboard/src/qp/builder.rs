@@ -1,8 +1,8 @@
 //! From one drone's plan data to its [`QpInput`], through the Frenet map.
 //!
 //! Time frame: waypoint w is at t_w = w·t_s. The target is
-//! T_w = Ψ(G_k,w, t_w) with G_k,w from the schedule rule
-//! ([`scheduled_slot`]). The lateral strip of waypoint w is centred on the
+//! T_w = Ψ(G_k,w, t_w) with G_k,w from the schedule rule (one shared
+//! progress σ_w for all drones, [`shared_progress`]). The lateral strip of waypoint w is centred on the
 //! leader point the target is attached to, Π(t_w − l/v_ref), with that
 //! point's normal, so the strip constrains exactly the Frenet h of the
 //! drone (|h| ≤ d_w,safe) even for drones l metres behind the leader.
@@ -17,15 +17,18 @@
 //! image, with ρ = min(c_d, D)/2, so their waypoints are at least min(c_d, D)
 //! apart whatever the other drone does within its own QP. ρ ≤ D/2 keeps the
 //! own target feasible (it lies on E_k, at least D/2 from the line); with
-//! D ≥ c_d nothing is relaxed. D ≈ 0 (segments touching) gives no line:
-//! the half-plane is dropped and counted. See docs/method.md.
+//! D ≥ c_d nothing is relaxed. Where the segments come closer than c_d (an
+//! assignment-based change lets them cross: the drones pass the crossing at
+//! different times) the two targets of the waypoint give the line instead,
+//! when they are farther apart. D ≈ 0 gives no line: the half-plane is
+//! dropped and counted. See docs/method.md.
 
 use core::fmt;
 
 use super::check::{self, Candidate};
 use super::problem::{wide, HalfPlane, Lateral, QpInput, Weights, MAX_NEIGHBOURS};
 use crate::frenet::{FrenetError, FrenetMap, Leader, LeaderError};
-use crate::geometry::{closest_points_segment_segment_3d, scheduled_slot};
+use crate::geometry::{closest_points_segment_segment_3d, shared_progress, slot_at_progress};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
 
 /// Segments closer than this (m) give no separating direction.
@@ -236,14 +239,15 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
     out.weights = view.weights;
     out.start = [view.start[0], view.start[1]];
     out.altitude[0] = view.start[2];
-    let slot_at = |d: usize, w: usize| -> ([f64; 2], [f64; 2]) {
+    let progress = |w: usize| shared_progress(view.segments, view.corridor[w]);
+    let slot_at = |d: usize, sigma: f64| -> ([f64; 2], [f64; 2]) {
         let e = view.segments[d];
         let g_min = [e[2], e[3]];
-        (scheduled_slot([e[0], e[1]], g_min, view.corridor[w]), g_min)
+        (slot_at_progress([e[0], e[1]], g_min, sigma), g_min)
     };
     for w in 0..n {
         let t = w as f64 * view.dt;
-        let (g, _) = slot_at(k, w);
+        let (g, _) = slot_at(k, progress(w));
         let frame = map.frame(g[1], t);
         let p = frame.point(g[0]);
         out.target[w] = [p[0] as f32, p[1] as f32];
@@ -275,20 +279,34 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
             },
         ); MAX_DRONES];
         let mut n_cand = 0;
-        let (gk, gk_min) = slot_at(k, w);
+        let sigma = progress(w);
+        let (gk, gk_min) = slot_at(k, sigma);
         let ek = [map.psi(gk[0], gk[1], t), map.psi(gk_min[0], gk_min[1], t)];
         for other in (0..nd).filter(|&d| d != k) {
-            let (go, go_min) = slot_at(other, w);
+            let (go, go_min) = slot_at(other, sigma);
             let eo = [map.psi(go[0], go[1], t), map.psi(go_min[0], go_min[1], t)];
             let flat = |p: [f64; 3]| [p[0], p[1], 0.0];
-            let (a, b) = closest_points_segment_segment_3d(
+            let (mut a, mut b) = closest_points_segment_segment_3d(
                 flat(ek[0]),
                 flat(ek[1]),
                 flat(eo[0]),
                 flat(eo[1]),
             );
-            let (ux, uy) = (a[0] - b[0], a[1] - b[1]);
-            let dist = libm::sqrt(ux * ux + uy * uy);
+            let (mut ux, mut uy) = (a[0] - b[0], a[1] - b[1]);
+            let mut dist = libm::sqrt(ux * ux + uy * uy);
+            if dist < c_d {
+                // Segments of an assignment-based change may cross: the
+                // drones pass the crossing at different times, moving in
+                // step. Then the line between the two targets of this
+                // waypoint separates them (both drones decide alike: the
+                // distances are symmetric).
+                let (tx, ty) = (ek[0][0] - eo[0][0], ek[0][1] - eo[0][1]);
+                let at_targets = libm::sqrt(tx * tx + ty * ty);
+                if at_targets > dist {
+                    (a, b) = (flat(ek[0]), flat(eo[0]));
+                    (ux, uy, dist) = (tx, ty, at_targets);
+                }
+            }
             if dist < MIN_SEPARATING_DISTANCE {
                 report.degenerate += 1;
                 continue;
