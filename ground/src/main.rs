@@ -50,6 +50,17 @@ enum Command {
         /// obstacle side, instead of free-space cells (same optimum, slower).
         #[arg(long)]
         sides: bool,
+        /// How to choose the formation at the narrowest point (overrides
+        /// the scenario's `[formation] method`).
+        #[arg(long, value_enum)]
+        formation: Option<FormationArg>,
+    },
+    /// Time the formation stage (assignment, schedule, separation check)
+    /// for 8 to 64 drones in four layouts; a Markdown table.
+    BenchFormation {
+        /// Timed runs per row (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
     },
     /// Reproduce the seed's GA table (time and configuration error per row) and 32 drones.
     BenchGa,
@@ -65,6 +76,9 @@ enum Command {
         /// Add a pillar 3 m before the goal, which leaves no trajectory.
         #[arg(long)]
         blocker: bool,
+        /// Also write each field's scenario file into this folder.
+        #[arg(long, value_name = "DIR")]
+        write: Option<PathBuf>,
     },
     /// Time the MILP on a scenario: repeated solves, one JSON line per run and a summary.
     Bench {
@@ -89,6 +103,7 @@ fn main() -> ExitCode {
             write_model,
             solver_log,
             sides,
+            formation,
         } => run_plan(
             &scenario,
             &out,
@@ -99,7 +114,16 @@ fn main() -> ExitCode {
                 sides,
                 ..MilpOptions::default()
             },
+            formation.map(FormationArg::method),
         ),
+        Command::BenchFormation { runs } => {
+            let rows = ground::formation::bench_formation::table(runs);
+            say!(
+                "{}",
+                ground::formation::bench_formation::render(&rows).trim_end()
+            );
+            Ok(())
+        }
         Command::Bench {
             scenario,
             runs,
@@ -109,7 +133,8 @@ fn main() -> ExitCode {
             pillars,
             seeds,
             blocker,
-        } => run_bench_pillars(&pillars, seeds, blocker),
+            write,
+        } => run_bench_pillars(&pillars, seeds, blocker, write.as_deref()),
         Command::BenchGa => {
             let rows = ground::formation::bench::ga_table();
             say!("{}", ground::formation::bench::render(&rows).trim_end());
@@ -125,12 +150,35 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--formation` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FormationArg {
+    /// Lattice targets and an optimal assignment (the default).
+    Assignment,
+    /// The paper's genetic search.
+    Ga,
+}
+
+impl FormationArg {
+    fn method(self) -> ground::formation::Method {
+        match self {
+            Self::Assignment => ground::formation::Method::Assignment,
+            Self::Ga => ground::formation::Method::Ga,
+        }
+    }
+}
+
 fn run_plan(
     scenario: &std::path::Path,
     out: &std::path::Path,
     options: MilpOptions,
+    formation: Option<ground::formation::Method>,
 ) -> Result<(), PlanError> {
-    let planned = plan_file(scenario, &options)?;
+    let mut loaded = ground::scenario::Scenario::load(scenario).map_err(PlanError::Scenario)?;
+    if let Some(method) = formation {
+        loaded.formation.method = method;
+    }
+    let planned = ground::pipeline::plan(loaded, &options)?;
     say!("{}", planned.summary());
     if planned.report.status == ground::milp::MilpStatus::TimeLimit {
         eprintln!(
@@ -159,13 +207,24 @@ enum Variant {
     SidesNoCutoff,
 }
 
-fn run_bench_pillars(counts: &[usize], seeds: u64, blocker: bool) -> Result<(), PlanError> {
+fn run_bench_pillars(
+    counts: &[usize],
+    seeds: u64,
+    blocker: bool,
+    write: Option<&std::path::Path>,
+) -> Result<(), PlanError> {
     for &count in counts {
         let mut times = Vec::new();
         let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
         for seed in 1..=seeds {
-            let (_, scenario) =
+            let (text, scenario) =
                 ground::pillars::pillar_field(count, seed, blocker).map_err(PlanError::Scenario)?;
+            if let Some(dir) = write {
+                let path = dir.join(format!("{}.toml", scenario.name));
+                std::fs::create_dir_all(dir)
+                    .and_then(|()| std::fs::write(&path, &text))
+                    .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
+            }
             let started = std::time::Instant::now();
             let solved = ground::milp::solve(&scenario, &MilpOptions::default());
             let total = started.elapsed().as_secs_f64();

@@ -47,7 +47,8 @@ pub enum PlanError {
     Verify(VerifyError),
     /// Output could not be written (exit 5).
     Output(String),
-    /// No safe formation fits the corridor, or the search failed (exit 6).
+    /// No safe formation fits the corridor (exit 3), or the formation
+    /// stage failed otherwise (exit 6).
     Formation(FormationError),
 }
 
@@ -59,6 +60,7 @@ impl PlanError {
             PlanError::Milp(_) => 3,
             PlanError::Verify(_) => 4,
             PlanError::Output(_) => 5,
+            PlanError::Formation(e) if e.is_infeasible() => 3,
             PlanError::Formation(_) => 6,
         }
     }
@@ -101,6 +103,7 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
             max_longitudinal: scenario.drones.l_max(),
             v_ref: None,
             margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
+            method: scenario.formation.method,
         },
         &scenario.ga,
     )
@@ -134,7 +137,15 @@ impl Planned {
             self.corridor_radius.clone(),
         );
         file.formation = serde_json::to_value(&self.formation).ok();
-        file.ga = serde_json::to_value(&self.formation.ga).ok();
+        file.ga = self
+            .formation
+            .ga
+            .as_ref()
+            .and_then(|ga| serde_json::to_value(ga).ok());
+        file.formation_search = Some(serde_json::json!({
+            "method": self.formation.method.as_str(),
+            "solve_s": self.formation.solve_s,
+        }));
         file
     }
 

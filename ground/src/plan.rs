@@ -33,6 +33,9 @@ pub struct PlanFile {
     /// Genetic search figures, when run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ga: Option<serde_json::Value>,
+    /// The formation stage's method and wall-clock time, when run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub formation_search: Option<serde_json::Value>,
 }
 
 /// `leader`.
@@ -147,6 +150,7 @@ impl PlanFile {
             },
             formation: None,
             ga: None,
+            formation_search: None,
         }
     }
 }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::formation::GaParams;
+use crate::formation::{FormationSettings, GaParams};
 use crate::geometry::Rect;
 
 /// Largest number of waypoints a plan may have: the onboard core's capacity.
@@ -39,6 +39,9 @@ pub struct Scenario {
     /// MILP settings.
     #[serde(default)]
     pub milp: MilpParams,
+    /// How the formation at the narrowest point is chosen (`[formation]`).
+    #[serde(default)]
+    pub formation: FormationSettings,
     /// Genetic search settings.
     #[serde(default)]
     pub ga: GaParams,
@@ -366,6 +369,26 @@ impl Scenario {
                     &fmt_vec(s),
                     "l (longitudinal, behind the leader) must be ≥ 0",
                 ));
+            }
+        }
+        // Every formation change starts at the slots, so nothing can
+        // separate two that are already too close.
+        for a in 0..d.slots.len() {
+            for b in a + 1..d.slots.len() {
+                let (p, q) = (d.slots[a], d.slots[b]);
+                let distance = (p[0] - q[0]).hypot(p[1] - q[1]);
+                if distance < d.min_separation {
+                    return Err(v.err(
+                        "drones.slots",
+                        &format!("[.., {}, .., {}, ..]", fmt_vec(&p), fmt_vec(&q)),
+                        &format!(
+                            "slots {a} and {b} are {distance:.3} m apart{}, less than \
+                             drones.min_separation = {}",
+                            if distance == 0.0 { " (identical)" } else { "" },
+                            d.min_separation
+                        ),
+                    ));
+                }
             }
         }
         if !(d.lateral_margin.is_finite() && d.lateral_margin >= 0.0) {

@@ -116,7 +116,8 @@ fn plan_writes_json_svg_and_model() {
     };
     assert!((width(0) - 2.0).abs() < 1e-9 && (width(n - 1) - 2.0).abs() < 1e-9);
     assert!((0..n).any(|i| width(i) <= d_safe + 1e-9));
-    assert!(plan["ga"]["solve_s"].as_f64().unwrap() >= 0.0);
+    assert!(plan["formation_search"]["solve_s"].as_f64().unwrap() >= 0.0);
+    assert_eq!(plan["formation"]["objective"], "sum_squared_distance");
     let hl = std::fs::read_to_string(out.join("formation.svg")).unwrap();
     assert!(hl.starts_with("<svg") && hl.contains("G_k,min"));
 }

@@ -83,7 +83,7 @@ pub fn plan(scenario: Scenario) -> Result<GroundPlan, String> {
         .map_err(|e| format!("planning failed: {e}"))?;
     let total_s = t0.elapsed().as_secs_f64();
     let formation = planned.formation.clone();
-    let ga_s = formation.ga.solve_s;
+    let ga_s = formation.solve_s;
     let drone_plans = ground::uplink::drone_plans(&planned.scenario, &planned.leader, &formation)
         .map_err(|e| format!("uplink: {e}"))?;
     Ok(GroundPlan {

@@ -259,11 +259,18 @@ fn check_safety(f: &Value, what: &str) {
         2.0 * r_u
     );
 
-    // Arrival about the seed's 12 s.
+    // Arrival about the seed's 12 s. Six abreast fold into two columns
+    // with the assignment-based change (issue #13) and stretch more
+    // (13.8 s); their own test bounds them by 14 s.
     let step = f["leader"]["arrival_step"].as_u64().unwrap() as usize;
     let arrival = nums(&f["times"])[step - 1];
+    let latest = if what.starts_with("six-line") {
+        14.0
+    } else {
+        13.5
+    };
     assert!(
-        (11.5..=13.5).contains(&arrival),
+        (11.5..=latest).contains(&arrival),
         "{what}: arrival at {arrival} s"
     );
     eprintln!(

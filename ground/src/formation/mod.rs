@@ -3,19 +3,27 @@
 //! Given the MILP's leader trajectory, its safe corridor and the formation's
 //! slots S_k = [h, l] (Frenet frame: h lateral, positive to the left of
 //! travel; l behind the leader), this module
-//! 1. searches the configuration G_k,min that fits the narrowest lateral
-//!    room ±d_safe within l_max while changing the shape least
-//!    ([`ga::search`], a seeded genetic search), and checks it independently
-//!    ([`check::check_configuration`]);
+//! 1. chooses the configuration G_k,min that fits the narrowest lateral
+//!    room ±d_safe within l_max: by default targets on a lattice and an
+//!    optimal assignment of drones to them ([`capt::search`], the drones
+//!    then move in step), or the paper's seeded genetic search
+//!    ([`ga::search`], checked by [`check::check_configuration`]), which is
+//!    also the fallback when the assignment's conditions fail;
 //! 2. schedules every drone's slot G_k,i at every waypoint along the
-//!    transformation segments E_k = S_k→G_k,min ([`schedule::schedule`]);
+//!    transformation segments E_k = S_k→G_k,min with one progress per
+//!    waypoint shared by all drones ([`schedule::schedule`]);
 //! 3. maps the schedule to Cartesian targets Ψ(G_k,i) with the shared no_std
-//!    Frenet map of `onboard` ([`onboard::frenet`]).
+//!    Frenet map of `onboard` ([`onboard::frenet`]) and checks every pair of
+//!    them, at and between waypoints, independently ([`separation::check`]).
 //!
-//! [`plan`] runs all three. [`svg::hl_plane_svg`] draws the (h, l) picture
-//! and [`bench::ga_table`] measures the search against exact references.
+//! [`plan`] runs all three. [`svg::hl_plane_svg`] draws the (h, l) picture,
+//! [`bench::ga_table`] measures the GA against exact references and
+//! [`bench_formation::table`] times the whole stage for 8 to 64 drones.
 
+pub mod assignment;
 pub mod bench;
+pub mod bench_formation;
+pub mod capt;
 pub mod check;
 pub mod exhaustive;
 mod fitness;
@@ -24,6 +32,7 @@ pub mod params;
 pub mod problem;
 mod rng;
 pub mod schedule;
+pub mod separation;
 pub mod svg;
 #[cfg(test)]
 mod tests;
@@ -31,7 +40,11 @@ mod tests;
 use std::fmt;
 
 use onboard::frenet::{FrenetError, FrenetMap, Leader, LeaderError};
-use serde::Serialize;
+use onboard::geometry::segment_segment_distance_2d;
+use serde::{Deserialize, Serialize};
+
+pub use capt::{ConditionError, Conditions, Layout, Transition};
+pub use separation::{Closest, SeparationError};
 
 pub use ga::{GaOutcome, SearchError, StopReason};
 pub use params::{GaParams, InvalidParam};
@@ -67,6 +80,54 @@ pub struct FormationInput<'a> {
     /// Extra whole steps on each side of a waypoint's corridor window;
     /// [`schedule::DEFAULT_MARGIN_STEPS`] unless there is a reason.
     pub margin_steps: usize,
+    /// How G_k,min is chosen.
+    pub method: Method,
+}
+
+/// How the formation at the narrowest point is chosen (`[formation] method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Lattice targets and an optimal assignment; the GA when the
+    /// guarantee's conditions fail ([`capt`]).
+    #[default]
+    Assignment,
+    /// The paper's genetic search alone ([`ga`]).
+    Ga,
+}
+
+impl Method {
+    /// The name used in scenario files and plan.json.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Assignment => "assignment",
+            Self::Ga => "ga",
+        }
+    }
+}
+
+/// `[formation]` in a scenario file.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FormationSettings {
+    /// `"assignment"` (default) or `"ga"`.
+    pub method: Method,
+}
+
+/// The assignment search's summary for plan.json's `formation.assignment`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AssignmentSummary {
+    /// The targets' layout.
+    pub layout: Layout,
+    /// The guarantee's conditions.
+    pub conditions: Conditions,
+    /// q, the least ratio of Cartesian to Frenet distance along the track
+    /// (the leader's slowest speed over v_ref); the search works in (h, q·l).
+    pub along_scale: f64,
+    /// Exact least distance of any pair moving in step in (h, l) (m).
+    pub min_transition_distance: Option<f64>,
+    /// Target sets whose assignment was solved.
+    pub candidates: usize,
 }
 
 /// The search's summary for plan.json's `ga` object.
@@ -109,9 +170,32 @@ pub struct FormationPlan {
     pub separation_threshold: f64,
     /// l_max (m).
     pub max_longitudinal: f64,
-    /// The search's figures (plan.json's `ga`).
+    /// How G_k,min was chosen in the end ("assignment" or "ga").
+    pub method: Method,
+    /// The objective that chose G_k,min: "sum_squared_distance"
+    /// (Σ‖G_k,min − S_k‖², the assignment) or "ga_fitness" (the paper's
+    /// fitness, −λ_d Σ‖G_k,min − S_k‖ less the safety penalty).
+    pub objective: &'static str,
+    /// Σ_k ‖G_k,min − S_k‖² (m²).
+    pub sum_squared_change: f64,
+    /// Σ_k ‖G_k,min − S_k‖ (m).
+    pub total_change: f64,
+    /// σ_i per waypoint: the progress along E_k shared by every drone.
+    pub progress: Vec<f64>,
+    /// The closest approach of two scheduled targets (`positions`) at or
+    /// between waypoints, from the independent check; `None` for one drone.
+    pub min_target_distance: Option<Closest>,
+    /// The assignment's figures, when it chose G_k,min.
+    pub assignment: Option<AssignmentSummary>,
+    /// Why the assignment was not used, when the GA ran in its place.
+    pub fallback: Option<String>,
+    /// Wall-clock time of search, schedule and checks (s); not serialised
+    /// here, so that the rest is reproducible to the byte.
     #[serde(skip)]
-    pub ga: GaSummary,
+    pub solve_s: f64,
+    /// The GA's figures (plan.json's `ga`), when it ran.
+    #[serde(skip)]
+    pub ga: Option<GaSummary>,
 }
 
 /// Why the formation stage failed.
@@ -142,6 +226,30 @@ pub enum FormationError {
     Search(SearchError),
     /// The schedule failed.
     Schedule(ScheduleError),
+    /// The scheduled targets come closer than c_d (the method's result, and
+    /// no fallback left).
+    Separation(SeparationError),
+    /// The assignment's conditions failed and the GA found nothing either.
+    NoFormation {
+        /// Why the assignment could not be used.
+        assignment: String,
+        /// Why the GA failed.
+        ga: String,
+    },
+}
+
+impl FormationError {
+    /// True when the corridor and the formation simply do not fit together
+    /// (no formation exists or none was found), rather than a bad input.
+    pub fn is_infeasible(&self) -> bool {
+        matches!(
+            self,
+            Self::Problem(ProblemError::TooManyDrones { .. })
+                | Self::Search(_)
+                | Self::Separation(SeparationError::TooClose { .. })
+                | Self::NoFormation { .. }
+        )
+    }
 }
 
 impl fmt::Display for FormationError {
@@ -165,6 +273,12 @@ impl fmt::Display for FormationError {
             Self::Problem(e) => e.fmt(f),
             Self::Search(e) => e.fmt(f),
             Self::Schedule(e) => e.fmt(f),
+            Self::Separation(e) => e.fmt(f),
+            Self::NoFormation { assignment, ga } => write!(
+                f,
+                "no safe formation: the assignment's guarantee does not apply ({assignment}), \
+                 and the GA failed: {ga}"
+            ),
         }
     }
 }
@@ -229,35 +343,155 @@ pub fn plan(
         input.min_separation,
         input.radius,
     )?;
-    let outcome = ga::search(&problem, params)?;
-    let sched = schedule::schedule(
-        &map,
-        input.corridor_radius,
-        problem.slots(),
-        &outcome.narrowest,
-        input.margin_steps,
-    )?;
-    let positions = schedule::cartesian_slots(&map, &sched.waypoint_slots);
-    Ok(FormationPlan {
-        slots: problem.slots().to_vec(),
-        narrowest: outcome.narrowest,
-        waypoint_slots: sched.waypoint_slots,
-        segment_min_distance: outcome.report.segment_distance,
-        d_i_safe: sched.d_i_safe,
-        positions,
-        v_ref,
+    let stage = Stage {
+        map: &map,
+        input,
+        problem: &problem,
         lateral_limit,
-        separation_threshold: problem.threshold(),
-        max_longitudinal: problem.l_max(),
-        ga: GaSummary {
-            solve_s: outcome.solve_s,
-            generations: outcome.generations,
-            fitness: outcome.fitness,
-            shape_cost: outcome.shape_cost,
-            evaluations: outcome.evaluations,
-            stop: outcome.stop,
+    };
+    let mut fallback = None;
+    if input.method == Method::Assignment {
+        // The least ratio of Cartesian to Frenet distance along the track
+        // shapes the design; the plain (h, l) design is the second try.
+        let h_max = problem
+            .slots()
+            .iter()
+            .map(|s| s[0].abs())
+            .fold(0.0, f64::max);
+        let along_scale = capt::along_scale(input.leader_v, input.dt, map.v_ref(), h_max);
+        for q in [along_scale, 1.0] {
+            let tried = capt::search(&problem, q)
+                .map_err(|e| e.to_string())
+                .and_then(|t| {
+                    stage
+                        .finish(Found::Assignment(t))
+                        .map_err(|e| e.to_string())
+                });
+            match tried {
+                Ok(plan) => return Ok(plan),
+                Err(why) => {
+                    let why = format!("with along-track scale {q:.3}: {why}");
+                    fallback = Some(match fallback {
+                        Some(before) => format!("{before}; {why}"),
+                        None => why,
+                    });
+                }
+            }
+            if along_scale >= 1.0 {
+                break;
+            }
+        }
+    }
+    let failed = |e: FormationError| match &fallback {
+        Some(why) => FormationError::NoFormation {
+            assignment: why.clone(),
+            ga: e.to_string(),
         },
-    })
+        None => e,
+    };
+    let outcome = ga::search(&problem, params).map_err(|e| failed(e.into()))?;
+    let mut plan = stage.finish(Found::Ga(outcome)).map_err(failed)?;
+    plan.fallback = fallback;
+    Ok(plan)
+}
+
+/// The configuration a method found.
+enum Found {
+    Assignment(Transition),
+    Ga(GaOutcome),
+}
+
+/// What schedule and checks need besides the configuration.
+struct Stage<'m, 'a> {
+    map: &'m FrenetMap<'a>,
+    input: &'m FormationInput<'a>,
+    problem: &'m Problem,
+    lateral_limit: f64,
+}
+
+impl Stage<'_, '_> {
+    /// Schedule, Cartesian targets and the independent separation check.
+    fn finish(&self, found: Found) -> Result<FormationPlan, FormationError> {
+        let started = std::time::Instant::now();
+        let slots = self.problem.slots();
+        let (narrowest, search_s) = match &found {
+            Found::Assignment(t) => (t.narrowest.clone(), t.solve_s),
+            Found::Ga(o) => (o.narrowest.clone(), o.solve_s),
+        };
+        let sched = schedule::schedule(
+            self.map,
+            self.input.corridor_radius,
+            slots,
+            &narrowest,
+            self.input.margin_steps,
+        )?;
+        let positions = schedule::cartesian_slots(self.map, &sched.waypoint_slots);
+        let closest = separation::check(&positions, self.input.min_separation)
+            .map_err(FormationError::Separation)?;
+        let (method, objective, assignment, ga) = match found {
+            Found::Assignment(t) => (
+                Method::Assignment,
+                "sum_squared_distance",
+                Some(AssignmentSummary {
+                    layout: t.layout,
+                    conditions: t.conditions,
+                    along_scale: t.along_scale,
+                    min_transition_distance: t.min_transition_distance,
+                    candidates: t.candidates,
+                }),
+                None,
+            ),
+            Found::Ga(o) => (
+                Method::Ga,
+                "ga_fitness",
+                None,
+                Some(GaSummary {
+                    solve_s: o.solve_s,
+                    generations: o.generations,
+                    fitness: o.fitness,
+                    shape_cost: o.shape_cost,
+                    evaluations: o.evaluations,
+                    stop: o.stop,
+                }),
+            ),
+        };
+        let k = slots.len();
+        let mut segment_min_distance = vec![vec![0.0; k]; k];
+        for a in 0..k {
+            for b in a + 1..k {
+                let d = segment_segment_distance_2d(slots[a], narrowest[a], slots[b], narrowest[b]);
+                segment_min_distance[a][b] = d;
+                segment_min_distance[b][a] = d;
+            }
+        }
+        let change = |g: &[f64; 2], s: &[f64; 2]| onboard::geometry::distance_2d(*s, *g);
+        Ok(FormationPlan {
+            slots: slots.to_vec(),
+            sum_squared_change: narrowest
+                .iter()
+                .zip(slots)
+                .map(|(g, s)| change(g, s).powi(2))
+                .sum(),
+            total_change: narrowest.iter().zip(slots).map(|(g, s)| change(g, s)).sum(),
+            narrowest,
+            waypoint_slots: sched.waypoint_slots,
+            segment_min_distance,
+            d_i_safe: sched.d_i_safe,
+            positions,
+            v_ref: self.map.v_ref(),
+            lateral_limit: self.lateral_limit,
+            separation_threshold: self.problem.threshold(),
+            max_longitudinal: self.problem.l_max(),
+            method,
+            objective,
+            progress: sched.progress,
+            min_target_distance: closest,
+            assignment,
+            fallback: None,
+            solve_s: search_s + started.elapsed().as_secs_f64(),
+            ga,
+        })
+    }
 }
 
 impl FormationPlan {
@@ -280,15 +514,36 @@ impl FormationPlan {
                 a[0], a[1], g[0], g[1], moved
             ));
         }
-        s.push_str(&format!(
-            "  GA: {} generations, {} evaluations, {:.2} ms ({}), fitness {:.4}, shape change {:.4} m\n",
-            self.ga.generations,
-            self.ga.evaluations,
-            self.ga.solve_s * 1e3,
-            self.ga.stop,
-            self.ga.fitness,
-            self.ga.shape_cost
-        ));
+        if let Some(ga) = &self.ga {
+            s.push_str(&format!(
+                "  GA: {} generations, {} evaluations, {:.2} ms ({}), fitness {:.4}, shape change {:.4} m\n",
+                ga.generations,
+                ga.evaluations,
+                ga.solve_s * 1e3,
+                ga.stop,
+                ga.fitness,
+                ga.shape_cost
+            ));
+        }
+        if let Some(why) = &self.fallback {
+            s.push_str(&format!("  (GA instead of the assignment: {why})\n"));
+        }
+        if let Some(a) = &self.assignment {
+            s.push_str(&format!(
+                "  assignment: {:?}, Σ‖G−S‖² {:.4} m², change {:.4} m, {} target sets, {:.2} ms\n",
+                a.layout,
+                self.sum_squared_change,
+                self.total_change,
+                a.candidates,
+                self.solve_s * 1e3
+            ));
+        }
+        if let Some(c) = &self.min_target_distance {
+            s.push_str(&format!(
+                "  closest scheduled pair: drones {} and {}, {:.3} m (interval {})\n",
+                c.a, c.b, c.distance, c.interval
+            ));
+        }
         s
     }
 }

@@ -9,15 +9,17 @@
 //! steps on both sides. d_i,safe is the smallest corridor radius of the
 //! waypoints in that window (rounded outwards to whole waypoints; times
 //! before the start or after the end use the first or last waypoint).
-//! Then G_k,i = [`scheduled_slot`](onboard::geometry::scheduled_slot)(S_k,
-//! G_k,min, d_i,safe): the slot itself while it fits, else the point of E_k
-//! at lateral offset ±d_i,safe. The formation thus narrows before the tight
-//! part reaches its front and widens only after it has left its rear.
+//! Then every drone sits at the same progress σ_i along its segment E_k
+//! ([`shared_progress`](onboard::geometry::shared_progress)): the least σ at
+//! which every drone fits ±d_i,safe, 0 while the whole formation fits. The
+//! formation thus narrows before the tight part reaches its front and
+//! widens only after it has left its rear, and the drones move in step,
+//! which the assignment-based change needs (see `capt`).
 
 use std::fmt;
 
 use onboard::frenet::FrenetMap;
-use onboard::geometry::scheduled_slot;
+use onboard::geometry::{shared_progress, slot_at_progress};
 
 use super::problem::TOLERANCE;
 
@@ -31,6 +33,8 @@ pub struct Schedule {
     pub d_i_safe: Vec<f64>,
     /// G_k,i = [h, l] (m): `waypoint_slots[i][k]`.
     pub waypoint_slots: Vec<Vec<[f64; 2]>>,
+    /// σ_i ∈ [0, 1], the progress along E_k shared by every drone.
+    pub progress: Vec<f64>,
 }
 
 /// Why a schedule cannot be made.
@@ -168,12 +172,19 @@ pub fn schedule(
     }
     let extent = longitudinal_extent(slots, narrowest);
     let d_i_safe = lateral_limits(map, corridor_radius, extent, margin_steps)?;
+    let segments: Vec<[f64; 4]> = slots
+        .iter()
+        .zip(narrowest)
+        .map(|(s, g)| [s[0], s[1], g[0], g[1]])
+        .collect();
     let mut waypoint_slots = Vec::with_capacity(d_i_safe.len());
+    let mut progress = Vec::with_capacity(d_i_safe.len());
     for (waypoint, &d) in d_i_safe.iter().enumerate() {
+        let sigma = shared_progress(&segments, d);
         let row: Vec<[f64; 2]> = slots
             .iter()
             .zip(narrowest)
-            .map(|(s, g)| scheduled_slot(*s, *g, d))
+            .map(|(s, g)| slot_at_progress(*s, *g, sigma))
             .collect();
         if let Some((drone, g)) = row
             .iter()
@@ -188,10 +199,12 @@ pub fn schedule(
             });
         }
         waypoint_slots.push(row);
+        progress.push(sigma);
     }
     Ok(Schedule {
         d_i_safe,
         waypoint_slots,
+        progress,
     })
 }
 

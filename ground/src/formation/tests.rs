@@ -9,7 +9,7 @@ use super::ga::{search, SearchError, StopReason};
 use super::params::GaParams;
 use super::problem::{Problem, ProblemError};
 use super::schedule::{cartesian_slots, schedule, ScheduleError, DEFAULT_MARGIN_STEPS};
-use super::{plan, FormationError, FormationInput};
+use super::{plan, FormationError, FormationInput, Method};
 
 const PAPER_SLOTS: [[f64; 2]; 4] = [[-2.0, 2.0], [-2.0, 0.0], [2.0, 0.0], [2.0, 2.0]];
 
@@ -403,6 +403,7 @@ fn input<'a>(
         max_longitudinal: 2.0,
         v_ref: None,
         margin_steps: DEFAULT_MARGIN_STEPS,
+        method: Method::Ga,
     }
 }
 
