@@ -97,13 +97,18 @@ pub struct NegotiationConfig {
     pub uniform_from_round: u16,
 }
 
+impl NegotiationConfig {
+    /// The defaults, usable in a `const`.
+    pub const DEFAULT: NegotiationConfig = NegotiationConfig {
+        retransmit: Duration::from_millis(200),
+        stall_timeout: Duration::from_secs(3),
+        uniform_from_round: DEFAULT_UNIFORM_FROM_ROUND,
+    };
+}
+
 impl Default for NegotiationConfig {
     fn default() -> Self {
-        NegotiationConfig {
-            retransmit: Duration::from_millis(200),
-            stall_timeout: Duration::from_secs(3),
-            uniform_from_round: DEFAULT_UNIFORM_FROM_ROUND,
-        }
+        Self::DEFAULT
     }
 }
 
@@ -247,6 +252,21 @@ pub struct NegotiationStats {
     pub rejected_invalid: u32,
     /// Parts with an interval above [`MAX_INTERVAL_STRETCH`] × t_s.
     pub rejected_absurd: u32,
+}
+
+impl NegotiationStats {
+    /// All counters 0, usable in a `const`.
+    pub const ZERO: NegotiationStats = NegotiationStats {
+        rounds: 0,
+        proposals_sent: 0,
+        commits_sent: 0,
+        helps_sent: 0,
+        received: 0,
+        rejected: 0,
+        rejected_malformed: 0,
+        rejected_invalid: 0,
+        rejected_absurd: 0,
+    };
 }
 
 /// The negotiation state machine of one drone (fixed size, no allocation).

@@ -44,13 +44,18 @@ pub struct ReceptionConfig {
     pub ack_min_gap: Duration,
 }
 
+impl ReceptionConfig {
+    /// The defaults, usable in a `const`.
+    pub const DEFAULT: ReceptionConfig = ReceptionConfig {
+        ack_quiet: Duration::from_millis(200),
+        ack_max_interval: Duration::from_millis(3200),
+        ack_min_gap: Duration::from_millis(50),
+    };
+}
+
 impl Default for ReceptionConfig {
     fn default() -> Self {
-        ReceptionConfig {
-            ack_quiet: Duration::from_millis(200),
-            ack_max_interval: Duration::from_millis(3200),
-            ack_min_gap: Duration::from_millis(50),
-        }
+        Self::DEFAULT
     }
 }
 

@@ -62,6 +62,27 @@ impl Link {
         }
     }
 
+    /// [`Link::new`] with a key, in a `const` (a static link).
+    pub const fn signed(sysid: u8, key: SigningKey) -> Self {
+        Link {
+            encoder: Encoder::with_signing(
+                sysid,
+                MAV_COMP_ID_ONBOARD_COMPUTER,
+                SigningKey::new(*key.as_bytes()),
+                0,
+            ),
+            decoder: Decoder::with_key(key),
+            stats: LinkStats {
+                bytes_in: 0,
+                frames_in: 0,
+                rejected_in: 0,
+                bytes_out: 0,
+                frames_out: 0,
+            },
+            last_error: None,
+        }
+    }
+
     /// Counters.
     pub fn stats(&self) -> LinkStats {
         self.stats

@@ -165,7 +165,7 @@ pub struct NodeConfig {
 
 impl NodeConfig {
     /// Defaults for drone `sysid`.
-    pub fn new(sysid: u8) -> Self {
+    pub const fn new(sysid: u8) -> Self {
         NodeConfig {
             sysid,
             expected_index: None,
@@ -173,15 +173,15 @@ impl NodeConfig {
             heartbeat_period: Duration::from_secs(1),
             autopilot_heartbeat_period: Duration::from_secs(1),
             autopilot_origin_enu: [0.0; 3],
-            reception: ReceptionConfig::default(),
-            negotiation: NegotiationConfig::default(),
+            reception: ReceptionConfig::DEFAULT,
+            negotiation: NegotiationConfig::DEFAULT,
             swarm_clock_at_zero: 0,
         }
     }
 
     /// Checks the ranges.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        if !(MIN_RATE_HZ..=1000).contains(&self.setpoint_rate_hz) {
+    pub const fn validate(&self) -> Result<(), ConfigError> {
+        if self.setpoint_rate_hz < MIN_RATE_HZ || self.setpoint_rate_hz > 1000 {
             return Err(ConfigError::SetpointRate);
         }
         let periods = [
@@ -192,8 +192,12 @@ impl NodeConfig {
             self.negotiation.retransmit,
             self.negotiation.stall_timeout,
         ];
-        if periods.contains(&Duration::ZERO) {
-            return Err(ConfigError::ZeroPeriod);
+        let mut i = 0;
+        while i < periods.len() {
+            if periods[i].micros() == 0 {
+                return Err(ConfigError::ZeroPeriod);
+            }
+            i += 1;
         }
         Ok(())
     }
@@ -212,6 +216,16 @@ pub struct NodeStats {
     pub solve: Option<SolveReport>,
     /// Negotiation counters.
     pub negotiation: NegotiationStats,
+}
+
+impl NodeStats {
+    const ZERO: NodeStats = NodeStats {
+        messages_in: 0,
+        messages_out: 0,
+        setpoints: 0,
+        solve: None,
+        negotiation: NegotiationStats::ZERO,
+    };
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -325,7 +339,23 @@ impl<S: TrajectorySolver> Node<S> {
     /// A node in `Idle`.
     pub fn new(cfg: NodeConfig, solver: S) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        Ok(Node {
+        Ok(Self::idle(cfg, solver))
+    }
+
+    /// [`Node::new`] in a `const`: a node built at compile time, in a
+    /// static, as a microcontroller needs it (its stack cannot hold the
+    /// temporaries of building ~64 KB at run time).
+    ///
+    /// # Panics
+    /// If `cfg` is invalid ([`NodeConfig::validate`]); in a `const` that is
+    /// a compile error.
+    pub const fn new_const(cfg: NodeConfig, solver: S) -> Self {
+        assert!(cfg.validate().is_ok(), "invalid NodeConfig");
+        Self::idle(cfg, solver)
+    }
+
+    const fn idle(cfg: NodeConfig, solver: S) -> Self {
+        Node {
             cfg,
             solver,
             reception: Reception::new(cfg.reception, cfg.sysid, cfg.expected_index),
@@ -357,8 +387,8 @@ impl<S: TrajectorySolver> Node<S> {
             next_land: Instant::ZERO,
             setup: Setup::NONE,
             solve_deferred: false,
-            stats: NodeStats::default(),
-        })
+            stats: NodeStats::ZERO,
+        }
     }
 
     /// Current state.

@@ -95,6 +95,14 @@ impl QpPlanner {
         })
     }
 
+    /// A planner with the default settings, `const` (see
+    /// [`QpSolver::with_default_settings`]).
+    pub const fn with_default_settings() -> Self {
+        QpPlanner {
+            solver: QpSolver::with_default_settings(),
+        }
+    }
+
     /// The solver (and its last solution).
     pub fn solver(&self) -> &QpSolver {
         &self.solver

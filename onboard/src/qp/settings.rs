@@ -53,25 +53,30 @@ pub struct Settings {
     pub refinement_abstol: f64,
 }
 
+impl Settings {
+    /// The documented defaults, usable in a `const` (a static solver).
+    pub const DEFAULT: Settings = Settings {
+        max_iter: 50,
+        tol_gap_abs: 1e-7,
+        tol_gap_rel: 1e-7,
+        tol_feas: 1e-7,
+        tol_infeas_abs: 1e-8,
+        tol_infeas_rel: 1e-8,
+        reduced_tol_gap: 5e-5,
+        reduced_tol_feas: 1e-4,
+        reduced_tol_infeas: 5e-5,
+        max_step_fraction: 0.99,
+        min_step: 1e-8,
+        static_regularization: 1e-8,
+        refinement_max_iter: 8,
+        refinement_reltol: 1e-3,
+        refinement_abstol: 1e-13,
+    };
+}
+
 impl Default for Settings {
     fn default() -> Self {
-        Self {
-            max_iter: 50,
-            tol_gap_abs: 1e-7,
-            tol_gap_rel: 1e-7,
-            tol_feas: 1e-7,
-            tol_infeas_abs: 1e-8,
-            tol_infeas_rel: 1e-8,
-            reduced_tol_gap: 5e-5,
-            reduced_tol_feas: 1e-4,
-            reduced_tol_infeas: 5e-5,
-            max_step_fraction: 0.99,
-            min_step: 1e-8,
-            static_regularization: 1e-8,
-            refinement_max_iter: 8,
-            refinement_reltol: 1e-3,
-            refinement_abstol: 1e-13,
-        }
+        Self::DEFAULT
     }
 }
 

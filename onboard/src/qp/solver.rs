@@ -156,6 +156,17 @@ impl QpSolver {
         })
     }
 
+    /// A solver with [`Settings::DEFAULT`], built at compile time if need
+    /// be: a static solver on a microcontroller, whose stack could not hold
+    /// the temporaries of [`QpSolver::new`].
+    pub const fn with_default_settings() -> Self {
+        Self {
+            settings: Settings::DEFAULT,
+            ws: Workspace::new(),
+            solution: Solution::new(),
+        }
+    }
+
     /// The settings in use.
     pub fn settings(&self) -> &Settings {
         &self.settings
