@@ -329,17 +329,7 @@ impl Negotiator {
             commit_fresh: DroneMask::EMPTY,
             neighbours: DroneMask::EMPTY,
             ready_peers: DroneMask::EMPTY,
-            stats: NegotiationStats {
-                rounds: 0,
-                proposals_sent: 0,
-                commits_sent: 0,
-                helps_sent: 0,
-                received: 0,
-                rejected: 0,
-                rejected_malformed: 0,
-                rejected_invalid: 0,
-                rejected_absurd: 0,
-            },
+            stats: NegotiationStats::ZERO,
         }
     }
 
