@@ -493,7 +493,7 @@ impl Negotiator {
     /// drone): the result becomes the next base, or the final vector.
     fn settle(&mut self, now: Instant) {
         while self.phase == Phase::Running && self.round_complete() {
-            self.stats.rounds = self.round + 1;
+            self.stats.rounds = self.round.saturating_add(1);
             // Announce the result at once: a neighbour that still misses a
             // contribution completes the round without waiting for its
             // next retransmission (otherwise completion would crawl along a
@@ -505,7 +505,7 @@ impl Negotiator {
                 return;
             }
             self.timeline.intervals = self.acc;
-            self.enter_round(now, self.round + 1);
+            self.enter_round(now, self.round.saturating_add(1));
         }
     }
 
@@ -609,7 +609,8 @@ impl Negotiator {
             // own mask is full: its other part may be what it misses, and
             // that part is the one that signing's replay check drops when
             // the two frames of a vector arrive out of order.
-            Phase::Running if p.round + 1 == self.round && lagging => {
+            // `round` comes from the radio: u16::MAX must not wrap to 0.
+            Phase::Running if p.round.checked_add(1) == Some(self.round) && lagging => {
                 self.help_due = true;
             }
             Phase::Committed | Phase::Agreed if p.round == self.round && lagging => {
