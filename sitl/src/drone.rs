@@ -50,6 +50,9 @@ pub struct QpReport {
     pub iterations: u32,
     /// Objective.
     pub objective: f64,
+    /// Inter-drone half-planes the onboard QP could not hold (more
+    /// neighbours within reach at a waypoint than it has room for).
+    pub dropped_neighbour_constraints: u32,
 }
 
 /// The negotiation's figures.

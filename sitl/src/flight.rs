@@ -168,6 +168,10 @@ pub struct QpInfo {
     pub iterations: u32,
     /// Objective.
     pub objective: f64,
+    /// Inter-drone half-planes the onboard QP could not hold (more
+    /// neighbours within reach at a waypoint than `MAX_NEIGHBOURS`); 0
+    /// means every c_d constraint was in this drone's QP.
+    pub dropped_neighbour_constraints: u32,
 }
 
 /// A drone's negotiation.
@@ -407,6 +411,7 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
                         status: q.status.clone(),
                         iterations: q.iterations,
                         objective: q.objective,
+                        dropped_neighbour_constraints: q.dropped_neighbour_constraints,
                     }),
                     negotiation: DroneNegotiationInfo {
                         rounds: r.negotiation.rounds,

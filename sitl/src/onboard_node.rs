@@ -161,6 +161,7 @@ impl OnboardAdapter {
                 status: "solved".into(),
                 iterations: s.iterations,
                 objective: s.objective,
+                dropped_neighbour_constraints: s.dropped_neighbour_constraints,
             });
         }
         let n = &mut self.report.negotiation;

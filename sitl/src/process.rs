@@ -100,6 +100,9 @@ fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
             status: "solved".into(),
             iterations: v["qp_iterations"].as_u64().unwrap_or(0) as u32,
             objective: f(&v["qp_objective"]),
+            dropped_neighbour_constraints: v["qp_dropped_neighbour_constraints"]
+                .as_u64()
+                .unwrap_or(0) as u32,
         });
     }
     let state = v["state"].as_str().unwrap_or("");

@@ -137,8 +137,8 @@ impl HostNode {
     }
 
     /// What the node holds, as one JSON object: `sysid`, `index`, `state`,
-    /// `plan_id`, `rounds`, `qp_ms` / `qp_iterations` / `qp_objective`
-    /// (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
+    /// `plan_id`, `rounds`, `qp_ms` / `qp_iterations` / `qp_objective` /
+    /// `qp_dropped_neighbour_constraints` (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
     /// agreed `waypoints` ([[E, N, U]] m), `intervals` (s, the f32 values),
     /// `interval_codes` (their bits), `vector_crc`; once launched
     /// `start_swarm_us` (t = 0 on the swarm clock, µs since the MAVLink
@@ -161,10 +161,11 @@ impl HostNode {
         );
         if let Some(q) = stats.solve {
             s += &format!(
-                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{}",
+                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{},\"qp_dropped_neighbour_constraints\":{}",
                 self.qp_ms.unwrap_or(0.0),
                 q.iterations,
-                json_f64(q.objective)
+                json_f64(q.objective),
+                q.dropped_neighbour_constraints
             );
         }
         if let Some(tl) = n.timeline() {

@@ -8,8 +8,8 @@ use core::fmt;
 use protocol::DronePlan;
 
 use crate::qp::{
-    build_input, BuildError, DronePlanView, QpInput, QpSolver, Settings, SettingsError, SetupError,
-    Status, Weights,
+    build_input, BuildError, BuildReport, DronePlanView, QpInput, QpSolver, Settings,
+    SettingsError, SetupError, Status, Weights,
 };
 use crate::timeline::{TimelineError, Waypoints};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
@@ -59,6 +59,10 @@ pub struct SolveReport {
     pub iterations: u32,
     /// Objective value.
     pub objective: f64,
+    /// Inter-drone half-planes the QP could not hold (a waypoint had more
+    /// neighbours within reach than `qp::MAX_NEIGHBOURS`; the farthest
+    /// went). 0 means every neighbour's c_d constraint was in the QP.
+    pub dropped_neighbour_constraints: u32,
 }
 
 /// Plans one drone's waypoints P_0..P_{N−1} (ENU, m) from its plan.
@@ -109,8 +113,9 @@ impl QpPlanner {
     }
 }
 
-/// Builds drone `plan.drone_index`'s QP into `input` (f64 copies on the stack).
-pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<(), BuildError> {
+/// Builds drone `plan.drone_index`'s QP into `input` (f64 copies on the
+/// stack), and says what the builder had to leave out.
+pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<BuildReport, BuildError> {
     let n = plan.waypoints().min(MAX_WAYPOINTS);
     let m = plan.drones().min(MAX_DRONES);
     let mut leader_p = [[0.0; 3]; MAX_WAYPOINTS];
@@ -145,7 +150,7 @@ pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<(), BuildError>
         corridor: &corridor[..n],
         segments: &segments[..m],
     };
-    build_input(&view, input).map(|_| ())
+    build_input(&view, input)
 }
 
 fn widen<const K: usize>(v: [f32; K]) -> [f64; K] {
@@ -165,7 +170,7 @@ impl TrajectorySolver for QpPlanner {
         input: &mut QpInput,
         out: &mut Waypoints,
     ) -> Result<SolveReport, SolveError> {
-        build_qp(plan, input).map_err(SolveError::Build)?;
+        let built = build_qp(plan, input).map_err(SolveError::Build)?;
         // Warm-started from the previous solution when N matches.
         let status = self.solver.resolve(input).map_err(SolveError::Setup)?;
         if !status.is_ok() {
@@ -185,6 +190,7 @@ impl TrajectorySolver for QpPlanner {
         Ok(SolveReport {
             iterations: sol.iterations,
             objective: sol.objective,
+            dropped_neighbour_constraints: u32::try_from(built.truncated).unwrap_or(u32::MAX),
         })
     }
 }
