@@ -53,6 +53,8 @@ pub struct QpReport {
     /// Inter-drone half-planes the onboard QP could not hold (more
     /// neighbours within reach at a waypoint than it has room for).
     pub dropped_neighbour_constraints: u32,
+    /// How many of those the QP's solution violates.
+    pub dropped_neighbour_constraints_violated: u32,
 }
 
 /// The negotiation's figures.

@@ -172,6 +172,9 @@ pub struct QpInfo {
     /// neighbours within reach at a waypoint than `MAX_NEIGHBOURS`); 0
     /// means every c_d constraint was in this drone's QP.
     pub dropped_neighbour_constraints: u32,
+    /// How many of those the QP's solution violates; 0 means the waypoints
+    /// are the optimum of the QP with every neighbour constraint.
+    pub dropped_neighbour_constraints_violated: u32,
 }
 
 /// A drone's negotiation.
@@ -412,6 +415,8 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
                         iterations: q.iterations,
                         objective: q.objective,
                         dropped_neighbour_constraints: q.dropped_neighbour_constraints,
+                        dropped_neighbour_constraints_violated: q
+                            .dropped_neighbour_constraints_violated,
                     }),
                     negotiation: DroneNegotiationInfo {
                         rounds: r.negotiation.rounds,

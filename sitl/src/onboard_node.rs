@@ -162,6 +162,7 @@ impl OnboardAdapter {
                 iterations: s.iterations,
                 objective: s.objective,
                 dropped_neighbour_constraints: s.dropped_neighbour_constraints,
+                dropped_neighbour_constraints_violated: s.dropped_violated,
             });
         }
         let n = &mut self.report.negotiation;

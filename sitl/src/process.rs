@@ -103,6 +103,8 @@ fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
             dropped_neighbour_constraints: v["qp_dropped_neighbour_constraints"]
                 .as_u64()
                 .unwrap_or(0) as u32,
+            dropped_neighbour_constraints_violated: v["qp_dropped_violated"].as_u64().unwrap_or(0)
+                as u32,
         });
     }
     let state = v["state"].as_str().unwrap_or("");

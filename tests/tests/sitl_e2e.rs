@@ -934,7 +934,7 @@ fn min_pair_distance(paths: &[Vec<[f64; 3]>]) -> (f64, usize, usize, usize) {
 /// in the agreed waypoints (linear between them, as the schedule's check)
 /// and in the flown 50 Hz samples, over every pair; 0 collisions; and the
 /// onboard QP's dropped neighbour constraints are reported per drone.
-fn grid_keeps_c_d(name: &str, drones: usize) -> (f64, f64, Vec<u64>) {
+fn grid_keeps_c_d(name: &str, drones: usize) -> (f64, f64, Vec<(u64, u64)>) {
     let file = root()
         .join(format!("scenarios/{name}.toml"))
         .display()
@@ -949,12 +949,19 @@ fn grid_keeps_c_d(name: &str, drones: usize) -> (f64, f64, Vec<u64>) {
     let c_d = f["formation"]["min_separation"].as_f64().unwrap();
     let agreed: Vec<Vec<[f64; 3]>> = ds.iter().map(|d| list3(&d["p"])).collect();
     let flown: Vec<Vec<[f64; 3]>> = ds.iter().map(|d| list3(&d["flown"]["p"])).collect();
-    let dropped: Vec<u64> = ds
+    let count = |d: &Value, key: &str| {
+        d["qp"][key]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{name}: drone {} has no {key}", d["id"]))
+    };
+    // (dropped, of which the solution violates) per drone.
+    let dropped: Vec<(u64, u64)> = ds
         .iter()
         .map(|d| {
-            d["qp"]["dropped_neighbour_constraints"]
-                .as_u64()
-                .unwrap_or_else(|| panic!("{name}: drone {} has no dropped count", d["id"]))
+            let n = count(d, "dropped_neighbour_constraints");
+            let v = count(d, "dropped_neighbour_constraints_violated");
+            assert!(v <= n, "{name}: drone {}: {v} violated of {n}", d["id"]);
+            (n, v)
         })
         .collect();
     let a = min_pair_distance(&agreed);
@@ -977,12 +984,13 @@ fn grid_keeps_c_d(name: &str, drones: usize) -> (f64, f64, Vec<u64>) {
 #[test]
 fn eight_in_two_rows_keep_c_d_agreed_and_flown() {
     let (_, _, dropped) = grid_keeps_c_d("eight-grid", 8);
-    // Seven neighbours, room for four per waypoint: the count is not silent.
-    assert!(dropped.iter().all(|&d| d > 0), "{dropped:?}");
+    // Seven neighbours, room for four per waypoint: the count is not
+    // silent, and the solutions meet the left-out constraints anyway.
+    assert!(dropped.iter().all(|&(n, v)| n > 0 && v == 0), "{dropped:?}");
 }
 
 #[test]
-#[ignore = "measured 2026-12-16: agreed min 1.000049 m, flown min 0.999827 m (drones 1, 2) < c_d = 1 m; 649 neighbour constraints dropped per drone (MAX_NEIGHBOURS = 4 of 15)"]
+#[ignore = "measured 2026-12-16: agreed min 1.000049 m, flown min 0.999827 m (drones 1, 2) < c_d = 1 m; 649 neighbour constraints dropped per drone (MAX_NEIGHBOURS = 4 of 15), drones 5 and 6 violate 5 and 4 of them"]
 fn sixteen_in_a_grid_keep_c_d_agreed_and_flown() {
     grid_keeps_c_d("sixteen-grid", 16);
 }

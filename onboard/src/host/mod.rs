@@ -138,7 +138,7 @@ impl HostNode {
 
     /// What the node holds, as one JSON object: `sysid`, `index`, `state`,
     /// `plan_id`, `rounds`, `qp_ms` / `qp_iterations` / `qp_objective` /
-    /// `qp_dropped_neighbour_constraints` (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
+    /// `qp_dropped_neighbour_constraints` / `qp_dropped_violated` (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
     /// agreed `waypoints` ([[E, N, U]] m), `intervals` (s, the f32 values),
     /// `interval_codes` (their bits), `vector_crc`; once launched
     /// `start_swarm_us` (t = 0 on the swarm clock, µs since the MAVLink
@@ -161,11 +161,12 @@ impl HostNode {
         );
         if let Some(q) = stats.solve {
             s += &format!(
-                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{},\"qp_dropped_neighbour_constraints\":{}",
+                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{},\"qp_dropped_neighbour_constraints\":{},\"qp_dropped_violated\":{}",
                 self.qp_ms.unwrap_or(0.0),
                 q.iterations,
                 json_f64(q.objective),
-                q.dropped_neighbour_constraints
+                q.dropped_neighbour_constraints,
+                q.dropped_violated
             );
         }
         if let Some(tl) = n.timeline() {

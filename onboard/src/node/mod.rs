@@ -27,7 +27,10 @@ mod link;
 mod solver;
 
 pub use link::{Link, LinkStats};
-pub use solver::{build_qp, QpPlanner, SolveError, SolveReport, TrajectorySolver};
+pub use solver::{
+    build_qp, violated_dropped_qp, QpPlanner, SolveError, SolveReport, TrajectorySolver,
+    DROPPED_VIOLATION_TOLERANCE,
+};
 
 use core::fmt;
 

@@ -8,8 +8,8 @@ use core::fmt;
 use protocol::DronePlan;
 
 use crate::qp::{
-    build_input, BuildError, BuildReport, DronePlanView, QpInput, QpSolver, Settings,
-    SettingsError, SetupError, Status, Weights,
+    build_input, violated_dropped, BuildError, BuildReport, DronePlanView, QpInput, QpSolver,
+    Settings, SettingsError, SetupError, Status, Weights,
 };
 use crate::timeline::{TimelineError, Waypoints};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
@@ -63,6 +63,10 @@ pub struct SolveReport {
     /// neighbours within reach than `qp::MAX_NEIGHBOURS`; the farthest
     /// went). 0 means every neighbour's c_d constraint was in the QP.
     pub dropped_neighbour_constraints: u32,
+    /// How many of those the solution violates. 0 means the waypoints are
+    /// the optimum of the QP with every neighbour constraint (a relaxation's
+    /// optimum that is feasible for the full QP is optimal for it).
+    pub dropped_violated: u32,
 }
 
 /// Plans one drone's waypoints P_0..P_{N−1} (ENU, m) from its plan.
@@ -116,6 +120,30 @@ impl QpPlanner {
 /// Builds drone `plan.drone_index`'s QP into `input` (f64 copies on the
 /// stack), and says what the builder had to leave out.
 pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<BuildReport, BuildError> {
+    with_view(plan, |view| build_input(view, input))
+}
+
+/// How many neighbour constraints that [`build_qp`] left out the
+/// waypoints `p` of the solution of `input` violate (by more than
+/// [`DROPPED_VIOLATION_TOLERANCE`]).
+pub fn violated_dropped_qp(
+    plan: &DronePlan,
+    input: &QpInput,
+    p: &[[f64; 2]; MAX_WAYPOINTS],
+) -> Result<usize, BuildError> {
+    with_view(plan, |view| {
+        violated_dropped(view, input, p, DROPPED_VIOLATION_TOLERANCE)
+    })
+}
+
+/// A left-out half-plane counts as violated when a waypoint is more than
+/// this (m) on its wrong side: the half-planes are stored in f32 (a few µm
+/// at corridor scale), and the solver meets its own to its tolerance.
+pub const DROPPED_VIOLATION_TOLERANCE: f64 = 1e-4;
+
+/// Calls `f` with `plan` widened to f64 in stack buffers that live only
+/// for the call.
+fn with_view<R>(plan: &DronePlan, f: impl FnOnce(&DronePlanView<'_>) -> R) -> R {
     let n = plan.waypoints().min(MAX_WAYPOINTS);
     let m = plan.drones().min(MAX_DRONES);
     let mut leader_p = [[0.0; 3]; MAX_WAYPOINTS];
@@ -150,7 +178,7 @@ pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<BuildReport, Bu
         corridor: &corridor[..n],
         segments: &segments[..m],
     };
-    build_input(&view, input)
+    f(&view)
 }
 
 fn widen<const K: usize>(v: [f32; K]) -> [f64; K] {
@@ -187,10 +215,18 @@ impl TrajectorySolver for QpPlanner {
             [xy[0], xy[1], input.altitude[w]]
         })
         .map_err(SolveError::Trajectory)?;
+        // Only when something was left out: the check rebuilds the
+        // half-planes, about one more build.
+        let dropped_violated = if built.truncated == 0 {
+            0
+        } else {
+            violated_dropped_qp(plan, input, &sol.waypoints).map_err(SolveError::Build)?
+        };
         Ok(SolveReport {
             iterations: sol.iterations,
             objective: sol.objective,
             dropped_neighbour_constraints: u32::try_from(built.truncated).unwrap_or(u32::MAX),
+            dropped_violated: u32::try_from(dropped_violated).unwrap_or(u32::MAX),
         })
     }
 }

@@ -239,15 +239,9 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
     out.weights = view.weights;
     out.start = [view.start[0], view.start[1]];
     out.altitude[0] = view.start[2];
-    let progress = |w: usize| shared_progress(view.segments, view.corridor[w]);
-    let slot_at = |d: usize, sigma: f64| -> ([f64; 2], [f64; 2]) {
-        let e = view.segments[d];
-        let g_min = [e[2], e[3]];
-        (slot_at_progress([e[0], e[1]], g_min, sigma), g_min)
-    };
     for w in 0..n {
         let t = w as f64 * view.dt;
-        let (g, _) = slot_at(k, progress(w));
+        let (g, _) = slot_at(view, k, progress(view, w));
         let frame = map.frame(g[1], t);
         let p = frame.point(g[0]);
         out.target[w] = [p[0] as f32, p[1] as f32];
@@ -267,82 +261,9 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
     let prune_radius = prune_radius(out);
 
     let mut report = BuildReport::default();
-    let c_d = view.min_separation;
     for w in 1..n {
-        let t = w as f64 * view.dt;
-        let mut cand = [(
-            0.0f64,
-            HalfPlane {
-                waypoint: 0,
-                normal: [1.0, 0.0],
-                offset: 0.0,
-            },
-        ); MAX_DRONES];
-        let mut n_cand = 0;
-        let sigma = progress(w);
-        let (gk, gk_min) = slot_at(k, sigma);
-        let ek = [map.psi(gk[0], gk[1], t), map.psi(gk_min[0], gk_min[1], t)];
-        for other in (0..nd).filter(|&d| d != k) {
-            let (go, go_min) = slot_at(other, sigma);
-            let eo = [map.psi(go[0], go[1], t), map.psi(go_min[0], go_min[1], t)];
-            let flat = |p: [f64; 3]| [p[0], p[1], 0.0];
-            let (mut a, mut b) = closest_points_segment_segment_3d(
-                flat(ek[0]),
-                flat(ek[1]),
-                flat(eo[0]),
-                flat(eo[1]),
-            );
-            let (mut ux, mut uy) = (a[0] - b[0], a[1] - b[1]);
-            let mut dist = libm::sqrt(ux * ux + uy * uy);
-            if dist < c_d {
-                // Segments of an assignment-based change may cross: the
-                // drones pass the crossing at different times, moving in
-                // step. Then the line between the two targets of this
-                // waypoint separates them (both drones decide alike: the
-                // distances are symmetric).
-                let (tx, ty) = (ek[0][0] - eo[0][0], ek[0][1] - eo[0][1]);
-                let at_targets = libm::sqrt(tx * tx + ty * ty);
-                if at_targets > dist {
-                    (a, b) = (flat(ek[0]), flat(eo[0]));
-                    (ux, uy, dist) = (tx, ty, at_targets);
-                }
-            }
-            if dist < MIN_SEPARATING_DISTANCE {
-                report.degenerate += 1;
-                continue;
-            }
-            if dist < c_d {
-                report.relaxed += 1;
-            }
-            let u = [ux / dist, uy / dist];
-            let rho = 0.5 * c_d.min(dist);
-            let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
-            let offset = u[0] * mid[0] + u[1] * mid[1] + rho;
-            let tw = wide(out.target[w]);
-            let margin = u[0] * tw[0] + u[1] * tw[1] - offset;
-            if margin > prune_radius {
-                report.pruned_inactive += 1;
-                continue;
-            }
-            cand[n_cand] = (
-                margin,
-                HalfPlane {
-                    waypoint: w as u8,
-                    normal: [u[0] as f32, u[1] as f32],
-                    offset: offset as f32,
-                },
-            );
-            n_cand += 1;
-        }
-        // Keep the MAX_NEIGHBOURS closest lines (insertion sort, ≤ 15 items).
-        let cand = &mut cand[..n_cand];
-        for i in 1..cand.len() {
-            let mut j = i;
-            while j > 0 && cand[j - 1].0 > cand[j].0 {
-                cand.swap(j - 1, j);
-                j -= 1;
-            }
-        }
+        let mut cand = [(0.0, NO_HALF_PLANE); MAX_DRONES];
+        let cand = neighbour_half_planes(view, &map, out, prune_radius, w, &mut report, &mut cand);
         for (i, (_, h)) in cand.iter().enumerate() {
             if i >= MAX_NEIGHBOURS || out.push_half_plane(*h).is_err() {
                 report.truncated += 1;
@@ -352,6 +273,134 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
         }
     }
     Ok(report)
+}
+
+const NO_HALF_PLANE: HalfPlane = HalfPlane {
+    waypoint: 0,
+    normal: [1.0, 0.0],
+    offset: 0.0,
+};
+
+fn progress(view: &DronePlanView<'_>, w: usize) -> f64 {
+    shared_progress(view.segments, view.corridor[w])
+}
+
+/// Drone d's slot at shared progress σ, and its narrowest-point slot.
+fn slot_at(view: &DronePlanView<'_>, d: usize, sigma: f64) -> ([f64; 2], [f64; 2]) {
+    let e = view.segments[d];
+    let g_min = [e[2], e[3]];
+    (slot_at_progress([e[0], e[1]], g_min, sigma), g_min)
+}
+
+/// The inter-drone half-planes of waypoint w that are not provably
+/// inactive, nearest first (by the margin of this drone's target), in
+/// `cand`; what was relaxed, degenerate or pruned is counted in `report`.
+fn neighbour_half_planes<'c>(
+    view: &DronePlanView<'_>,
+    map: &FrenetMap,
+    out: &QpInput,
+    prune_radius: f64,
+    w: usize,
+    report: &mut BuildReport,
+    cand: &'c mut [(f64, HalfPlane); MAX_DRONES],
+) -> &'c [(f64, HalfPlane)] {
+    let k = view.drone_index;
+    let nd = view.segments.len();
+    let c_d = view.min_separation;
+    let t = w as f64 * view.dt;
+    let mut n_cand = 0;
+    let sigma = progress(view, w);
+    let (gk, gk_min) = slot_at(view, k, sigma);
+    let ek = [map.psi(gk[0], gk[1], t), map.psi(gk_min[0], gk_min[1], t)];
+    for other in (0..nd).filter(|&d| d != k) {
+        let (go, go_min) = slot_at(view, other, sigma);
+        let eo = [map.psi(go[0], go[1], t), map.psi(go_min[0], go_min[1], t)];
+        let flat = |p: [f64; 3]| [p[0], p[1], 0.0];
+        let (mut a, mut b) =
+            closest_points_segment_segment_3d(flat(ek[0]), flat(ek[1]), flat(eo[0]), flat(eo[1]));
+        let (mut ux, mut uy) = (a[0] - b[0], a[1] - b[1]);
+        let mut dist = libm::sqrt(ux * ux + uy * uy);
+        if dist < c_d {
+            // Segments of an assignment-based change may cross: the
+            // drones pass the crossing at different times, moving in
+            // step. Then the line between the two targets of this
+            // waypoint separates them (both drones decide alike: the
+            // distances are symmetric).
+            let (tx, ty) = (ek[0][0] - eo[0][0], ek[0][1] - eo[0][1]);
+            let at_targets = libm::sqrt(tx * tx + ty * ty);
+            if at_targets > dist {
+                (a, b) = (flat(ek[0]), flat(eo[0]));
+                (ux, uy, dist) = (tx, ty, at_targets);
+            }
+        }
+        if dist < MIN_SEPARATING_DISTANCE {
+            report.degenerate += 1;
+            continue;
+        }
+        if dist < c_d {
+            report.relaxed += 1;
+        }
+        let u = [ux / dist, uy / dist];
+        let rho = 0.5 * c_d.min(dist);
+        let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+        let offset = u[0] * mid[0] + u[1] * mid[1] + rho;
+        let tw = wide(out.target[w]);
+        let margin = u[0] * tw[0] + u[1] * tw[1] - offset;
+        if margin > prune_radius {
+            report.pruned_inactive += 1;
+            continue;
+        }
+        cand[n_cand] = (
+            margin,
+            HalfPlane {
+                waypoint: w as u8,
+                normal: [u[0] as f32, u[1] as f32],
+                offset: offset as f32,
+            },
+        );
+        n_cand += 1;
+    }
+    // Keep the MAX_NEIGHBOURS closest lines (insertion sort, ≤ 15 items).
+    let cand = &mut cand[..n_cand];
+    for i in 1..cand.len() {
+        let mut j = i;
+        while j > 0 && cand[j - 1].0 > cand[j].0 {
+            cand.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    cand
+}
+
+/// How many of the half-planes that [`build_input`] left out (more than
+/// MAX_NEIGHBOURS at a waypoint) the waypoints `p` of a solution of `input`
+/// violate by more than `tol` (m). 0 means the solution satisfies the full
+/// set of neighbour constraints: the QP with all of them has the same
+/// optimum (a relaxation's optimum that is feasible for the full problem
+/// is optimal for it).
+pub fn violated_dropped(
+    view: &DronePlanView<'_>,
+    input: &QpInput,
+    p: &[[f64; 2]; MAX_WAYPOINTS],
+    tol: f64,
+) -> Result<usize, BuildError> {
+    let leader = Leader::new(view.leader_p, view.leader_v, view.dt).map_err(BuildError::Leader)?;
+    let map = FrenetMap::new(leader, view.v_ref).map_err(BuildError::Frenet)?;
+    let prune_radius = prune_radius(input);
+    let mut report = BuildReport::default();
+    let mut violated = 0;
+    for w in 1..input.n_waypoints {
+        let mut cand = [(0.0, NO_HALF_PLANE); MAX_DRONES];
+        let cand =
+            neighbour_half_planes(view, &map, input, prune_radius, w, &mut report, &mut cand);
+        for (_, h) in cand.iter().skip(MAX_NEIGHBOURS) {
+            let u = wide(h.normal);
+            if u[0] * p[w][0] + u[1] * p[w][1] < f64::from(h.offset) - tol {
+                violated += 1;
+            }
+        }
+    }
+    Ok(violated)
 }
 
 /// Radius R with ‖P_w − T_w‖ ≤ R at the optimum of `inp` for every w
