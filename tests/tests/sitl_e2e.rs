@@ -990,7 +990,9 @@ fn eight_in_two_rows_keep_c_d_agreed_and_flown() {
 }
 
 #[test]
-#[ignore = "measured 2026-12-16: agreed min 1.000049 m, flown min 0.999827 m (drones 1, 2) < c_d = 1 m; 649 neighbour constraints dropped per drone (MAX_NEIGHBOURS = 4 of 15), drones 5 and 6 violate 5 and 4 of them"]
 fn sixteen_in_a_grid_keep_c_d_agreed_and_flown() {
-    grid_keeps_c_d("sixteen-grid", 16);
+    // Fifteen neighbours, room for four: the first solve violated some
+    // left-out constraints (drones 5 and 6); the outer passes bring them in.
+    let (_, _, dropped) = grid_keeps_c_d("sixteen-grid", 16);
+    assert!(dropped.iter().all(|&(n, v)| n > 0 && v == 0), "{dropped:?}");
 }

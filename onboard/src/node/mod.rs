@@ -28,8 +28,8 @@ mod solver;
 
 pub use link::{Link, LinkStats};
 pub use solver::{
-    build_qp, violated_dropped_qp, QpPlanner, SolveError, SolveReport, TrajectorySolver,
-    DROPPED_VIOLATION_TOLERANCE,
+    build_qp, build_qp_ranked, violated_dropped_qp, QpPlanner, SolveError, SolveReport,
+    TrajectorySolver, DROPPED_VIOLATION_TOLERANCE, MAX_NEIGHBOUR_PASSES,
 };
 
 use core::fmt;

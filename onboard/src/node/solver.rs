@@ -8,8 +8,8 @@ use core::fmt;
 use protocol::DronePlan;
 
 use crate::qp::{
-    build_input, violated_dropped, BuildError, BuildReport, DronePlanView, QpInput, QpSolver,
-    Settings, SettingsError, SetupError, Status, Weights,
+    build_input, build_input_ranked, violated_dropped, BuildError, BuildReport, DronePlanView,
+    QpInput, QpSolver, Settings, SettingsError, SetupError, Status, Weights,
 };
 use crate::timeline::{TimelineError, Waypoints};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
@@ -123,18 +123,34 @@ pub fn build_qp(plan: &DronePlan, input: &mut QpInput) -> Result<BuildReport, Bu
     with_view(plan, |view| build_input(view, input))
 }
 
-/// How many neighbour constraints that [`build_qp`] left out the
-/// waypoints `p` of the solution of `input` violate (by more than
-/// [`DROPPED_VIOLATION_TOLERANCE`]).
+/// [`build_qp`] through [`build_input_ranked`]: the neighbours kept at
+/// each waypoint are the nearest to `rank` (a previous solution).
+pub fn build_qp_ranked(
+    plan: &DronePlan,
+    input: &mut QpInput,
+    rank: Option<&[[f64; 2]; MAX_WAYPOINTS]>,
+) -> Result<BuildReport, BuildError> {
+    with_view(plan, |view| build_input_ranked(view, input, rank))
+}
+
+/// How many neighbour constraints that [`build_qp_ranked`] (with the same
+/// `rank`) left out the waypoints `p` of the solution of `input` violate
+/// (by more than [`DROPPED_VIOLATION_TOLERANCE`]).
 pub fn violated_dropped_qp(
     plan: &DronePlan,
     input: &QpInput,
     p: &[[f64; 2]; MAX_WAYPOINTS],
+    rank: Option<&[[f64; 2]; MAX_WAYPOINTS]>,
 ) -> Result<usize, BuildError> {
     with_view(plan, |view| {
-        violated_dropped(view, input, p, DROPPED_VIOLATION_TOLERANCE)
+        violated_dropped(view, input, p, rank, DROPPED_VIOLATION_TOLERANCE)
     })
 }
+
+/// Outer passes after the first solve when the solution violates left-out
+/// neighbour constraints: each rebuilds the QP keeping the neighbours
+/// nearest to the last solution, and re-solves warm.
+pub const MAX_NEIGHBOUR_PASSES: usize = 3;
 
 /// A left-out half-plane counts as violated when a waypoint is more than
 /// this (m) on its wrong side: the half-planes are stored in f32 (a few µm
@@ -185,6 +201,19 @@ fn widen<const K: usize>(v: [f32; K]) -> [f64; K] {
     v.map(f64::from)
 }
 
+impl QpPlanner {
+    /// Solves `input`, warm-started from the previous solution when N
+    /// matches.
+    fn resolve(&mut self, input: &QpInput) -> Result<(), SolveError> {
+        let status = self.solver.resolve(input).map_err(SolveError::Setup)?;
+        if status.is_ok() {
+            Ok(())
+        } else {
+            Err(SolveError::NotConverged(status))
+        }
+    }
+}
+
 impl TrajectorySolver for QpPlanner {
     type Scratch = QpInput;
 
@@ -198,11 +227,27 @@ impl TrajectorySolver for QpPlanner {
         input: &mut QpInput,
         out: &mut Waypoints,
     ) -> Result<SolveReport, SolveError> {
-        let built = build_qp(plan, input).map_err(SolveError::Build)?;
-        // Warm-started from the previous solution when N matches.
-        let status = self.solver.resolve(input).map_err(SolveError::Setup)?;
-        if !status.is_ok() {
-            return Err(SolveError::NotConverged(status));
+        let mut built = build_qp(plan, input).map_err(SolveError::Build)?;
+        self.resolve(input)?;
+        // Only when something was left out: the check rebuilds the
+        // half-planes, about one more build.
+        let mut violated = 0;
+        if built.truncated > 0 {
+            let mut rank = None;
+            for pass in 0..=MAX_NEIGHBOUR_PASSES {
+                if pass > 0 {
+                    built =
+                        build_qp_ranked(plan, input, rank.as_ref()).map_err(SolveError::Build)?;
+                    self.resolve(input)?;
+                }
+                let p = &self.solver.solution().waypoints;
+                violated = violated_dropped_qp(plan, input, p, rank.as_ref())
+                    .map_err(SolveError::Build)?;
+                if violated == 0 {
+                    break;
+                }
+                rank = Some(*p);
+            }
         }
         let sol = self.solver.solution();
         let n = plan.waypoints().min(MAX_WAYPOINTS);
@@ -215,18 +260,11 @@ impl TrajectorySolver for QpPlanner {
             [xy[0], xy[1], input.altitude[w]]
         })
         .map_err(SolveError::Trajectory)?;
-        // Only when something was left out: the check rebuilds the
-        // half-planes, about one more build.
-        let dropped_violated = if built.truncated == 0 {
-            0
-        } else {
-            violated_dropped_qp(plan, input, &sol.waypoints).map_err(SolveError::Build)?
-        };
         Ok(SolveReport {
             iterations: sol.iterations,
             objective: sol.objective,
             dropped_neighbour_constraints: u32::try_from(built.truncated).unwrap_or(u32::MAX),
-            dropped_violated: u32::try_from(dropped_violated).unwrap_or(u32::MAX),
+            dropped_violated: u32::try_from(violated).unwrap_or(u32::MAX),
         })
     }
 }

@@ -211,6 +211,18 @@ pub struct BuildReport {
 
 /// Fills `out` with drone `view.drone_index`'s QP.
 pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildReport, BuildError> {
+    build_input_ranked(view, out, None)
+}
+
+/// [`build_input`], keeping at each waypoint w the MAX_NEIGHBOURS
+/// half-planes nearest to `rank[w]` (a previous solution's waypoints)
+/// instead of nearest to the target: an outer pass that brings in the
+/// constraints a first solution violated.
+pub fn build_input_ranked(
+    view: &DronePlanView<'_>,
+    out: &mut QpInput,
+    rank: Option<&[[f64; 2]; MAX_WAYPOINTS]>,
+) -> Result<BuildReport, BuildError> {
     let n = view.leader_p.len();
     if !(3..=MAX_WAYPOINTS).contains(&n) || view.corridor.len() != n {
         return Err(BuildError::WaypointCount(n));
@@ -263,7 +275,9 @@ pub fn build_input(view: &DronePlanView<'_>, out: &mut QpInput) -> Result<BuildR
     let mut report = BuildReport::default();
     for w in 1..n {
         let mut cand = [(0.0, NO_HALF_PLANE); MAX_DRONES];
-        let cand = neighbour_half_planes(view, &map, out, prune_radius, w, &mut report, &mut cand);
+        let at = rank.map(|r| r[w]);
+        let cand =
+            neighbour_half_planes(view, &map, out, prune_radius, w, at, &mut report, &mut cand);
         for (i, (_, h)) in cand.iter().enumerate() {
             if i >= MAX_NEIGHBOURS || out.push_half_plane(*h).is_err() {
                 report.truncated += 1;
@@ -293,14 +307,17 @@ fn slot_at(view: &DronePlanView<'_>, d: usize, sigma: f64) -> ([f64; 2], [f64; 2
 }
 
 /// The inter-drone half-planes of waypoint w that are not provably
-/// inactive, nearest first (by the margin of this drone's target), in
-/// `cand`; what was relaxed, degenerate or pruned is counted in `report`.
+/// inactive, nearest first (by the margin of this drone's target, or of
+/// `at` if given), in `cand`; what was relaxed, degenerate or pruned is
+/// counted in `report`.
+#[allow(clippy::too_many_arguments)]
 fn neighbour_half_planes<'c>(
     view: &DronePlanView<'_>,
     map: &FrenetMap,
     out: &QpInput,
     prune_radius: f64,
     w: usize,
+    at: Option<[f64; 2]>,
     report: &mut BuildReport,
     cand: &'c mut [(f64, HalfPlane); MAX_DRONES],
 ) -> &'c [(f64, HalfPlane)] {
@@ -350,8 +367,9 @@ fn neighbour_half_planes<'c>(
             report.pruned_inactive += 1;
             continue;
         }
+        let key = at.map_or(margin, |p| u[0] * p[0] + u[1] * p[1] - offset);
         cand[n_cand] = (
-            margin,
+            key,
             HalfPlane {
                 waypoint: w as u8,
                 normal: [u[0] as f32, u[1] as f32],
@@ -374,7 +392,8 @@ fn neighbour_half_planes<'c>(
 
 /// How many of the half-planes that [`build_input`] left out (more than
 /// MAX_NEIGHBOURS at a waypoint) the waypoints `p` of a solution of `input`
-/// violate by more than `tol` (m). 0 means the solution satisfies the full
+/// violate by more than `tol` (m); `rank` as given to
+/// [`build_input_ranked`]. 0 means the solution satisfies the full
 /// set of neighbour constraints: the QP with all of them has the same
 /// optimum (a relaxation's optimum that is feasible for the full problem
 /// is optimal for it).
@@ -382,6 +401,7 @@ pub fn violated_dropped(
     view: &DronePlanView<'_>,
     input: &QpInput,
     p: &[[f64; 2]; MAX_WAYPOINTS],
+    rank: Option<&[[f64; 2]; MAX_WAYPOINTS]>,
     tol: f64,
 ) -> Result<usize, BuildError> {
     let leader = Leader::new(view.leader_p, view.leader_v, view.dt).map_err(BuildError::Leader)?;
@@ -391,8 +411,16 @@ pub fn violated_dropped(
     let mut violated = 0;
     for w in 1..input.n_waypoints {
         let mut cand = [(0.0, NO_HALF_PLANE); MAX_DRONES];
-        let cand =
-            neighbour_half_planes(view, &map, input, prune_radius, w, &mut report, &mut cand);
+        let cand = neighbour_half_planes(
+            view,
+            &map,
+            input,
+            prune_radius,
+            w,
+            rank.map(|r| r[w]),
+            &mut report,
+            &mut cand,
+        );
         for (_, h) in cand.iter().skip(MAX_NEIGHBOURS) {
             let u = wide(h.normal);
             if u[0] * p[w][0] + u[1] * p[w][1] < f64::from(h.offset) - tol {

@@ -34,7 +34,10 @@ mod solver;
 pub mod synthetic;
 
 pub use banded::{BandError, BandedCholesky};
-pub use builder::{build_input, violated_dropped, BuildError, BuildReport, DronePlanView, PlanF64};
+pub use builder::{
+    build_input, build_input_ranked, violated_dropped, BuildError, BuildReport, DronePlanView,
+    PlanF64,
+};
 pub use kkt::Workspace;
 pub use problem::{
     HalfPlane, Lateral, QpInput, SetupError, Weights, MAX_HALF_PLANES, MAX_NEIGHBOURS, MAX_VARS,
