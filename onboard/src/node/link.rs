@@ -25,6 +25,17 @@ pub struct LinkStats {
     pub frames_out: u32,
 }
 
+impl LinkStats {
+    /// All counters 0, usable in a `const`.
+    pub const ZERO: LinkStats = LinkStats {
+        bytes_in: 0,
+        frames_in: 0,
+        rejected_in: 0,
+        bytes_out: 0,
+        frames_out: 0,
+    };
+}
+
 /// One endpoint's framing state.
 #[derive(Debug, Clone)]
 pub struct Link {
@@ -51,13 +62,7 @@ impl Link {
         Link {
             encoder,
             decoder,
-            stats: LinkStats {
-                bytes_in: 0,
-                frames_in: 0,
-                rejected_in: 0,
-                bytes_out: 0,
-                frames_out: 0,
-            },
+            stats: LinkStats::ZERO,
             last_error: None,
         }
     }
@@ -72,13 +77,7 @@ impl Link {
                 0,
             ),
             decoder: Decoder::with_key(key),
-            stats: LinkStats {
-                bytes_in: 0,
-                frames_in: 0,
-                rejected_in: 0,
-                bytes_out: 0,
-                frames_out: 0,
-            },
+            stats: LinkStats::ZERO,
             last_error: None,
         }
     }
