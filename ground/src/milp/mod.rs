@@ -230,18 +230,8 @@ fn feasible_trajectory(
         }),
         _ if solved.primal_solution_status() == HighsSolutionStatus::Feasible => {
             let x = solved.get_solution().columns().to_vec();
-            let path = cols
-                .p
-                .iter()
-                .map(|c| [x[c[0].index()], x[c[1].index()]])
-                .collect();
-            let arrival = cols
-                .arrival
-                .iter()
-                .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
-                .map(|&(j, _)| j)
-                .unwrap_or(scenario.horizon.steps - 1);
-            Ok(Some((arrival, path)))
+            let arrival = cols.arrival_step(&x).unwrap_or(scenario.horizon.steps - 1);
+            Ok(Some((arrival, cols.path(&x))))
         }
         _ => Ok(None),
     }
@@ -281,11 +271,7 @@ impl Guided<'_> {
         let x = solved.get_solution().columns().to_vec();
         let guide = Guide {
             arrival: guide.arrival,
-            path: cols
-                .p
-                .iter()
-                .map(|c| [x[c[0].index()], x[c[1].index()]])
-                .collect(),
+            path: cols.path(&x),
             margin: x[cols.d_safe.index()],
             elastic: false,
         };
@@ -306,15 +292,7 @@ impl Guided<'_> {
 fn keeps_clear(obstacles: &[Rect], shared: bool, path: &[[f64; 2]], d: f64) -> bool {
     let tol = 10.0 * FEASIBILITY_TOL;
     obstacles.iter().all(|o| {
-        let beyond = |q: [f64; 2]| {
-            [
-                o.x_min - q[0],
-                q[0] - o.x_max,
-                o.y_min - q[1],
-                q[1] - o.y_max,
-            ]
-            .map(|m| m >= d - tol)
-        };
+        let beyond = |q: [f64; 2]| sides(o).map(|s| s.sign * q[s.axis] - s.bound >= d - tol);
         if shared {
             path.windows(2).all(|w| {
                 let (a, b) = (beyond(w[0]), beyond(w[1]));
@@ -523,6 +501,25 @@ struct Columns {
     d_safe: highs::Col,
     arrival: Vec<(usize, highs::Col)>,
     total: usize,
+}
+
+impl Columns {
+    /// The horizontal waypoints of solution `x`.
+    fn path(&self, x: &[f64]) -> Vec<[f64; 2]> {
+        self.p
+            .iter()
+            .map(|c| [x[c[0].index()], x[c[1].index()]])
+            .collect()
+    }
+
+    /// The arrival step (0-based) that solution `x` picks, if the model has
+    /// arrival binaries.
+    fn arrival_step(&self, x: &[f64]) -> Option<usize> {
+        self.arrival
+            .iter()
+            .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
+            .map(|&(j, _)| j)
+    }
 }
 
 /// Solves the leader MILP for `scenario`.
@@ -854,12 +851,7 @@ fn solve_with_guard(
             p[i][a] = p[i - 1][a] + (v[i - 1][a] + v[i][a]) * dt / 2.0;
         }
     }
-    let arrival_step = cols
-        .arrival
-        .iter()
-        .max_by(|a, b| x[a.1.index()].total_cmp(&x[b.1.index()]))
-        .map(|&(j, _)| j + 1)
-        .unwrap_or(n);
+    let arrival_step = cols.arrival_step(x).map_or(n, |j| j + 1);
     // The margin the re-integrated waypoints really keep: the solver's
     // tolerance and the re-integration may leave one a few µm short of the
     // model's d_safe, and d_safe is a claim the verifier checks.
