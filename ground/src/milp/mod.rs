@@ -1172,8 +1172,9 @@ fn guide_side(o: &Rect, path: &[[f64; 2]], ends: &[usize], usable: &[usize]) -> 
 
 /// Obstacle avoidance with shared sides: for every segment (i, i+1) and
 /// obstacle, both endpoints keep d_safe beyond one common side, so the whole
-/// segment does (the half-plane is convex). Returns the number of binaries,
-/// or the (obstacle, segment) that no side can keep clear.
+/// segment does (the half-plane is convex). Returns the number of columns
+/// it added (the binaries, and an elastic guide's slacks), or the
+/// (obstacle, segment) that no side can keep clear.
 fn add_obstacles(
     pb: &mut RowProblem,
     c: &Columns,
