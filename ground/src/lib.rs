@@ -5,9 +5,11 @@
 //! result independently; [`corridor`] computes the safe corridor; the
 //! [`formation`] search and schedule fit the swarm through it; [`plan`] and
 //! [`svg`] write what a user and the drones receive. [`pipeline`] ties the
-//! steps together for the CLI.
+//! steps together for the CLI. [`station`] is the runtime that uplinks the
+//! plan to the drones, launches them and watches the flight.
 
 pub mod corridor;
+pub mod fly;
 pub mod formation;
 pub mod geometry;
 pub mod milp;
@@ -15,6 +17,7 @@ pub mod pillars;
 pub mod pipeline;
 pub mod plan;
 pub mod scenario;
+pub mod station;
 pub mod svg;
 pub mod uplink;
 pub mod verify;

@@ -55,6 +55,46 @@ enum Command {
         #[arg(long, value_enum)]
         formation: Option<FormationArg>,
     },
+    /// Fly real drones: plan (or take --plan), uplink, wait for every
+    /// confirmation and the negotiation, launch, watch, and abort on Ctrl-C.
+    Fly {
+        /// Scenario file (TOML); `[network]` and `[sim]` are ignored.
+        scenario: PathBuf,
+        /// Fly this plan.json (from `ground plan` on the same scenario)
+        /// instead of planning.
+        #[arg(long, value_name = "plan.json")]
+        plan: Option<PathBuf>,
+        /// udp:HOST:PORT once per drone in formation order (or once for
+        /// all), or serial:PATH:BAUD for a telemetry radio.
+        #[arg(long = "link", required = true, value_name = "LINK")]
+        links: Vec<ground::fly::LinkSpec>,
+        /// Local address of the UDP socket.
+        #[arg(long, default_value = "0.0.0.0:0")]
+        bind: String,
+        /// Signing key file: 32 raw bytes or 64 hex digits (the drones').
+        #[arg(long, required_unless_present = "unsigned")]
+        key: Option<PathBuf>,
+        /// Run without signing (test benches only).
+        #[arg(long, conflicts_with = "key")]
+        unsigned: bool,
+        /// Launch as soon as every drone is Ready, without asking.
+        #[arg(long)]
+        launch: bool,
+        /// Abort and exit 11 if the flight has not finished by then.
+        #[arg(long, value_name = "S")]
+        max_runtime_s: Option<f64>,
+        /// Rewrite this JSON file at every event: each drone's state,
+        /// commit and last heard time.
+        #[arg(long, value_name = "FILE")]
+        report: Option<PathBuf>,
+        /// Keep the last plan id here, so a restarted ground's plans still
+        /// supersede (default: the clock alone orders them).
+        #[arg(long, value_name = "FILE")]
+        plan_ids: Option<PathBuf>,
+        /// Seconds the drones have to confirm their plans.
+        #[arg(long, default_value_t = 10.0)]
+        uplink_timeout_s: f64,
+    },
     /// Time the formation stage (assignment, schedule, separation check)
     /// for 8 to 64 drones in four layouts; a Markdown table.
     BenchFormation {
@@ -116,6 +156,32 @@ fn main() -> ExitCode {
             },
             formation.map(FormationArg::method),
         ),
+        Command::Fly {
+            scenario,
+            plan,
+            links,
+            bind,
+            key,
+            unsigned: _,
+            launch,
+            max_runtime_s,
+            report,
+            plan_ids,
+            uplink_timeout_s,
+        } => {
+            return run_fly(FlyArgs {
+                scenario,
+                plan,
+                links,
+                bind,
+                key,
+                launch,
+                max_runtime_s,
+                report,
+                plan_ids,
+                uplink_timeout_s,
+            })
+        }
         Command::BenchFormation { runs } => {
             let rows = ground::formation::bench_formation::table(runs);
             say!(
@@ -314,4 +380,95 @@ fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Resul
         times.len()
     );
     Ok(())
+}
+
+struct FlyArgs {
+    scenario: PathBuf,
+    plan: Option<PathBuf>,
+    links: Vec<ground::fly::LinkSpec>,
+    bind: String,
+    key: Option<PathBuf>,
+    launch: bool,
+    max_runtime_s: Option<f64>,
+    report: Option<PathBuf>,
+    plan_ids: Option<PathBuf>,
+    uplink_timeout_s: f64,
+}
+
+/// `ground fly`: exit 0 once every drone reported its flight finished.
+fn run_fly(a: FlyArgs) -> ExitCode {
+    let fail = |code: i32, e: String| {
+        eprintln!("error: {e}");
+        ExitCode::from(code as u8)
+    };
+    if a.max_runtime_s.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
+        return fail(
+            2,
+            "--max-runtime-s must be a positive number of seconds".into(),
+        );
+    }
+    if !(a.uplink_timeout_s.is_finite() && a.uplink_timeout_s > 0.0) {
+        return fail(
+            2,
+            "--uplink-timeout-s must be a positive number of seconds".into(),
+        );
+    }
+    let scenario = match ground::fly::load_scenario(&a.scenario) {
+        Ok(s) => s,
+        Err(e) => return fail(2, e.to_string()),
+    };
+    let key = match &a.key {
+        Some(p) => match onboard::host::load_key(p) {
+            Ok(k) => Some(k),
+            Err(e) => return fail(2, format!("--key {}: {e}", p.display())),
+        },
+        None => {
+            eprintln!("warning: running unsigned");
+            None
+        }
+    };
+    let plans = match &a.plan {
+        Some(path) => match ground::fly::plans_from_file(&scenario, path) {
+            Ok(p) => p,
+            Err(e) => return fail(2, e),
+        },
+        None => {
+            let planned = match ground::pipeline::plan(scenario, &MilpOptions::default()) {
+                Ok(p) => p,
+                Err(e) => return fail(e.exit_code(), e.to_string()),
+            };
+            eprintln!("plan: {}", planned.summary());
+            match planned.drone_plans() {
+                Ok(p) => p,
+                Err(e) => return fail(2, e.to_string()),
+            }
+        }
+    };
+    let mut link = match ground::fly::open_link(&a.links, &a.bind, plans.len()) {
+        Ok(l) => l,
+        Err(e) => return fail(2, e),
+    };
+    let stop = match ground::fly::ctrl_c_flag() {
+        Ok(f) => f,
+        Err(e) => return fail(ground::fly::EXIT_LINK, e),
+    };
+    let opts = ground::fly::FlyOptions {
+        launch: a.launch,
+        key,
+        max_runtime_s: a.max_runtime_s,
+        report: a.report,
+        plan_ids: a.plan_ids,
+        station: ground::station::StationConfig {
+            uplink_timeout_s: a.uplink_timeout_s,
+            ..ground::station::StationConfig::default()
+        },
+    };
+    match ground::fly::fly(plans, link.as_mut(), &opts, &stop) {
+        Ok((0, why)) => {
+            say!("{why}");
+            ExitCode::SUCCESS
+        }
+        Ok((code, why)) => fail(code, why),
+        Err(e) => fail(ground::fly::EXIT_LINK, e),
+    }
 }

@@ -21,6 +21,11 @@ pub enum UplinkError {
         /// The capacity.
         max: usize,
     },
+    /// The parts of the plan do not fit together (a hand-edited plan.json).
+    Inconsistent {
+        /// What does not match.
+        what: String,
+    },
     /// The protocol's own validation refused a drone's plan.
     Invalid {
         /// The drone.
@@ -36,6 +41,7 @@ impl fmt::Display for UplinkError {
             UplinkError::Capacity { what, count, max } => {
                 write!(f, "{count} {what} exceed the onboard capacity of {max}")
             }
+            UplinkError::Inconsistent { what } => write!(f, "the plan is inconsistent: {what}"),
             UplinkError::Invalid { drone, reason } => {
                 write!(f, "the plan for drone {drone} is invalid: {reason}")
             }
@@ -45,33 +51,48 @@ impl fmt::Display for UplinkError {
 
 impl std::error::Error for UplinkError {}
 
-/// A plan id that names the plan's content: FNV-1a over the leader and
-/// formation numbers, never 0. The same plan gives the same id; a changed
-/// plan, a different one.
-pub fn plan_id(leader: &LeaderTrajectory, formation: &FormationPlan) -> u32 {
-    let mut h: u32 = 0x811c_9dc5;
-    let mut eat = |x: f64| {
-        for b in x.to_le_bytes() {
-            h ^= u32::from(b);
-            h = h.wrapping_mul(0x0100_0193);
+/// The id every plan leaves the planner with. The ground station stamps
+/// the uplink's own id ([`crate::station::PlanIds`]) on every plan it sends;
+/// an id that named the content would not always increase, and drones take
+/// only a greater id.
+pub const PROVISIONAL_PLAN_ID: u32 = 1;
+
+/// What the drones' plans are made of: the leader and the formation's
+/// segments, corridor and starts, from a fresh plan or from `plan.json`.
+#[derive(Debug, Clone, Copy)]
+pub struct UplinkSource<'a> {
+    /// Time step t_s, s.
+    pub dt: f64,
+    /// Leader positions, ENU m.
+    pub leader_p: &'a [[f64; 3]],
+    /// Leader velocities, m/s.
+    pub leader_v: &'a [[f64; 3]],
+    /// d_i,safe per waypoint, m.
+    pub corridor: &'a [f64],
+    /// S_k per drone, [h, l] m.
+    pub slots: &'a [[f64; 2]],
+    /// G_k,min per drone, [h, l] m.
+    pub narrowest: &'a [[f64; 2]],
+    /// Each drone's start, ENU m.
+    pub starts: &'a [[f64; 3]],
+    /// The Frenet map's reference speed, m/s.
+    pub v_ref: f64,
+}
+
+impl<'a> UplinkSource<'a> {
+    /// The source of a plan just computed.
+    pub fn of(leader: &'a LeaderTrajectory, formation: &'a FormationPlan) -> UplinkSource<'a> {
+        UplinkSource {
+            dt: leader.dt,
+            leader_p: &leader.p,
+            leader_v: &leader.v,
+            corridor: &formation.d_i_safe,
+            slots: &formation.slots,
+            narrowest: &formation.narrowest,
+            starts: formation.positions.first().map_or(&[], |p| p.as_slice()),
+            v_ref: formation.v_ref,
         }
-    };
-    eat(leader.dt);
-    leader
-        .p
-        .iter()
-        .chain(&leader.v)
-        .flatten()
-        .for_each(|&x| eat(x));
-    formation
-        .waypoint_slots
-        .iter()
-        .flatten()
-        .flatten()
-        .chain(formation.narrowest.iter().flatten())
-        .chain(formation.d_i_safe.iter())
-        .for_each(|&x| eat(x));
-    h.max(1)
+    }
 }
 
 /// One plan per drone, each validated by the protocol before it is returned.
@@ -80,8 +101,30 @@ pub fn drone_plans(
     leader: &LeaderTrajectory,
     formation: &FormationPlan,
 ) -> Result<Vec<DronePlan>, UplinkError> {
-    let n = leader.p.len();
-    let k_count = formation.slots.len();
+    plans_from(scenario, &UplinkSource::of(leader, formation))
+}
+
+/// One plan per drone from `src`, each validated by the protocol.
+pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePlan>, UplinkError> {
+    let n = src.leader_p.len();
+    let k_count = src.slots.len();
+    let mismatch = |what: &str, count: usize, want: usize| UplinkError::Inconsistent {
+        what: format!("{count} {what} for {want}"),
+    };
+    if src.leader_v.len() != n || src.corridor.len() != n {
+        return Err(mismatch(
+            "leader velocities or corridor radii",
+            src.leader_v.len().min(src.corridor.len()),
+            n,
+        ));
+    }
+    if src.narrowest.len() != k_count || src.starts.len() != k_count {
+        return Err(mismatch(
+            "narrowest slots or starts",
+            src.narrowest.len().min(src.starts.len()),
+            k_count,
+        ));
+    }
     if n > MAX_WAYPOINTS {
         return Err(UplinkError::Capacity {
             what: "waypoints",
@@ -96,12 +139,6 @@ pub fn drone_plans(
             max: MAX_DRONES,
         });
     }
-    let id = plan_id(leader, formation);
-    let h_max = formation
-        .slots
-        .iter()
-        .map(|s| s[0].abs())
-        .fold(0.0, f64::max);
     let params = QpParams {
         v_max: scenario.limits.v_max as f32,
         a_max: scenario.limits.a_max as f32,
@@ -111,7 +148,7 @@ pub fn drone_plans(
         accel_slack_weight: scenario.qp.accel_slack_weight as f32,
         min_separation: scenario.drones.min_separation as f32,
         radius: scenario.drones.radius as f32,
-        v_ref: formation.v_ref as f32,
+        v_ref: src.v_ref as f32,
         stretch_factor: scenario.time_reallocation.stretch_factor as f32,
         max_rounds: scenario
             .time_reallocation
@@ -122,24 +159,21 @@ pub fn drone_plans(
     let mut plans = Vec::with_capacity(k_count);
     for k in 0..k_count {
         let mut plan = DronePlan::zeroed();
-        plan.plan_id = id;
+        plan.plan_id = PROVISIONAL_PLAN_ID;
         plan.drone_index = k as u8;
         plan.n_drones = k_count as u8;
         plan.n_waypoints = n as u8;
-        plan.dt = leader.dt as f32;
+        plan.dt = src.dt as f32;
         plan.params = params;
-        plan.start = f3(formation.positions[0][k]);
-        plan.h_max = h_max as f32;
+        plan.start = f3(src.starts[k]);
         for i in 0..n {
-            plan.leader_p[i] = f3(leader.p[i]);
-            plan.leader_v[i] = f3(leader.v[i]);
-            plan.corridor[i] = formation.d_i_safe[i] as f32;
-            plan.slots[i] = formation.waypoint_slots[i][k].map(|x| x as f32);
+            plan.leader_p[i] = f3(src.leader_p[i]);
+            plan.leader_v[i] = f3(src.leader_v[i]);
+            plan.corridor[i] = src.corridor[i] as f32;
         }
         for j in 0..k_count {
-            let (s, g) = (formation.slots[j], formation.narrowest[j]);
+            let (s, g) = (src.slots[j], src.narrowest[j]);
             plan.segments[j] = [s[0], s[1], g[0], g[1]].map(|x| x as f32);
-            plan.segment_distance[j] = formation.segment_min_distance[k][j] as f32;
         }
         plan.validate().map_err(|e| UplinkError::Invalid {
             drone: k,

@@ -23,7 +23,7 @@
 //! assembling after [`ReceptionConfig::ack_quiet`] without uplink traffic,
 //! then with doubling gaps up to [`ReceptionConfig::ack_max_interval`].
 
-use protocol::messages::{AckStatus, PlanAck};
+use protocol::messages::{AckStatus, PlanAck, Refusal};
 use protocol::uplink::{AssemblyState, Ignored, Progress, UplinkError};
 use protocol::{DronePlan, Message, PlanAssembler, PlanError};
 
@@ -31,6 +31,23 @@ use crate::time::{Duration, Instant};
 
 /// Fewest waypoints the onboard QP accepts.
 pub const MIN_WAYPOINTS: usize = 3;
+
+/// A drone that has finished its flight takes a new plan only if the plan
+/// starts this close to where it hovers, m.
+pub const START_TOLERANCE_M: f32 = 0.5;
+
+/// Whether the drone can take a new plan now (set by the node every poll).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Availability {
+    /// On the ground or waiting: any newer plan is taken.
+    Free,
+    /// Flying a trajectory (or holding on it): a new plan is refused with
+    /// [`Refusal::Airborne`]; the drone never switches trajectories in flight.
+    Airborne,
+    /// Finished its flight and hovering at this point (plan ENU, m): a new
+    /// plan is taken only if it starts within [`START_TOLERANCE_M`].
+    HoveringAt([f32; 3]),
+}
 
 /// Acknowledgement timing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -107,6 +124,13 @@ pub enum ReceptionEvent {
         /// Why.
         error: PlanError,
     },
+    /// A valid-looking plan was refused for what the drone is doing.
+    Refused {
+        /// Its id.
+        plan_id: u32,
+        /// Why.
+        refusal: Refusal,
+    },
 }
 
 /// Counters.
@@ -118,6 +142,8 @@ pub struct ReceptionStats {
     pub duplicates: u32,
     /// Conflicting copies or misplaced chunks.
     pub refused: u32,
+    /// Uplink messages of a new plan refused for what the drone was doing.
+    pub refused_busy: u32,
     /// PLAN_ACKs sent.
     pub acks_sent: u32,
 }
@@ -127,9 +153,13 @@ pub struct ReceptionStats {
 pub struct Reception {
     cfg: ReceptionConfig,
     expected_index: Option<u8>,
+    own_sysid: u8,
     assembler: PlanAssembler,
     /// Onboard rejection of the plan the assembler completed.
     own_reject: Option<(u32, PlanError)>,
+    availability: Availability,
+    /// The last plan refused for what the drone was doing.
+    busy_refusal: Option<(u32, Refusal)>,
     ack_at: Option<Instant>,
     ack_interval: Duration,
     last_ack: Option<Instant>,
@@ -143,8 +173,11 @@ impl Reception {
         Reception {
             cfg,
             expected_index,
+            own_sysid,
             assembler: PlanAssembler::new(own_sysid),
             own_reject: None,
+            availability: Availability::Free,
+            busy_refusal: None,
             ack_at: None,
             ack_interval: cfg.ack_quiet,
             last_ack: None,
@@ -152,6 +185,7 @@ impl Reception {
                 uplink_messages: 0,
                 duplicates: 0,
                 refused: 0,
+                refused_busy: 0,
                 acks_sent: 0,
             },
         }
@@ -195,8 +229,20 @@ impl Reception {
         self.assembler.plan_id()
     }
 
+    /// Says what the drone is doing (see [`Availability`]).
+    pub fn set_availability(&mut self, a: Availability) {
+        self.availability = a;
+    }
+
     /// The acknowledgement that describes the current status.
     pub fn ack(&self) -> Option<PlanAck> {
+        if let Some((plan_id, refusal)) = self.busy_refusal {
+            return Some(PlanAck {
+                plan_id,
+                status: AckStatus::Refused(refusal),
+                missing: 0,
+            });
+        }
         match self.status() {
             ReceptionStatus::Rejected { plan_id, error } => Some(PlanAck {
                 plan_id,
@@ -212,6 +258,34 @@ impl Reception {
     pub fn reset_ids(&mut self) {
         self.assembler.reset();
         self.own_reject = None;
+        self.busy_refusal = None;
+    }
+
+    /// The refusal a message of another plan than the one held meets,
+    /// given what the drone is doing.
+    fn refusal(&self, msg: &Message) -> Option<(u32, Refusal)> {
+        let (target, plan_id, start) = match msg {
+            Message::PlanHeader(h) => (h.target, h.plan_id, Some(h.start)),
+            Message::PlanChunk(c) => (c.target, c.plan_id, None),
+            _ => return None,
+        };
+        if target != self.own_sysid || plan_id == self.assembler.plan_id() {
+            return None;
+        }
+        match self.availability {
+            Availability::Free => None,
+            Availability::Airborne => Some((plan_id, Refusal::Airborne)),
+            // A chunk before its header cannot be checked: refused until
+            // the header shows where the plan starts.
+            Availability::HoveringAt(here) => match start {
+                Some(s) => {
+                    let d2: f32 = (0..3).map(|i| (s[i] - here[i]) * (s[i] - here[i])).sum();
+                    (d2.is_nan() || d2 > START_TOLERANCE_M * START_TOLERANCE_M)
+                        .then_some((plan_id, Refusal::StartAway))
+                }
+                None => Some((plan_id, Refusal::StartAway)),
+            },
+        }
     }
 
     /// Feeds any message; only plan headers and chunks do something.
@@ -219,6 +293,19 @@ impl Reception {
         if !matches!(msg, Message::PlanHeader(_) | Message::PlanChunk(_)) {
             return ReceptionEvent::Nothing;
         }
+        if let Some((plan_id, refusal)) = self.refusal(msg) {
+            self.stats.uplink_messages += 1;
+            self.stats.refused_busy += 1;
+            let first = self.busy_refusal != Some((plan_id, refusal));
+            self.busy_refusal = Some((plan_id, refusal));
+            self.ack_now(now);
+            return if first {
+                ReceptionEvent::Refused { plan_id, refusal }
+            } else {
+                ReceptionEvent::Nothing
+            };
+        }
+        self.busy_refusal = None;
         let result = self.assembler.handle(msg);
         if let Ok(Progress::Ignored(Ignored::OtherTarget | Ignored::NotUplink)) = result {
             return ReceptionEvent::Nothing;

@@ -279,7 +279,7 @@ fn fly_swarm(seed: u64, topology: Topology) {
     for (k, d) in w.drones.iter().enumerate() {
         assert_eq!(
             d.node.state(),
-            DroneState::Holding,
+            DroneState::Finished,
             "drone {k} after the flight"
         );
         let flying: Vec<&Setpoint> = d.setpoints.iter().filter(|s| s.t > 0.0).collect();
@@ -447,6 +447,112 @@ fn launch_starts_every_drone_at_the_shared_instant() {
         assert!(
             (t - 1.0).abs() < 1e-6,
             "flight time {t} s, 1 s after the start"
+        );
+    }
+}
+
+/// A drone never switches trajectories in flight: plan B, uplinked while
+/// it flies plan A, is refused (acknowledged `Refused(Airborne)`) and A is
+/// flown to its end. After the flight a plan that starts where the drone
+/// hovers is taken; one that starts elsewhere is refused (`StartAway`).
+#[test]
+fn a_new_plan_in_flight_is_refused_and_after_it_only_one_starting_here() {
+    use protocol::{AckStatus, Refusal};
+    let mut w = World::new(corridor_plans(4), Topology::Complete, LinkModel::PERFECT, 9);
+    w.run_until(5_000_000, uplink_until_acknowledged);
+    assert!(w.drones.iter().all(|d| d.node.state() == DroneState::Ready));
+    let first: Vec<_> = w
+        .drones
+        .iter()
+        .map(|d| d.node.timeline().unwrap().intervals.digest())
+        .collect();
+    let duration = w.drones[0].node.timeline().unwrap().duration();
+    w.command(CommandAction::Launch);
+    w.run_until(w.now + 3_000_000, |_| {});
+    assert!(w
+        .drones
+        .iter()
+        .all(|d| d.node.state() == DroneState::Flying));
+    // Plan B: a greater id, other content.
+    w.plans = corridor_plans(5);
+    for p in &mut w.plans {
+        p.dt *= 1.1;
+    }
+    w.run_until(w.now + 2_000_000, uplink_until_acknowledged);
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(d.node.state(), DroneState::Flying, "drone {k} flies on");
+        assert_eq!(d.node.plan_id(), 4, "drone {k} keeps plan A");
+        assert_eq!(d.node.timeline().unwrap().intervals.digest(), first[k]);
+        assert_eq!(
+            w.acks[k].map(|a| (a.plan_id, a.status)),
+            Some((5, AckStatus::Refused(Refusal::Airborne))),
+            "drone {k}"
+        );
+    }
+    w.run_until(w.now + ((duration + 12.0) * 1e6) as u64, |_| {});
+    let ends: Vec<[f64; 3]> = w
+        .drones
+        .iter()
+        .map(|d| d.setpoints.last().unwrap().position)
+        .collect();
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(d.node.state(), DroneState::Finished, "drone {k}");
+        let planned = d
+            .states
+            .iter()
+            .filter(|s| **s == DroneState::Planning)
+            .count();
+        assert_eq!(planned, 1, "drone {k} planned only A: {:?}", d.states);
+    }
+    // Plan C starts where each drone hovers: taken. Plan D (drone 0's
+    // start 5 m away): refused by drone 0.
+    w.plans = corridor_plans(6);
+    for (k, p) in w.plans.iter_mut().enumerate() {
+        p.start = ends[k].map(|x| x as f32);
+    }
+    w.plans[0].start[0] += 5.0;
+    w.run_until(w.now + 2_000_000, uplink_until_acknowledged);
+    assert_eq!(
+        w.acks[0].map(|a| (a.plan_id, a.status)),
+        Some((6, AckStatus::Refused(Refusal::StartAway)))
+    );
+    assert_eq!(w.drones[0].node.state(), DroneState::Finished);
+    for k in 1..w.drones.len() {
+        assert_eq!(
+            w.acks[k].map(|a| (a.plan_id, a.status)),
+            Some((6, AckStatus::Complete)),
+            "drone {k} takes a plan that starts where it hovers"
+        );
+        assert_eq!(w.drones[k].node.plan_id(), 6);
+    }
+}
+
+/// Before the launch a re-plan supersedes: plan A is uplinked and agreed,
+/// then plan B (a greater id, other content) — every drone drops A and
+/// agrees on B.
+#[test]
+fn a_replan_before_launch_supersedes_plan_a() {
+    let mut w = World::new(
+        corridor_plans(4),
+        Topology::Complete,
+        LinkModel::lossy(0.1),
+        21,
+    );
+    w.run_until(6_000_000, uplink_until_acknowledged);
+    assert!(w.drones.iter().all(|d| d.node.state() == DroneState::Ready));
+    let a_total = w.drones[0].node.timeline().unwrap().intervals.total();
+    w.plans = corridor_plans(7);
+    for p in &mut w.plans {
+        p.dt *= 1.25;
+    }
+    w.run_until(w.now + 8_000_000, uplink_until_acknowledged);
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(d.node.state(), DroneState::Ready, "drone {k}");
+        assert_eq!(d.node.plan_id(), 7, "drone {k} holds plan B");
+        let total = d.node.timeline().unwrap().intervals.total();
+        assert!(
+            total > a_total * 1.2,
+            "drone {k}: B's timeline ({total:.2} s) is not A's ({a_total:.2} s)"
         );
     }
 }

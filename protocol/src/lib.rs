@@ -93,7 +93,7 @@ pub use decode::{DecodeError, Decoder, Frame, Frames, SignatureInfo};
 pub use frame::{EncodeError, Encoder};
 pub use messages::{
     AckStatus, Command, CommandAction, Commit, DroneMask, DroneState, Heartbeat, Message,
-    MessageId, PlanAck, PlanChunk, PlanHeader, Proposal, ProposalAck, PROTOCOL_VERSION,
+    MessageId, PlanAck, PlanChunk, PlanHeader, Proposal, ProposalAck, Refusal, PROTOCOL_VERSION,
 };
 pub use negotiation::{split_proposal, PeerProposal, ProposalAssembler, ProposalMeta};
 pub use plan::{DronePlan, PlanError, QpParams};

@@ -18,7 +18,7 @@ use crate::{MAX_DRONES, MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
 /// Version of this protocol. First byte of every payload, and folded into
 /// every CRC_EXTRA. Bump it whenever any message layout changes (the golden
 /// byte tests fail when a layout changes, as a reminder).
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 
 /// First message id of the private range this protocol occupies
 /// (`0x535700..=0x5357FF`; 0x53 0x57 is ASCII "SW"). Every range allocated in
@@ -122,6 +122,8 @@ pub enum DroneState {
         /// Onboard-defined error code.
         code: u16,
     },
+    /// The agreed trajectory was flown to its end; hovering at its last point.
+    Finished,
 }
 
 /// Periodic status, every drone → ground and → every other drone.
@@ -209,8 +211,6 @@ pub struct PlanHeader {
     pub params: QpParams,
     /// The drone's start position, ENU m.
     pub start: [f32; 3],
-    /// Half-width of the nominal formation, m.
-    pub h_max: f32,
     /// CRC-32 of all chunk words ([`crate::plan::DronePlan::content_crc`]).
     pub content_crc: u32,
 }
@@ -240,6 +240,28 @@ pub enum AckStatus {
     Complete,
     /// The plan was received but is not acceptable.
     Rejected(PlanError),
+    /// The plan is valid but the drone will not take it now.
+    Refused(Refusal),
+}
+
+/// Why a drone refuses a valid plan ([`AckStatus::Refused`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
+pub enum Refusal {
+    /// The drone is flying (or holding on) another plan's trajectory; it
+    /// never switches trajectories in flight.
+    Airborne,
+    /// The drone has finished its flight and hovers away from the new
+    /// plan's start (more than `docs/protocol.md`'s tolerance).
+    StartAway,
+}
+
+impl core::fmt::Display for Refusal {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Refusal::Airborne => "flying another plan (no trajectory switch in flight)",
+            Refusal::StartAway => "hovering away from the new plan's start",
+        })
+    }
 }
 
 /// Receiver's acknowledgement of a plan, drone → ground.

@@ -71,20 +71,14 @@ pub struct DronePlan {
     pub params: QpParams,
     /// This drone's start position, ENU m.
     pub start: [f32; 3],
-    /// Half-width h_max of the nominal formation, m. Must be ≥ 0.
-    pub h_max: f32,
     /// Virtual-leader positions P_i, ENU m. N × 3.
     pub leader_p: [[f32; 3]; MAX_WAYPOINTS],
     /// Virtual-leader velocities U_i, m/s. N × 3.
     pub leader_v: [[f32; 3]; MAX_WAYPOINTS],
     /// Lateral safety margin d_i,safe per waypoint, m (≥ 0). N.
     pub corridor: [f32; MAX_WAYPOINTS],
-    /// This drone's formation slot G_k,i = (h, l) per waypoint, m. N × 2.
-    pub slots: [[f32; 2]; MAX_WAYPOINTS],
     /// Every drone's transformation segment E_k: `[S_h, S_l, G_min_h, G_min_l]`. M × 4.
     pub segments: [[f32; 4]; MAX_DRONES],
-    /// Minimum distance λ(E_self, E_k') to every drone's segment (own entry unused). M.
-    pub segment_distance: [f32; MAX_DRONES],
 }
 
 impl DronePlan {
@@ -110,13 +104,10 @@ impl DronePlan {
                 max_rounds: 0,
             },
             start: [0.0; 3],
-            h_max: 0.0,
             leader_p: [[0.0; 3]; MAX_WAYPOINTS],
             leader_v: [[0.0; 3]; MAX_WAYPOINTS],
             corridor: [0.0; MAX_WAYPOINTS],
-            slots: [[0.0; 2]; MAX_WAYPOINTS],
             segments: [[0.0; 4]; MAX_DRONES],
-            segment_distance: [0.0; MAX_DRONES],
         }
     }
 
@@ -164,18 +155,12 @@ impl DronePlan {
             return Err(PlanError::OutOfRange(PlanField::StretchFactor));
         }
         all_finite(self.start.iter(), PlanField::Start)?;
-        non_negative(self.h_max, PlanField::HMax)?;
         all_finite(self.leader_p[..n].iter().flatten(), PlanField::LeaderP)?;
         all_finite(self.leader_v[..n].iter().flatten(), PlanField::LeaderV)?;
         for &d in &self.corridor[..n] {
             non_negative(d, PlanField::Corridor)?;
         }
-        all_finite(self.slots[..n].iter().flatten(), PlanField::Slots)?;
         all_finite(self.segments[..m].iter().flatten(), PlanField::Segments)?;
-        all_finite(
-            self.segment_distance[..m].iter(),
-            PlanField::SegmentDistance,
-        )?;
         Ok(())
     }
 }
@@ -269,13 +254,10 @@ pub enum PlanField {
     VRef,
     StretchFactor,
     Start,
-    HMax,
     LeaderP,
     LeaderV,
     Corridor,
-    Slots,
     Segments,
-    SegmentDistance,
 }
 
 /// Why a plan is not acceptable. Sent back to the ground in a rejecting
@@ -329,10 +311,10 @@ impl core::error::Error for PlanError {}
 // Word layout (wire format of the chunked uplink)
 // ---------------------------------------------------------------------------
 
-/// Words per waypoint: leader p (3) + leader v (3) + corridor (1) + slot (2).
-pub const WORDS_PER_WAYPOINT: usize = 9;
-/// Words per drone: segment (4) + segment distance (1).
-pub const WORDS_PER_DRONE: usize = 5;
+/// Words per waypoint: leader p (3) + leader v (3) + corridor (1).
+pub const WORDS_PER_WAYPOINT: usize = 7;
+/// Words per drone: segment (4).
+pub const WORDS_PER_DRONE: usize = 4;
 /// Largest number of `f32` words a plan flattens into.
 pub const MAX_PLAN_WORDS: usize = WORDS_PER_WAYPOINT * MAX_WAYPOINTS + WORDS_PER_DRONE * MAX_DRONES;
 
@@ -342,17 +324,14 @@ pub const fn word_count(n: usize, m: usize) -> usize {
 }
 
 /// Where word `w` lives. The sections follow each other in this order, each
-/// row-major: leader_p (N×3), leader_v (N×3), corridor (N), slots (N×2),
-/// segments (M×4), segment_distance (M).
+/// row-major: leader_p (N×3), leader_v (N×3), corridor (N), segments (M×4).
 fn locate(n: usize, m: usize, w: usize) -> Option<(Section, usize, usize)> {
     let mut rest = w;
     for (section, rows, cols) in [
         (Section::LeaderP, n, 3),
         (Section::LeaderV, n, 3),
         (Section::Corridor, n, 1),
-        (Section::Slots, n, 2),
         (Section::Segments, m, 4),
-        (Section::SegmentDistance, m, 1),
     ] {
         let len = rows * cols;
         if rest < len {
@@ -368,9 +347,7 @@ enum Section {
     LeaderP,
     LeaderV,
     Corridor,
-    Slots,
     Segments,
-    SegmentDistance,
 }
 
 impl DronePlan {
@@ -385,9 +362,7 @@ impl DronePlan {
             (Section::LeaderP, r, c) => self.leader_p[r][c],
             (Section::LeaderV, r, c) => self.leader_v[r][c],
             (Section::Corridor, r, _) => self.corridor[r],
-            (Section::Slots, r, c) => self.slots[r][c],
             (Section::Segments, r, c) => self.segments[r][c],
-            (Section::SegmentDistance, r, _) => self.segment_distance[r],
         })
     }
 
@@ -401,9 +376,7 @@ impl DronePlan {
             (Section::LeaderP, r, c) => &mut self.leader_p[r][c],
             (Section::LeaderV, r, c) => &mut self.leader_v[r][c],
             (Section::Corridor, r, _) => &mut self.corridor[r],
-            (Section::Slots, r, c) => &mut self.slots[r][c],
             (Section::Segments, r, c) => &mut self.segments[r][c],
-            (Section::SegmentDistance, r, _) => &mut self.segment_distance[r],
         })
     }
 
@@ -439,9 +412,7 @@ mod tests {
             .flatten()
             .chain(plan.leader_v[..5].iter().flatten())
             .chain(plan.corridor[..5].iter())
-            .chain(plan.slots[..5].iter().flatten())
-            .chain(plan.segments[..3].iter().flatten())
-            .chain(plan.segment_distance[..3].iter());
+            .chain(plan.segments[..3].iter().flatten());
         for &v in used {
             let k = v as usize;
             assert!(
@@ -452,14 +423,14 @@ mod tests {
         }
         // Nothing outside the used ranges was touched.
         assert!(plan.leader_p[5..].iter().flatten().all(|&v| v == 0.0));
-        assert!(plan.segment_distance[3..].iter().all(|&v| v == 0.0));
-        // Order: first word is leader_p[0].x, last is segment_distance[M-1].
+        assert!(plan.segments[3..].iter().flatten().all(|&v| v == 0.0));
+        // Order: first word is leader_p[0].x, last is segments[M-1][3].
         assert_eq!(plan.leader_p[0][0], 1.0);
-        assert_eq!(plan.segment_distance[2], total as f32);
+        assert_eq!(plan.segments[2][3], total as f32);
     }
 
     #[test]
     fn max_plan_word_count() {
-        assert_eq!(MAX_PLAN_WORDS, 656);
+        assert_eq!(MAX_PLAN_WORDS, 7 * 64 + 4 * 16);
     }
 }

@@ -88,7 +88,6 @@ impl<'a> PlanUplink<'a> {
             dt: p.dt,
             params: p.params,
             start: p.start,
-            h_max: p.h_max,
             content_crc: self.content_crc,
         }
     }
@@ -131,7 +130,7 @@ impl<'a> PlanUplink<'a> {
         let bits = match ack {
             Some(a) if a.plan_id == self.plan_id() => match a.status {
                 AckStatus::Incomplete => a.missing & all,
-                AckStatus::Complete | AckStatus::Rejected(_) => 0,
+                AckStatus::Complete | AckStatus::Rejected(_) | AckStatus::Refused(_) => 0,
             },
             _ => all,
         };
@@ -367,7 +366,6 @@ impl PlanAssembler {
         p.dt = h.dt;
         p.params = h.params;
         p.start = h.start;
-        p.h_max = h.h_max;
         if let Err(e) = p.check_dimensions() {
             self.state = AssemblyState::Rejected(e);
             return Err(UplinkError::Rejected(e));

@@ -26,6 +26,7 @@ fn drone_state() -> impl Strategy<Value = DroneState> {
         Just(DroneState::Flying),
         Just(DroneState::Holding),
         any::<u16>().prop_map(|code| DroneState::Error { code }),
+        Just(DroneState::Finished),
     ]
 }
 
@@ -39,7 +40,7 @@ fn action() -> impl Strategy<Value = CommandAction> {
 }
 
 fn plan_field() -> impl Strategy<Value = PlanField> {
-    (0usize..19).prop_map(|i| {
+    (0usize..16).prop_map(|i| {
         use PlanField::*;
         [
             Dt,
@@ -54,13 +55,10 @@ fn plan_field() -> impl Strategy<Value = PlanField> {
             VRef,
             StretchFactor,
             Start,
-            HMax,
             LeaderP,
             LeaderV,
             Corridor,
-            Slots,
             Segments,
-            SegmentDistance,
         ][i]
     })
 }
@@ -78,7 +76,9 @@ fn ack_status() -> impl Strategy<Value = AckStatus> {
     prop_oneof![
         Just(AckStatus::Incomplete),
         Just(AckStatus::Complete),
-        err.prop_map(AckStatus::Rejected)
+        err.prop_map(AckStatus::Rejected),
+        Just(AckStatus::Refused(Refusal::Airborne)),
+        Just(AckStatus::Refused(Refusal::StartAway))
     ]
 }
 
@@ -149,7 +149,6 @@ fn message() -> impl Strategy<Value = Message> {
                     dt: f[0],
                     params,
                     start: [f[1], f[2], f[3]],
-                    h_max: f[4],
                     content_crc,
                 }
             )),

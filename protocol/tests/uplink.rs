@@ -26,7 +26,7 @@ fn full_size_plan_round_trips_through_frames() {
     let plan = sample_plan(42, 15, MAX_WAYPOINTS, MAX_DRONES);
     let up = PlanUplink::new(&plan, ME).unwrap();
     assert_eq!(up.message_count(), MAX_UPLINK_MESSAGES);
-    assert_eq!(MAX_UPLINK_MESSAGES, 12);
+    assert_eq!(MAX_UPLINK_MESSAGES, 10);
     let mut rx = PlanAssembler::new(ME);
     for i in 0..up.message_count() {
         let msg = over_the_air(&up.message(i).unwrap());
@@ -112,13 +112,13 @@ fn ack_reports_exactly_the_missing_chunks() {
     let up = PlanUplink::new(&plan, ME).unwrap();
     let mut rx = PlanAssembler::new(ME);
     assert_eq!(rx.ack(), None);
-    for i in [0, 1, 2, 5, 11] {
+    for i in [0, 1, 2, 5, 9] {
         rx.handle(&up.message(i).unwrap()).unwrap();
     }
     let ack = rx.ack().unwrap();
     assert_eq!(ack.status, AckStatus::Incomplete);
     let missing: Vec<usize> = up.to_send(Some(&ack)).collect();
-    assert_eq!(missing, vec![3, 4, 6, 7, 8, 9, 10]);
+    assert_eq!(missing, vec![3, 4, 6, 7, 8]);
     assert_eq!(rx.plan(), None);
 }
 
@@ -263,7 +263,6 @@ fn push_unchecked(plan: &DronePlan) -> (Result<Progress, UplinkError>, PlanAssem
         dt: plan.dt,
         params: plan.params,
         start: plan.start,
-        h_max: plan.h_max,
         content_crc: plan.content_crc(),
     };
     let mut rx = PlanAssembler::new(ME);
@@ -303,16 +302,8 @@ fn invalid_plans_are_reported_and_never_handed_out() {
             PlanError::NonFinite(PlanField::LeaderV),
         ),
         (
-            |p| p.slots[3][1] = f32::NAN,
-            PlanError::NonFinite(PlanField::Slots),
-        ),
-        (
             |p| p.segments[4][0] = f32::NEG_INFINITY,
             PlanError::NonFinite(PlanField::Segments),
-        ),
-        (
-            |p| p.segment_distance[2] = f32::NAN,
-            PlanError::NonFinite(PlanField::SegmentDistance),
         ),
         (
             |p| p.corridor[5] = -0.1,
@@ -413,9 +404,9 @@ fn zero_plan_id_and_reset() {
 
 #[test]
 fn capacities() {
-    assert_eq!(MAX_PLAN_WORDS, 9 * 64 + 5 * 16);
-    assert_eq!(MAX_CHUNKS, 11);
-    assert_eq!(chunk_count(64, 16), 11);
+    assert_eq!(MAX_PLAN_WORDS, 7 * 64 + 4 * 16);
+    assert_eq!(MAX_CHUNKS, 9);
+    assert_eq!(chunk_count(64, 16), 9);
     assert_eq!(chunk_count(2, 1), 1);
     // The assembler lives in fixed storage of a known size.
     assert!(std::mem::size_of::<PlanAssembler>() < 3 * 1024);

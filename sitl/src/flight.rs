@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use crate::metrics::Metrics;
-use crate::runner::{Outcome, RunResult};
+use crate::runner::RunResult;
 
 /// The whole file.
 #[derive(Debug, Clone, Serialize)]
@@ -333,12 +333,7 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
     let launch = run.launch_s.unwrap_or(0.0);
     let agreed = run.drones.iter().find_map(|d| d.report.trajectory.as_ref());
     let net = &run.ground_network;
-    let outcome = match run.outcome {
-        Outcome::Flown => "flown",
-        Outcome::UplinkFailed(_) => "uplink_failed",
-        Outcome::NegotiationFailed(_) => "negotiation_failed",
-        Outcome::LaunchFailed(_) => "launch_failed",
-    };
+    let outcome = run.outcome.as_str();
     FlightFile {
         format: 1,
         scenario: sc.name.clone(),

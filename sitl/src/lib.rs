@@ -7,8 +7,8 @@
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
-//! [`runner`] ties it together; [`ground`] is the ground station's logic
-//! in both modes, [`uplink`] its side of the plan uplink. `--processes`
+//! [`runner`] ties it together; [`ground`] runs `ground::station`'s
+//! ground station the same way in both modes. `--processes`
 //! runs the real `onboard` binary per drone instead ([`process`]), the same
 //! network between them as a UDP relay ([`relay`]).
 
@@ -27,4 +27,3 @@ pub mod relay;
 pub mod report;
 pub mod runner;
 pub mod trajectory;
-pub mod uplink;

@@ -8,7 +8,7 @@
 use std::time::Instant as WallClock;
 
 use onboard::mavlink_out::{MavlinkEncoder, MAVLINK_MAX_FRAME};
-use onboard::node::{AutopilotOutput, Destination, Link, QpPlanner};
+use onboard::node::{AutopilotOutput, Link, QpPlanner};
 use onboard::qp::Settings;
 use onboard::{Duration, Instant, NodeConfig as OnboardConfig, OnboardNode, Output as NodeOutput};
 use protocol::{DroneState, Message, Timestamp, MAX_FRAME_LEN};
@@ -104,10 +104,14 @@ impl OnboardAdapter {
         let mavlink = &mut self.mavlink;
         let (mut neg_bytes, mut neg_frames, mut lands) = (0u64, 0u64, 0u64);
         let mut outbox = |o: NodeOutput<'_>| match o {
-            NodeOutput::Radio { to, message } => {
+            NodeOutput::Radio { message, .. } => {
                 let mut frame = [0u8; MAX_FRAME_LEN];
                 if let Ok(n) = link.encode(message, ts, &mut frame) {
-                    if to == Destination::Peers {
+                    let negotiation = matches!(
+                        message,
+                        Message::Proposal(_) | Message::ProposalAck(_) | Message::Commit(_)
+                    );
+                    if negotiation {
                         neg_bytes += n as u64;
                         neg_frames += 1;
                     }
@@ -175,7 +179,7 @@ impl OnboardAdapter {
         }
         let agreed = matches!(
             state,
-            DroneState::Ready | DroneState::Flying | DroneState::Holding
+            DroneState::Ready | DroneState::Flying | DroneState::Holding | DroneState::Finished
         );
         if agreed && self.report.trajectory.is_none() {
             if let Some(tl) = self.node.timeline() {
@@ -185,7 +189,8 @@ impl OnboardAdapter {
                 let p = tl.waypoints.points().to_vec();
                 self.report.qp_waypoints = p.clone();
                 let dt = n.intervals.iter().map(|&x| f64::from(x)).collect();
-                self.report.trajectory = Some(Trajectory::new(p, dt));
+                let a_max = self.node.limits().a_max;
+                self.report.trajectory = Some(Trajectory::new(p, dt, a_max));
             }
         }
         if let (Some(t0), None) = (self.node.trajectory_start(), self.report.launch_at) {
@@ -195,8 +200,8 @@ impl OnboardAdapter {
             DroneState::Idle | DroneState::PlanIncomplete => NodeState::WaitingPlan,
             DroneState::Planning | DroneState::Negotiating => NodeState::Negotiating,
             DroneState::Ready => NodeState::Ready,
-            DroneState::Flying => NodeState::Flying,
-            // The end of the trajectory: holding its last point.
+            // At the end of the trajectory it hovers at its last point.
+            DroneState::Flying | DroneState::Finished => NodeState::Flying,
             DroneState::Holding if self.report.launch_at.is_some() => NodeState::Flying,
             DroneState::Holding => NodeState::Holding("holding (ordered by the ground)".into()),
             DroneState::Error { code } => NodeState::Holding(error_text(code)),

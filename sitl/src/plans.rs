@@ -99,11 +99,3 @@ pub fn plan(scenario: Scenario) -> Result<GroundPlan, String> {
 pub fn start_position(formation: &FormationPlan, k: usize) -> [f64; 3] {
     formation.positions[0][k]
 }
-
-/// The drone plans of the bundled reference scenario, for unit tests.
-#[cfg(test)]
-pub(crate) fn reference_plans() -> Vec<DronePlan> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-corridor.toml");
-    let file = load_scenario(&path).expect("reference scenario loads");
-    plan(file.scenario).expect("plans").drone_plans
-}

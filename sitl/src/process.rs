@@ -18,8 +18,8 @@
 //! through the seeded link model of [`crate::net`] (topology, cut-off
 //! drones, loss, delay and jitter, duplication, reordering) and delivers it
 //! on the wall clock; the counters end in `network_stats` as in thread mode.
-//! The Launch goes out as in thread mode too ([`crate::ground::LAUNCH_COPIES`]
-//! copies, the start [`crate::ground::LAUNCH_LEAD_S`] after the first).
+//! The Launch goes out as in thread mode too ([`ground::station::LAUNCH_COPIES`]
+//! copies, the start [`ground::station::LAUNCH_LEAD_S`] after the first).
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -27,18 +27,16 @@ use std::process::{Child, Command as Proc, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use protocol::{CommandAction, Decoder, Encoder, Message, Timestamp, MAX_FRAME_LEN};
+use protocol::Timestamp;
 
 use crate::autopilot::Autopilot;
 use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
-use crate::ground::{check_launch_margin, GroundStation, Heard};
+use crate::ground::{report_events, station, GroundRadio};
 use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
-use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult};
+use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, MAX_RUN_S};
 use crate::trajectory::Trajectory;
-
-/// The ground's system id (as in thread mode).
-const GROUND_SYSID: u8 = crate::runner::GROUND_SYSID;
+use onboard::timeline::Limits;
 
 /// The `onboard` executable: `ONBOARD_BIN`, or `onboard` next to this
 /// program or one directory up (test binaries live in `target/*/deps`).
@@ -90,8 +88,9 @@ fn read_report(path: &Path) -> Option<serde_json::Value> {
 }
 
 /// The harness's report of drone k from its `--report` file; `swarm0` is
-/// the swarm clock at the harness's t = 0.
-fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
+/// the swarm clock at the harness's t = 0, `a_max` the node's limit (it
+/// brakes with it after the trajectory's end).
+fn node_report(v: &serde_json::Value, swarm0: u64, a_max: f64) -> NodeReport {
     let mut r = NodeReport::waiting();
     let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
     if let Some(ms) = v.get("qp_ms").and_then(|x| x.as_f64()) {
@@ -124,6 +123,7 @@ fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
         r.trajectory = Some(Trajectory::new(
             p,
             n.intervals.iter().map(|&x| f64::from(x)).collect(),
+            a_max,
         ));
     }
     r.negotiation = n;
@@ -132,7 +132,7 @@ fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
     }
     r.state = match state {
         "Ready" => NodeState::Ready,
-        "Flying" | "Holding" if r.launch_at.is_some() => NodeState::Flying,
+        "Flying" | "Finished" | "Holding" if r.launch_at.is_some() => NodeState::Flying,
         "Negotiating" | "Planning" => NodeState::Negotiating,
         s if s.starts_with("Error") => {
             NodeState::Holding(format!("onboard {s}; holding at the start"))
@@ -148,7 +148,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let k_count = ground.drone_plans.len();
     opts.network.validate(k_count)?;
-    check_launch_margin(&opts.network)?;
+    // Refused before any process starts.
+    station(&ground.drone_plans, opts, 0)?;
     let exe = onboard_exe()?;
     let key = sitl_key(opts.network.seed);
     // One directory per run: runs of one process (tests) may overlap.
@@ -203,7 +204,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             "--setpoint-rate".into(),
             format!("{}", opts.setpoint_hz.round() as u16),
             "--max-runtime-s".into(),
-            "300".into(),
+            MAX_RUN_S.to_string(),
         ];
         for peer in relay.peers_of(k).map_err(|e| e.to_string())? {
             args.push("--peer".into());
@@ -237,70 +238,35 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut runs: Vec<DroneRun> = (0..k_count)
         .map(|k| DroneRun::waiting(&ground, k))
         .collect();
-    let mut gs = GroundStation::new(&ground.drone_plans)?;
-    let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
-    let mut dec = Decoder::with_key(key.clone());
+    let mut radio = GroundRadio::new(Some(&key));
     let mut neg_reported = false;
     let mut reports: Vec<Option<serde_json::Value>> = vec![None; k_count];
     let mut next_report_read = 0.0;
     let t0 = Instant::now();
     let swarm0 = swarm_now();
+    let mut gs = station(&ground.drone_plans, opts, swarm0)?;
+    let a_max: Vec<f64> = ground
+        .drone_plans
+        .iter()
+        .map(|p| Limits::from_plan(p.params.v_max, p.params.a_max).a_max)
+        .collect();
     let mut sim = 0.0f64; // autopilot time, s since t0
     let record_s = 1.0 / opts.record_hz;
     let mut buf = [0u8; MAX_DATAGRAM];
     loop {
         let now = t0.elapsed().as_secs_f64();
         let now_us = (now * 1e6) as u64;
-        if now > 300.0 {
-            return Err("the run exceeded 300 s".into());
+        if now > MAX_RUN_S {
+            return Err(format!("the run exceeded {MAX_RUN_S} s"));
         }
-        // Ground: uplink, resend, launch.
-        let mut out: Vec<(usize, Message)> = Vec::new();
-        let swarm_us = |t: f64| swarm0 + (t * 1e6).round() as u64;
-        let timeouts = (opts.uplink_timeout_s, opts.negotiation_timeout_s);
-        if gs.poll(now, timeouts, &swarm_us, &mut out) {
-            progress(
-                opts.verbose,
-                &mut phases,
-                wall0,
-                "launch",
-                now,
-                "launch command sent to every drone",
-            );
-        }
-        for (k, m) in out {
-            let mut frame = [0u8; MAX_FRAME_LEN];
-            if let Ok(n) = enc.encode(&m, Timestamp::now(), &mut frame) {
-                gs.uplink.count(&m, n);
-                relay.send_from_ground(now_us, k, &frame[..n]);
-            }
-        }
+        // Ground: what it heard; uplink, resend, launch.
+        radio.poll(&mut gs, now, Timestamp::now(), |k, bytes| {
+            relay.send_from_ground(now_us, k, bytes)
+        });
+        report_events(&mut gs, opts.verbose, &mut phases, wall0, now);
         // The network; the ground: what the drones sent.
-        dec.set_time(Timestamp::now());
         for d in relay.poll(now_us) {
-            for ev in dec.feed(&d.bytes) {
-                let Ok(frame) = ev else { continue };
-                let k = usize::from(frame.sysid).wrapping_sub(1);
-                match gs.on_message(k, &frame.message, now) {
-                    Heard::UplinkComplete => {
-                        let line = gs.uplink.summary();
-                        progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
-                    }
-                    // An unconfirmed uplink is the root cause if there is
-                    // one; the node's error is what the process shows.
-                    Heard::Error(code)
-                        if gs.launch.is_none() && gs.uplink.stats.complete_s.is_some() =>
-                    {
-                        let why = format!("onboard error 0x{code:04x}; holding at the start");
-                        gs.fail(
-                            Outcome::NegotiationFailed(vec![(k, why)]),
-                            CommandAction::Hold,
-                            now,
-                        );
-                    }
-                    _ => {}
-                }
-            }
+            radio.receive(Timestamp::now(), &d.bytes, k_count);
         }
         if !neg_reported && gs.all_ready() {
             neg_reported = true;
@@ -330,14 +296,16 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         while sim + opts.tick_s <= now {
             let next = sim + opts.tick_s;
             for k in 0..k_count {
-                if let (Some((_, start)), false) = (gs.launch, autopilots[k].is_flying()) {
+                if let (Some(start), false) =
+                    (gs.launch().map(|l| l.start_s), autopilots[k].is_flying())
+                {
                     if next + 1e-9 >= start {
                         // The agreed trajectory's first state (as in
                         // thread mode: the node holds its first point until
                         // the start), else the plan's start at rest.
                         let (p, v) = reports[k]
                             .as_ref()
-                            .and_then(|r| node_report(r, swarm0).trajectory)
+                            .and_then(|r| node_report(r, swarm0, a_max[k]).trajectory)
                             .map_or((runs[k].start, [0.0; 3]), |tr| {
                                 let (p, v, _) = tr.sample(0.0);
                                 (p, v)
@@ -352,7 +320,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             }
             sim = next;
         }
-        if let (Some((_, start)), None) = (gs.launch, gs.end_at) {
+        if let (Some(l), None) = (gs.launch(), gs.end_time()) {
             let durations: Vec<f64> = reports
                 .iter()
                 .filter_map(|r| {
@@ -363,20 +331,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 })
                 .collect();
             if durations.len() == k_count {
-                gs.end_at = Some(start + durations.iter().copied().fold(0.0, f64::max));
-            } else if now > start + 5.0 {
-                let late = (0..k_count)
-                    .filter(|&k| {
-                        reports[k]
-                            .as_ref()
-                            .and_then(|r| r.get("start_swarm_us"))
-                            .is_none()
-                    })
-                    .collect();
-                gs.fail(Outcome::LaunchFailed(late), CommandAction::Hold, now);
+                gs.end_at(l.start_s + durations.iter().copied().fold(0.0, f64::max));
             }
         }
-        if let Some(e) = gs.end_at {
+        if let Some(e) = gs.end_time() {
             if now > e {
                 break;
             }
@@ -388,12 +346,12 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             reports[k] = Some(v);
         }
         if let Some(v) = &reports[k] {
-            runs[k].report = node_report(v, swarm0);
+            runs[k].report = node_report(v, swarm0, a_max[k]);
         }
         runs[k].autopilot = autopilots[k].stats;
     }
-    let outcome = gs.outcome.take();
-    let launch_s = gs.launch.map(|(_, s)| s).filter(|_| outcome.is_none());
+    let outcome = gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
+    let launch_s = gs.launch().map(|l| l.start_s).filter(|_| outcome.is_none());
     if let Some(l) = launch_s {
         let skew = runs
             .iter()
@@ -413,7 +371,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     }
     drop(drones);
     let _ = std::fs::remove_dir_all(&dir);
-    let uplink = gs.uplink.into_stats();
+    let uplink = gs.uplink().stats;
     Ok(RunResult {
         ground,
         drones: runs,

@@ -49,6 +49,10 @@ pub struct Relay {
     links: Vec<LinkSocket>,
     /// `by_pair[a * K + b]`: index in `links` of the link a → b.
     by_pair: Vec<Option<usize>>,
+    /// An external ground station's entry socket per drone
+    /// ([`Relay::external_ground`]), and the station's address once heard.
+    entries: Vec<UdpSocket>,
+    station: Option<SocketAddr>,
     /// Datagrams the relay could not hand to the operating system.
     pub send_errors: u64,
 }
@@ -85,8 +89,25 @@ impl Relay {
             ground,
             links,
             by_pair,
+            entries: Vec::new(),
+            station: None,
             send_errors: 0,
         })
+    }
+
+    /// Lets a ground station in another process (`ground fly`) take the
+    /// ground's place: returns one relay address per drone for its
+    /// `--link udp:` k. What arrives there is the ground's datagram to
+    /// drone k on the simulated network; what the network delivers to the
+    /// ground from drone k goes to the station from that address (learnt
+    /// from its first datagram), and [`Relay::poll`] no longer returns it.
+    pub fn external_ground(&mut self) -> std::io::Result<Vec<SocketAddr>> {
+        if self.entries.is_empty() {
+            self.entries = (0..self.drones.len())
+                .map(|_| bind())
+                .collect::<Result<_, _>>()?;
+        }
+        self.entries.iter().map(UdpSocket::local_addr).collect()
     }
 
     /// What drone `k` is given as `--peer`s: one relay address per
@@ -126,6 +147,12 @@ impl Relay {
     /// sending drone's node number).
     pub fn poll(&mut self, now_us: u64) -> Vec<Datagram> {
         let mut buf = [0u8; MAX_DATAGRAM];
+        for k in 0..self.entries.len() {
+            while let Ok((n, from)) = self.entries[k].recv_from(&mut buf) {
+                self.station = Some(from);
+                self.net.send(now_us, GROUND, drone_node(k), &buf[..n]);
+            }
+        }
         for k in 0..self.ground.len() {
             while let Some(n) = recv_from(&self.ground[k], self.drones[k], &mut buf) {
                 self.net.send(now_us, drone_node(k), GROUND, &buf[..n]);
@@ -141,7 +168,15 @@ impl Relay {
         let mut to_ground = Vec::new();
         for d in self.net.deliver(now_us) {
             if d.to == GROUND {
-                to_ground.push(d);
+                match (self.entries.get(d.from.wrapping_sub(1)), self.station) {
+                    (Some(entry), Some(station)) => {
+                        if entry.send_to(&d.bytes, station).is_err() {
+                            self.send_errors += 1;
+                        }
+                    }
+                    (Some(_), None) => {}
+                    (None, _) => to_ground.push(d),
+                }
                 continue;
             }
             let to = d.to - 1;

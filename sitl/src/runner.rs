@@ -14,17 +14,23 @@ use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use protocol::{CommandAction, Decoder, Encoder, Message, SigningKey, Timestamp, MAX_FRAME_LEN};
+use protocol::{CommandAction, SigningKey, Timestamp};
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
-use crate::ground::{check_launch_margin, GroundStation, Heard};
+use crate::ground::{report_events, station, GroundRadio};
 use crate::net::{drone_node, Network, NetworkConfig, GROUND};
 use crate::onboard_node::OnboardAdapter;
 use crate::plans::GroundPlan;
 
-/// Ground station's MAVLink system id.
-pub const GROUND_SYSID: u8 = 255;
+pub use ground::station::GROUND_SYSID;
+/// Longest a run may take, s (simulated in thread mode, wall clock with
+/// `--processes`, where every `onboard` process also stops then).
+pub const MAX_RUN_S: f64 = 600.0;
+/// Every drone's radio heartbeat period, s: the `onboard` binary's default,
+/// in both modes.
+pub const RADIO_HEARTBEAT_S: f64 =
+    onboard::NodeConfig::new(1).heartbeat_period.micros() as f64 * 1e-6;
 /// Signing timestamp of shared-clock 0 in thread mode (2026-01-01, fixed so runs repeat).
 pub const CLOCK_BASE_TICKS: u64 = 34_712_640_000_000;
 /// How to run.
@@ -70,51 +76,7 @@ impl Default for RunOptions {
     }
 }
 
-/// How the run ended.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Outcome {
-    /// Every drone flew the agreed trajectory.
-    Flown,
-    /// These drones never confirmed their plan: nobody flew (an abort was sent).
-    UplinkFailed(Vec<usize>),
-    /// Negotiation did not complete: nobody flew; per drone what it reported.
-    NegotiationFailed(Vec<(usize, String)>),
-    /// The launch was sent but these drones did not start (or never
-    /// produced an agreed trajectory) within 5 s: hold sent to everyone.
-    LaunchFailed(Vec<usize>),
-}
-
-impl Outcome {
-    /// Process exit code of `sitl run`.
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            Outcome::Flown => 0,
-            Outcome::UplinkFailed(_) => 6,
-            Outcome::NegotiationFailed(_) => 7,
-            Outcome::LaunchFailed(_) => 8,
-        }
-    }
-
-    /// One line for the terminal.
-    pub fn message(&self) -> String {
-        match self {
-            Outcome::Flown => "every drone flew the agreed trajectory".into(),
-            Outcome::UplinkFailed(d) => format!(
-                "drone(s) {d:?} never confirmed the plan: launch cancelled, abort sent, every drone holds at its start (safe outcome)"
-            ),
-            Outcome::LaunchFailed(d) => format!(
-                "drone(s) {d:?} did not start within 5 s of the launch command: hold sent to every drone (safe outcome)"
-            ),
-            Outcome::NegotiationFailed(d) => {
-                let mut s = String::from("time reallocation did not complete: launch cancelled, every drone holds at its start (safe outcome)");
-                for (k, why) in d {
-                    s.push_str(&format!("\n  drone {k}: {why}"));
-                }
-                s
-            }
-        }
-    }
-}
+pub use ground::station::Outcome;
 
 /// What one drone did.
 #[derive(Debug, Clone)]
@@ -197,18 +159,7 @@ pub struct Phase {
     pub wall_s: f64,
 }
 
-/// Uplink figures.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct UplinkStats {
-    /// Frames sent by the ground (first copies and resends).
-    pub frames: u64,
-    /// Of which resends.
-    pub resent: u64,
-    /// Bytes sent.
-    pub bytes: u64,
-    /// When the last drone confirmed, s.
-    pub complete_s: Option<f64>,
-}
+pub use ground::station::UplinkStats;
 
 /// Everything a run produced.
 pub struct RunResult {
@@ -355,7 +306,6 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let wall0 = Instant::now();
     let k_count = ground.drone_plans.len();
     opts.network.validate(k_count)?;
-    check_launch_margin(&opts.network)?;
     let mut ap_params = opts.autopilot;
     ap_params.rate_hz = 1.0 / opts.tick_s;
     let key = sitl_key(opts.network.seed);
@@ -375,7 +325,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         drones.push(spawn_thread(NodeConfig {
             sysid: (k + 1) as u8,
             setpoint_hz: opts.setpoint_hz,
-            heartbeat_s: 0.25,
+            heartbeat_s: RADIO_HEARTBEAT_S,
             key: key.clone(),
             clock_base_ticks: CLOCK_BASE_TICKS,
         })?);
@@ -397,71 +347,43 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     };
 
     // Ground station state.
-    let mut gs = GroundStation::new(&ground.drone_plans)?;
-    let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
-    let mut dec = Decoder::with_key(key.clone());
+    // Every drone starts LAUNCH_LEAD_S after the first copy on the shared
+    // clock, whatever its link delay.
+    let mut gs = station(&ground.drone_plans, opts, CLOCK_BASE_TICKS * 10)?;
+    let mut radio = GroundRadio::new(Some(&key));
     let mut launch_s: Option<f64> = None;
     let mut qp_reported = false;
     let mut neg_reported = false;
     let stamp = |now: f64| Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
     let record_s = 1.0 / opts.record_hz;
-    let hard_end = 600.0;
 
     let mut pace0: Option<Instant> = None;
     let mut tick: u64 = 0;
     loop {
         let now = tick as f64 * opts.tick_s;
         let now_us = (now * 1e6).round() as u64;
-        if now > hard_end {
+        if now > MAX_RUN_S {
             let longest = reports
                 .iter()
                 .filter_map(|r| r.as_ref()?.trajectory.as_ref().map(|t| t.duration()))
                 .fold(0.0, f64::max);
             return Err(format!(
-                "the run exceeded {hard_end} s of simulated time (longest agreed trajectory: {longest:.1} s)"
+                "the run exceeded {MAX_RUN_S} s of simulated time (longest agreed trajectory: {longest:.1} s)"
             ));
         }
-        // 1. Ground station: uplink, resend, launch.
-        let mut ground_out: Vec<(usize, Message)> = Vec::new();
-        // Every drone starts LAUNCH_LEAD_S after the first copy on the
-        // shared clock, whatever its link delay.
-        let swarm_us = |t: f64| CLOCK_BASE_TICKS * 10 + (t * 1e6).round() as u64;
-        let timeouts = (opts.uplink_timeout_s, opts.negotiation_timeout_s);
-        if gs.poll(now, timeouts, &swarm_us, &mut ground_out) {
-            progress(
-                opts.verbose,
-                &mut phases,
-                wall0,
-                "launch",
-                now,
-                "launch command sent to every drone",
-            );
-            launch_s = gs.launch.map(|(_, start)| start);
-        }
-        for (k, m) in ground_out {
-            let mut frame = [0u8; MAX_FRAME_LEN];
-            if let Ok(n) = enc.encode(&m, stamp(now), &mut frame) {
-                gs.uplink.count(&m, n);
-                net.send(now_us, GROUND, drone_node(k), &frame[..n]);
-            }
+        // 1. Ground station: what it heard last tick; uplink, resend, launch.
+        radio.poll(&mut gs, now, stamp(now), |k, bytes| {
+            net.send(now_us, GROUND, drone_node(k), bytes)
+        });
+        if let Some(start) = report_events(&mut gs, opts.verbose, &mut phases, wall0, now) {
+            launch_s = Some(start);
         }
 
         // 2. Deliver the network.
         let mut inboxes: Vec<Vec<Input>> = vec![Vec::new(); k_count];
-        dec.set_time(stamp(now));
         for d in net.deliver(now_us) {
             if d.to == GROUND {
-                for ev in dec.feed(&d.bytes) {
-                    let Ok(frame) = ev else { continue };
-                    let k = usize::from(frame.sysid).wrapping_sub(1);
-                    if k >= k_count {
-                        continue;
-                    }
-                    if gs.on_message(k, &frame.message, now) == Heard::UplinkComplete {
-                        let line = gs.uplink.summary();
-                        progress(opts.verbose, &mut phases, wall0, "uplink", now, &line);
-                    }
-                }
+                radio.receive(stamp(now), &d.bytes, k_count);
             } else {
                 inboxes[d.to - 1].push(Input::Radio(d.bytes));
             }
@@ -549,7 +471,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 &format!("every drone committed the same intervals ({rounds} rounds)"),
             );
         }
-        if gs.outcome.is_none() {
+        if gs.outcome().is_none() {
             let failed: Vec<(usize, String)> = reports
                 .iter()
                 .enumerate()
@@ -561,8 +483,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             // A drone without its plan is the root cause when there is one:
             // the others stall negotiating without it (3 s), but the run
             // reports the uplink failure (at `uplink_timeout_s`).
-            let uplink_done = gs.uplink.stats.complete_s.is_some();
-            if !failed.is_empty() && gs.launch.is_none() && uplink_done {
+            let uplink_done = gs.uplink().stats.complete_s.is_some();
+            if !failed.is_empty() && gs.launch().is_none() && uplink_done {
                 gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
             }
         }
@@ -576,7 +498,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                 })
                 .collect();
-            eprintln!("t = {now:.2}: ground sees {:?}; drones {st:?}", gs.states);
+            let seen: Vec<_> = (0..k_count).map(|k| gs.state(k)).collect();
+            eprintln!("t = {now:.2}: ground sees {seen:?}; drones {st:?}");
         }
         // 4. Autopilots.
         let next = now + opts.tick_s;
@@ -597,7 +520,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             ap_to_node[k].extend(back);
             runs[k].record(&autopilots[k], record_s);
         }
-        if let (Some(_), None) = (launch_s, gs.end_at) {
+        if let (Some(_), None) = (launch_s, gs.end_time()) {
             let launched = reports.iter().all(|r| {
                 r.as_ref()
                     .is_some_and(|r| r.trajectory.is_some() && r.launch_at.is_some())
@@ -618,28 +541,16 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
                     );
                 }
-                gs.end_at = Some(end);
+                gs.end_at(end);
             }
         }
-        if let (Some((t, _)), None, None) = (gs.launch, gs.end_at, &gs.outcome) {
-            if now > t + 5.0 {
-                let late: Vec<usize> = (0..k_count)
-                    .filter(|&k| {
-                        !reports[k]
-                            .as_ref()
-                            .is_some_and(|r| r.launch_at.is_some() && r.trajectory.is_some())
-                    })
-                    .collect();
-                gs.fail(Outcome::LaunchFailed(late), CommandAction::Hold, now);
-            }
-        }
-        if let Some(e) = gs.end_at {
+        if let Some(e) = gs.end_time() {
             if next > e + 1e-9 {
                 break;
             }
         }
-        if let (Some(_), Some((first, _))) = (&opts.mavlink_out, gs.launch) {
-            let target = Duration::from_secs_f64((next - first).max(0.0));
+        if let (Some(_), Some(l)) = (&opts.mavlink_out, gs.launch()) {
+            let target = Duration::from_secs_f64((next - l.first_s).max(0.0));
             let pace0 = *pace0.get_or_insert_with(Instant::now);
             let elapsed = pace0.elapsed();
             if target > elapsed {
@@ -653,7 +564,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
         .collect();
     let launch_s = launch_s.and(launches.iter().copied().reduce(f64::min));
-    let outcome = gs.outcome.take();
+    let outcome = gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
     if let (None, Some(l)) = (&outcome, launch_s) {
         let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
         progress(
@@ -680,7 +591,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         let _ = d.2.join();
         runs[k].autopilot = autopilots[k].stats;
     }
-    let uplink = gs.uplink.into_stats();
+    let uplink = gs.uplink().stats;
     Ok(RunResult {
         ground,
         drones: runs,

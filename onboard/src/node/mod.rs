@@ -38,7 +38,7 @@ use protocol::{Command, CommandAction, DroneMask, DroneState, Heartbeat, Message
 
 use crate::mavlink_out::{ned_yaw_of_enu, AutopilotFrame, CompanionStatus, PositionTargetNed};
 use crate::negotiation::{Failure, NegotiationConfig, NegotiationStats, Negotiator, Phase, Setup};
-use crate::reception::{Reception, ReceptionConfig, ReceptionEvent};
+use crate::reception::{Availability, Reception, ReceptionConfig, ReceptionEvent};
 use crate::setpoint::{self, Setpoint, DEFAULT_RATE_HZ, MIN_RATE_HZ};
 use crate::time::{earliest, Duration, Instant};
 use crate::timeline::{Limits, Timeline, Waypoints};
@@ -439,6 +439,12 @@ impl<S: TrajectorySolver> Node<S> {
         self.index
     }
 
+    /// The hard limits of the plan (as used onboard: the plan's f32
+    /// values less [`crate::timeline::LIMIT_MARGIN`]).
+    pub fn limits(&self) -> Limits {
+        self.limits
+    }
+
     /// The agreed timeline (Ready and later).
     pub fn timeline(&self) -> Option<&Timeline> {
         self.negotiator().and_then(Negotiator::timeline)
@@ -523,6 +529,19 @@ impl<S: TrajectorySolver> Node<S> {
         newer
     }
 
+    /// Whether a new plan can be taken now: never on a trajectory; after a
+    /// flight (finished or aborted, hovering) only one that starts here;
+    /// before the launch (Ready at the start, or held there) any.
+    fn availability(&self) -> Availability {
+        let before_launch = self.state == DroneState::Ready
+            || (self.state == DroneState::Holding && self.resume == Resume::Ready);
+        match self.motion {
+            _ if self.airborne_on_trajectory() => Availability::Airborne,
+            Motion::Hold(p) if !before_launch => Availability::HoveringAt(p.map(|x| x as f32)),
+            _ => Availability::Free,
+        }
+    }
+
     fn airborne_on_trajectory(&self) -> bool {
         matches!(self.state, DroneState::Flying)
             || (self.state == DroneState::Holding && self.resume == Resume::Flying)
@@ -586,8 +605,8 @@ impl<S: TrajectorySolver> Node<S> {
         use DroneState as S;
         let airborne = self.airborne_on_trajectory();
         let next = match (self.state, event) {
-            // A new plan never replaces the one being flown; it is taken up
-            // when the trajectory is over.
+            // A new plan never replaces the one being flown (reception
+            // refuses it; this is a second guard).
             (_, Event::PlanStarted | Event::PlanCompleted | Event::PlanRejected(_)) if airborne => {
                 None
             }
@@ -675,7 +694,7 @@ impl<S: TrajectorySolver> Node<S> {
                 let end = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
                 self.motion = Motion::Hold(end);
                 self.resume = Resume::Nothing;
-                Some(S::Holding)
+                Some(S::Finished)
             }
             (S::Error { code }, Event::Command(CommandAction::Abort))
                 if code == error_code::ABORTED =>
@@ -713,6 +732,7 @@ impl<S: TrajectorySolver> Node<S> {
         self.stats.messages_in += 1;
         match msg {
             Message::PlanHeader(_) | Message::PlanChunk(_) => {
+                self.reception.set_availability(self.availability());
                 match self.reception.handle(now, msg) {
                     ReceptionEvent::Nothing => {}
                     ReceptionEvent::Started { .. } => self.transition(now, Event::PlanStarted, out),
@@ -723,6 +743,8 @@ impl<S: TrajectorySolver> Node<S> {
                         let code = Self::plan_error_code(error);
                         self.transition(now, Event::PlanRejected(code), out)
                     }
+                    // Acknowledged as refused; the flight goes on.
+                    ReceptionEvent::Refused { .. } => {}
                 }
             }
             Message::Proposal(_) | Message::Commit(_) => {
@@ -745,7 +767,10 @@ impl<S: TrajectorySolver> Node<S> {
                 if h.plan_id == self.plan_id && self.plan_id != 0 && peer {
                     let ready = matches!(
                         h.state,
-                        DroneState::Ready | DroneState::Flying | DroneState::Holding
+                        DroneState::Ready
+                            | DroneState::Flying
+                            | DroneState::Holding
+                            | DroneState::Finished
                     );
                     if let Some(n) = self.negotiator_mut() {
                         n.peer_ready(h.drone_index, h.plan_id, ready);
@@ -810,25 +835,18 @@ impl<S: TrajectorySolver> Node<S> {
                     self.transition(now, Event::TrajectoryDone, outbox);
                 }
             }
-            // A plan that completed during the flight is taken up now.
-            DroneState::Holding
-                if self.resume == Resume::Nothing
-                    && self
-                        .reception
-                        .plan()
-                        .is_some_and(|p| p.plan_id > self.plan_id) =>
-            {
-                self.transition(now, Event::PlanCompleted, outbox);
-            }
             _ => {}
         }
 
         // The negotiation keeps serving peers (help, commit relays) after it agreed.
+        // Commits go to the ground too: it reports (and checks) what every
+        // drone adopted.
         let mut send_peers = |m: &Message| {
-            outbox(Output::Radio {
-                to: Destination::Peers,
-                message: m,
-            })
+            let to = match m {
+                Message::Commit(_) => Destination::Everyone,
+                _ => Destination::Peers,
+            };
+            outbox(Output::Radio { to, message: m })
         };
         let mut sent = 0u32;
         let mut counting = |m: &Message| {
@@ -873,7 +891,9 @@ impl<S: TrajectorySolver> Node<S> {
 
         if now >= self.next_ap_heartbeat {
             let status = match self.state {
-                DroneState::Flying | DroneState::Holding => CompanionStatus::Active,
+                DroneState::Flying | DroneState::Holding | DroneState::Finished => {
+                    CompanionStatus::Active
+                }
                 DroneState::Error { .. } => CompanionStatus::Critical,
                 _ => CompanionStatus::Standby,
             };

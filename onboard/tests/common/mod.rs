@@ -221,13 +221,10 @@ pub fn plan_for(sc: &Scenario, k: usize, plan_id: u32) -> DronePlan {
         max_rounds: 50,
     };
     p.start = sc.starts[k].map(|x| x as f32);
-    p.h_max = 2.0;
     for i in 0..n {
         p.leader_p[i] = sc.leader_p[i].map(|x| x as f32);
         p.leader_v[i] = sc.leader_v[i].map(|x| x as f32);
         p.corridor[i] = sc.corridor[i] as f32;
-        let s = sc.segments[k];
-        p.slots[i] = [s[0] as f32, s[1] as f32];
     }
     for d in 0..m {
         p.segments[d] = sc.segments[d].map(|x| x as f32);

@@ -62,7 +62,6 @@ pub fn sample_plan(plan_id: u32, drone_index: u8, n: usize, m: usize) -> DronePl
     p.dt = 0.4;
     p.params = params();
     p.start = [-2.0 + drone_index as f32, 0.5, 2.0];
-    p.h_max = 2.0;
     let mut k = 1.0f32;
     let mut next = || {
         k += 1.0;
@@ -72,11 +71,9 @@ pub fn sample_plan(plan_id: u32, drone_index: u8, n: usize, m: usize) -> DronePl
         p.leader_p[i] = [next(), next(), next()];
         p.leader_v[i] = [next(), next(), next()];
         p.corridor[i] = next();
-        p.slots[i] = [next(), next()];
     }
     for j in 0..m {
         p.segments[j] = [next(), next(), next(), next()];
-        p.segment_distance[j] = next();
     }
     p
 }
@@ -115,7 +112,6 @@ pub fn sample_messages() -> [Message; 8] {
             dt: 0.4,
             params: params(),
             start: [-2.0, 2.0, 2.0],
-            h_max: 2.0,
             content_crc: 0xDEAD_BEEF,
         }),
         Message::PlanChunk(PlanChunk {
@@ -192,7 +188,6 @@ pub fn worst_case_messages() -> [Message; 8] {
             dt: 1.0,
             params: p,
             start: [1.0; 3],
-            h_max: 1.0,
             content_crc: u32::MAX,
         }),
         Message::PlanChunk(PlanChunk {
@@ -203,7 +198,7 @@ pub fn worst_case_messages() -> [Message; 8] {
         }),
         Message::PlanAck(PlanAck {
             plan_id: u32::MAX,
-            status: AckStatus::Rejected(PlanError::OutOfRange(plan::PlanField::SegmentDistance)),
+            status: AckStatus::Rejected(PlanError::OutOfRange(plan::PlanField::Segments)),
             missing: u32::MAX,
         }),
         Message::Proposal(Proposal {

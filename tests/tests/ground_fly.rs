@@ -1,0 +1,250 @@
+//! `ground fly` against real `onboard` processes on loopback, through the
+//! simulated network's UDP relay (10 % loss on every link, ground and
+//! peers): the ground plans with `ground plan`, flies the plan.json with
+//! `ground fly --plan … --link udp:… --launch`, and every drone must commit
+//! the same intervals and stream setpoints along its committed trajectory.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::MavMessage;
+use mavlink::{MavlinkReader, MavlinkVersion};
+use serde_json::Value;
+use sitl::net::{NetworkConfig, Topology};
+use sitl::relay::Relay;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A workspace binary next to this test's executable (or one level up).
+fn exe(name: &str) -> Option<PathBuf> {
+    let me = std::env::current_exe().ok()?;
+    me.ancestors()
+        .skip(1)
+        .take(2)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
+fn skip_or_fail(why: &str) {
+    if std::env::var_os("CI").is_some() {
+        panic!("{why}");
+    }
+    eprintln!("skipped: {why}");
+}
+
+struct Kill(Vec<Child>);
+
+impl Drop for Kill {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Every SET_POSITION_TARGET_LOCAL_NED position in a raw MAVLink byte log.
+fn setpoints(log: &Path) -> Vec<[f64; 3]> {
+    let bytes = std::fs::read(log).unwrap_or_default();
+    let mut reader = MavlinkReader::new(&bytes[..]);
+    let mut out = Vec::new();
+    while let Ok((_, msg)) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+        if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(s) = msg {
+            // NED → ENU, origin 0.
+            out.push([f64::from(s.y), f64::from(s.x), -f64::from(s.z)]);
+        }
+    }
+    out
+}
+
+/// Distance from `p` to the polyline `w`.
+fn to_polyline(p: [f64; 3], w: &[[f64; 3]]) -> f64 {
+    let d = |a: [f64; 3], b: [f64; 3]| {
+        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
+        let len2 = ab.iter().map(|x| x * x).sum::<f64>();
+        let t = if len2 > 0.0 {
+            (ab.iter().zip(&ap).map(|(x, y)| x * y).sum::<f64>() / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        (0..3)
+            .map(|i| (ap[i] - t * ab[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    w.windows(2)
+        .map(|s| d(s[0], s[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
+    let (Some(onboard), Some(ground)) = (exe("onboard"), exe("ground")) else {
+        skip_or_fail(
+            "ground_fly: build the `onboard` (--features std) and `ground` binaries first",
+        );
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("ground-fly-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = root().join("scenarios/paper-corridor.toml");
+    let planned = Command::new(&ground)
+        .args(["plan", scenario.to_str().unwrap(), "--out"])
+        .arg(dir.join("plan"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(planned.success(), "ground plan");
+    let n = 4;
+    let key = dir.join("key.hex");
+    std::fs::write(&key, "5a".repeat(32)).unwrap();
+
+    // Drones on free ports, behind the relay.
+    let listen: Vec<SocketAddr> = (0..n)
+        .map(|_| {
+            UdpSocket::bind("127.0.0.1:0")
+                .unwrap()
+                .local_addr()
+                .unwrap()
+        })
+        .collect();
+    let net = NetworkConfig {
+        loss: 0.1,
+        topology: Topology::Complete,
+        seed: 11,
+        ..NetworkConfig::default()
+    };
+    let mut relay = Relay::new(net, listen.clone()).unwrap();
+    let entries = relay.external_ground().unwrap();
+    let mut procs = Kill(Vec::new());
+    for (k, addr) in listen.iter().enumerate() {
+        let mut cmd = Command::new(&onboard);
+        cmd.args(["--index", &k.to_string(), "--listen", &addr.to_string()])
+            .args(["--ground", &relay.ground_of(k).unwrap().to_string()])
+            .arg("--key")
+            .arg(&key)
+            .arg("--autopilot")
+            .arg(format!("file:{}", dir.join(format!("ap{k}.mav")).display()))
+            .arg("--report")
+            .arg(dir.join(format!("drone{k}.json")))
+            .args(["--max-runtime-s", "90"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        for p in relay.peers_of(k).unwrap() {
+            cmd.args(["--peer", &p.to_string()]);
+        }
+        procs.0.push(cmd.spawn().unwrap());
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let mut fly = Command::new(&ground);
+    fly.args(["fly", scenario.to_str().unwrap(), "--plan"])
+        .arg(dir.join("plan/plan.json"))
+        .arg("--key")
+        .arg(&key)
+        .args(["--launch", "--max-runtime-s", "80", "--report"])
+        .arg(dir.join("fly.json"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    for e in &entries {
+        fly.args(["--link", &format!("udp:{e}")]);
+    }
+    let mut child = fly.spawn().unwrap();
+    let t0 = Instant::now();
+    let status = loop {
+        relay.poll(t0.elapsed().as_micros() as u64);
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(100), "ground fly hung");
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let mut log = String::new();
+    use std::io::Read as _;
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut log)
+        .unwrap();
+    assert!(status.success(), "ground fly: {status}\n{log}");
+    for phase in ["uplink", "negotiation", "launch", "flight"] {
+        assert!(log.contains(phase), "no {phase} line:\n{log}");
+    }
+    let stats = relay.stats();
+    assert!(stats.lost > 0, "the link lost nothing: {stats:?}");
+
+    // The ground's report: every drone Finished, the same commit heard.
+    let report: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("fly.json")).unwrap()).unwrap();
+    assert_eq!(report["outcome"], "flown");
+    let drones = report["drones"].as_array().unwrap();
+    assert_eq!(drones.len(), n);
+    assert!(drones.iter().all(|d| d["state"] == "Finished"), "{report}");
+
+    // Every drone committed the same intervals (its own report), and
+    // streamed setpoints along its committed trajectory.
+    let mut vectors = Vec::new();
+    for (k, d) in drones.iter().enumerate() {
+        let r: Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("drone{k}.json"))).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            r["plan_id"], report["plan_id"],
+            "drone {k} flew another plan"
+        );
+        if let Some(c) = d["committed"].as_object() {
+            assert_eq!(c["vector_crc"], r["vector_crc"], "drone {k}");
+        }
+        vectors.push((r["interval_codes"].clone(), r["vector_crc"].clone()));
+        let w: Vec<[f64; 3]> = r["waypoints"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
+            .collect();
+        let sp = setpoints(&dir.join(format!("ap{k}.mav")));
+        let dur: f64 = r["intervals"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .sum();
+        assert!(
+            sp.len() as f64 >= dur * 15.0,
+            "drone {k}: {} setpoints for a {dur:.1} s trajectory",
+            sp.len()
+        );
+        // After the last waypoint the node brakes along its last segment:
+        // the polyline goes on along it (far enough for any braking).
+        let (a, b) = (w[w.len() - 2], w[w.len() - 1]);
+        let dir = [0, 1, 2].map(|i| b[i] - a[i]);
+        let len = dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut path = w.clone();
+        path.push([0, 1, 2].map(|i| b[i] + dir[i] / len * 100.0));
+        let off = sp
+            .iter()
+            .map(|&p| to_polyline(p, &path))
+            .fold(0.0, f64::max);
+        assert!(
+            off < 0.5,
+            "drone {k}: a setpoint {off:.2} m off its trajectory"
+        );
+        let passes = sp
+            .iter()
+            .map(|p| (0..3).map(|i| (p[i] - b[i]).powi(2)).sum::<f64>().sqrt())
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            passes < 0.2,
+            "drone {k} passes {passes:.3} m from its last waypoint"
+        );
+    }
+    assert!(vectors.windows(2).all(|v| v[0] == v[1]), "{vectors:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
