@@ -7,6 +7,7 @@
 mod common;
 
 use common::{plan_for, LinkModel, SimNet, Topology};
+use onboard::host::NodeReportFile;
 use onboard::node::{
     error_code, AutopilotOutput, Destination, Link, Node, NodeConfig, Output, QpPlanner,
 };
@@ -448,5 +449,63 @@ fn launch_starts_every_drone_at_the_shared_instant() {
             (t - 1.0).abs() < 1e-6,
             "flight time {t} s, 1 s after the start"
         );
+    }
+}
+
+/// The `--report` file of launched nodes, from their real state: it reads
+/// back equal, and each key holds what the node's own accessors say.
+#[test]
+fn report_file_round_trips_a_launched_node() {
+    let mut w = World::new(corridor_plans(8), Topology::Ring, LinkModel::lossy(0.2), 6);
+    w.run_until(8_000_000, uplink_until_acknowledged);
+    assert!(w.drones.iter().all(|d| d.node.state() == DroneState::Ready));
+    let start = w.now + 500_000;
+    for _ in 0..2 {
+        w.command_at(CommandAction::Launch, start);
+        w.run_until(w.now + 100_000, |_| {});
+    }
+    w.run_until(start + 200_000, |_| {});
+    let swarm0 = 1_700_000_000_000_000u64;
+    for (k, d) in w.drones.iter().enumerate() {
+        let node = &*d.node;
+        let link = d.link.stats();
+        let r = NodeReportFile::new(node, link, swarm0, Some(2.5));
+        let text = r.to_json();
+        assert_eq!(NodeReportFile::from_json(&text).unwrap(), r, "drone {k}");
+
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(v["sysid"], u64::from(node.config().sysid));
+        assert_eq!(v["index"], k as u64);
+        assert_eq!(v["state"], format!("{:?}", node.state()));
+        assert_eq!(v["state"], "Flying");
+        assert_eq!(v["plan_id"], 8);
+        let stats = node.stats();
+        assert!(stats.negotiation.rounds > 0);
+        assert_eq!(v["rounds"], u64::from(stats.negotiation.rounds));
+        assert_eq!(v["radio_frames_out"], u64::from(link.frames_out));
+        assert_eq!(v["radio_bytes_out"], link.bytes_out);
+        let qp = stats.solve.unwrap();
+        assert_eq!(v["qp_ms"], 2.5);
+        assert_eq!(v["qp_iterations"], u64::from(qp.iterations));
+        assert_eq!(v["qp_objective"].as_f64(), Some(qp.objective));
+        assert_eq!(v["qp_dropped_violated"], u64::from(qp.dropped_violated));
+        let tl = node.timeline().unwrap();
+        let points = v["waypoints"].as_array().unwrap();
+        assert_eq!(points.len(), tl.waypoints.points().len());
+        for (p, q) in points.iter().zip(tl.waypoints.points()) {
+            for i in 0..3 {
+                assert_eq!(p[i].as_f64(), Some(q[i]));
+            }
+        }
+        let codes = tl.intervals.codes();
+        for (i, &c) in codes.iter().enumerate() {
+            assert_eq!(v["interval_codes"][i], u64::from(c));
+            assert_eq!(
+                v["intervals"][i].as_f64(),
+                Some(f64::from(f32::from_bits(c)))
+            );
+        }
+        assert_eq!(v["vector_crc"], u64::from(tl.intervals.digest()));
+        assert_eq!(v["start_swarm_us"], swarm0 + start);
     }
 }

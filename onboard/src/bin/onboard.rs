@@ -52,7 +52,7 @@ struct Args {
     #[arg(long, value_parser = parse_origin, default_value = "0,0,0")]
     origin: [f64; 3],
     /// Rewrite this JSON file at every state change with what the node holds
-    /// (agreed waypoints and intervals, launch time; see `HostNode::report_json`).
+    /// (agreed waypoints and intervals, launch time; see `onboard::host::NodeReportFile`).
     #[arg(long)]
     report: Option<PathBuf>,
     /// Stop after this many seconds (for tests).

@@ -3,14 +3,16 @@
 //! takes the MAVLink bytes (UDP, serial port, file), [`load_key`] reads the
 //! signing key, and [`HostNode`] is the loop of the `onboard` binary: read
 //! datagrams until the node's next deadline, poll the node, send what it
-//! emits, log state changes to stderr.
+//! emits, log state changes to stderr and rewrite the [`NodeReportFile`].
 
 mod autopilot;
 mod keys;
+mod report;
 mod udp;
 
 pub use autopilot::{AutopilotEndpoint, AutopilotSpec, EndpointError};
 pub use keys::{load_key, parse_key, KeyError};
+pub use report::NodeReportFile;
 pub use udp::UdpTransport;
 
 use std::fmt;
@@ -39,7 +41,7 @@ pub struct HostConfig {
     pub autopilot: AutopilotSpec,
     /// Signing key; `None` runs unsigned.
     pub key: Option<SigningKey>,
-    /// Rewrite this JSON file with [`HostNode::report_json`] at every state
+    /// Rewrite this JSON file ([`NodeReportFile`]) at every state
     /// change (`--report`).
     pub report: Option<std::path::PathBuf>,
 }
@@ -70,15 +72,6 @@ impl fmt::Display for HostError {
 
 impl std::error::Error for HostError {}
 
-/// A finite f64 as JSON (`null` otherwise), round-tripping.
-fn json_f64(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:?}")
-    } else {
-        "null".into()
-    }
-}
-
 /// The swarm clock now: µs since the MAVLink signing epoch, from the system
 /// clock (0 before the epoch).
 pub fn swarm_clock_now() -> u64 {
@@ -100,7 +93,6 @@ pub struct HostNode {
     mavlink: MavlinkEncoder,
     origin: StdInstant,
     report: Option<std::path::PathBuf>,
-    sysid: u8,
     swarm_clock_at_zero: u64,
     qp_ms: Option<f64>,
 }
@@ -125,7 +117,6 @@ impl HostNode {
             mavlink: MavlinkEncoder::new(cfg.node.sysid),
             origin,
             report: cfg.report,
-            sysid: cfg.node.sysid,
             swarm_clock_at_zero: cfg.node.swarm_clock_at_zero,
             qp_ms: None,
         })
@@ -136,68 +127,19 @@ impl HostNode {
         self.udp.local_addr()
     }
 
-    /// What the node holds, as one JSON object: `sysid`, `index`, `state`,
-    /// `plan_id`, `rounds`, `qp_ms` / `qp_iterations` / `qp_objective` /
-    /// `qp_dropped_neighbour_constraints` / `qp_dropped_violated` (after the QP), `radio_frames_out` / `radio_bytes_out`, and once
-    /// agreed `waypoints` ([[E, N, U]] m), `intervals` (s, the f32 values),
-    /// `interval_codes` (their bits), `vector_crc`; once launched
-    /// `start_swarm_us` (t = 0 on the swarm clock, µs since the MAVLink
-    /// signing epoch).
+    /// What the node holds, as the `--report` file has it.
+    pub fn report(&self) -> NodeReportFile {
+        NodeReportFile::new(
+            &*self.node,
+            self.link.stats(),
+            self.swarm_clock_at_zero,
+            self.qp_ms,
+        )
+    }
+
+    /// [`HostNode::report`] as the file's JSON text.
     pub fn report_json(&self) -> String {
-        let n = &self.node;
-        let stats = n.stats();
-        let mut s = format!(
-            "{{\"sysid\":{},\"index\":{},\"state\":\"{:?}\",\"plan_id\":{},\"rounds\":{}",
-            self.sysid,
-            n.index().map_or("null".into(), |i| i.to_string()),
-            n.state(),
-            n.plan_id(),
-            stats.negotiation.rounds
-        );
-        let l = self.link.stats();
-        s += &format!(
-            ",\"radio_frames_out\":{},\"radio_bytes_out\":{}",
-            l.frames_out, l.bytes_out
-        );
-        if let Some(q) = stats.solve {
-            s += &format!(
-                ",\"qp_ms\":{},\"qp_iterations\":{},\"qp_objective\":{},\"qp_dropped_neighbour_constraints\":{},\"qp_dropped_violated\":{}",
-                self.qp_ms.unwrap_or(0.0),
-                q.iterations,
-                json_f64(q.objective),
-                q.dropped_neighbour_constraints,
-                q.dropped_violated
-            );
-        }
-        if let Some(tl) = n.timeline() {
-            let pts: Vec<String> = tl
-                .waypoints
-                .points()
-                .iter()
-                .map(|p| format!("[{},{},{}]", json_f64(p[0]), json_f64(p[1]), json_f64(p[2])))
-                .collect();
-            let codes = tl.intervals.codes();
-            let secs: Vec<String> = codes
-                .iter()
-                .map(|&c| json_f64(f64::from(f32::from_bits(c))))
-                .collect();
-            let codes_s: Vec<String> = codes.iter().map(u32::to_string).collect();
-            s += &format!(
-                ",\"waypoints\":[{}],\"intervals\":[{}],\"interval_codes\":[{}],\"vector_crc\":{}",
-                pts.join(","),
-                secs.join(","),
-                codes_s.join(","),
-                tl.intervals.digest()
-            );
-        }
-        if let Some(t0) = n.trajectory_start() {
-            s += &format!(
-                ",\"start_swarm_us\":{}",
-                self.swarm_clock_at_zero + t0.micros()
-            );
-        }
-        s.push('}');
-        s
+        self.report().to_json()
     }
 
     fn write_report(&self) -> std::io::Result<()> {
