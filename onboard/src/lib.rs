@@ -31,3 +31,6 @@ pub mod timeline;
 
 pub use node::{Node, NodeConfig, OnboardNode, Output};
 pub use time::{Duration, Instant};
+
+#[cfg(test)]
+mod radio_limits;

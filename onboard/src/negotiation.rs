@@ -534,8 +534,10 @@ impl Negotiator {
         } else {
             return true;
         };
-        *counter += 1;
-        self.stats.rejected += 1;
+        // Radio-driven counters saturate: a flood must not wrap (or, in a
+        // debug build, panic) them.
+        *counter = counter.saturating_add(1);
+        self.stats.rejected = self.stats.rejected.saturating_add(1);
         false
     }
 
@@ -578,7 +580,7 @@ impl Negotiator {
     }
 
     fn on_part(&mut self, now: Instant, p: &Proposal) {
-        self.stats.received += 1;
+        self.stats.received = self.stats.received.saturating_add(1);
         if !self.accept_part(p) {
             return;
         }
@@ -621,11 +623,11 @@ impl Negotiator {
     }
 
     fn on_commit(&mut self, now: Instant, c: &Commit) {
-        self.stats.received += 1;
+        self.stats.received = self.stats.received.saturating_add(1);
         let n = self.timeline.intervals.len();
         if usize::from(c.n_intervals) != n || c.sender >= self.setup.n_drones {
-            self.stats.rejected += 1;
-            self.stats.rejected_malformed += 1;
+            self.stats.rejected = self.stats.rejected.saturating_add(1);
+            self.stats.rejected_malformed = self.stats.rejected_malformed.saturating_add(1);
             return;
         }
         if c.sender == self.setup.own_index {
@@ -693,7 +695,7 @@ impl Negotiator {
         if self.help_due && now >= self.next_help && self.round_done_vector().is_some() {
             if let Some((round, v)) = self.round_done_vector() {
                 let full = [self.all(); MAX_PARTS];
-                self.stats.helps_sent += 1;
+                self.stats.helps_sent = self.stats.helps_sent.saturating_add(1);
                 self.send_vector(round, &v, full, 1, out);
             }
             self.help_due = false;

@@ -223,7 +223,8 @@ impl Reception {
         if let Ok(Progress::Ignored(Ignored::OtherTarget | Ignored::NotUplink)) = result {
             return ReceptionEvent::Nothing;
         }
-        self.stats.uplink_messages += 1;
+        // Radio-driven counters saturate.
+        self.stats.uplink_messages = self.stats.uplink_messages.saturating_add(1);
         let plan_id = self.assembler.plan_id();
         match result {
             Ok(Progress::NewPlan) => {
@@ -249,7 +250,7 @@ impl Reception {
                 }
             }
             Ok(Progress::Duplicate | Progress::Ignored(_)) => {
-                self.stats.duplicates += 1;
+                self.stats.duplicates = self.stats.duplicates.saturating_add(1);
                 match self.assembler.state() {
                     // The ground resends: it has not seen our ack.
                     AssemblyState::Complete | AssemblyState::Rejected(_) => self.ack_now(now),
@@ -262,7 +263,7 @@ impl Reception {
                 ReceptionEvent::Rejected { plan_id, error }
             }
             Err(UplinkError::Conflict | UplinkError::BadChunk) => {
-                self.stats.refused += 1;
+                self.stats.refused = self.stats.refused.saturating_add(1);
                 self.ack_later(now);
                 ReceptionEvent::Nothing
             }

@@ -99,15 +99,17 @@ impl Link {
 
     /// Feeds received bytes; calls `on_frame` for every accepted frame.
     pub fn receive(&mut self, bytes: &[u8], mut on_frame: impl FnMut(Frame)) {
-        self.stats.bytes_in += bytes.len() as u64;
+        // Radio-driven counters saturate.
+        let len = u64::try_from(bytes.len()).unwrap_or(u64::MAX);
+        self.stats.bytes_in = self.stats.bytes_in.saturating_add(len);
         for event in self.decoder.feed(bytes) {
             match event {
                 Ok(frame) => {
-                    self.stats.frames_in += 1;
+                    self.stats.frames_in = self.stats.frames_in.saturating_add(1);
                     on_frame(frame);
                 }
                 Err(e) => {
-                    self.stats.rejected_in += 1;
+                    self.stats.rejected_in = self.stats.rejected_in.saturating_add(1);
                     self.last_error = Some(e);
                 }
             }

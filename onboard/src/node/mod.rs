@@ -710,7 +710,7 @@ impl<S: TrajectorySolver> Node<S> {
     }
 
     fn on_message(&mut self, now: Instant, msg: &Message, out: &mut impl FnMut(Output<'_>)) {
-        self.stats.messages_in += 1;
+        self.stats.messages_in = self.stats.messages_in.saturating_add(1);
         match msg {
             Message::PlanHeader(_) | Message::PlanChunk(_) => {
                 match self.reception.handle(now, msg) {
