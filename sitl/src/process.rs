@@ -27,6 +27,7 @@ use std::process::{Child, Command as Proc, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use onboard::host::NodeReportFile;
 use protocol::{CommandAction, Decoder, Encoder, Message, Timestamp, MAX_FRAME_LEN};
 
 use crate::autopilot::Autopilot;
@@ -84,53 +85,55 @@ impl Drop for Drone {
     }
 }
 
-fn read_report(path: &Path) -> Option<serde_json::Value> {
+/// Drone k's `--report` file, `None` while it is missing or does not parse
+/// (not yet written; the node renames a finished file into place).
+fn read_report(path: &Path) -> Option<NodeReportFile> {
     let s = std::fs::read_to_string(path).ok()?;
-    serde_json::from_str(&s).ok()
+    NodeReportFile::from_json(&s).ok()
 }
 
 /// The harness's report of drone k from its `--report` file; `swarm0` is
 /// the swarm clock at the harness's t = 0.
-fn node_report(v: &serde_json::Value, swarm0: u64) -> NodeReport {
+fn node_report(v: &NodeReportFile, swarm0: u64) -> NodeReport {
     let mut r = NodeReport::waiting();
-    let f = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
-    if let Some(ms) = v.get("qp_ms").and_then(|x| x.as_f64()) {
+    if let (Some(ms), Some(iterations), Some(objective), Some(dropped), Some(violated)) = (
+        v.qp_ms,
+        v.qp_iterations,
+        v.qp_objective,
+        v.qp_dropped_neighbour_constraints,
+        v.qp_dropped_violated,
+    ) {
         r.qp = Some(QpReport {
             ms,
             status: "solved".into(),
-            iterations: v["qp_iterations"].as_u64().unwrap_or(0) as u32,
-            objective: f(&v["qp_objective"]),
-            dropped_neighbour_constraints: v["qp_dropped_neighbour_constraints"]
-                .as_u64()
-                .unwrap_or(0) as u32,
-            dropped_neighbour_constraints_violated: v["qp_dropped_violated"].as_u64().unwrap_or(0)
-                as u32,
+            iterations,
+            objective,
+            dropped_neighbour_constraints: dropped,
+            dropped_neighbour_constraints_violated: violated,
         });
     }
-    let state = v["state"].as_str().unwrap_or("");
     let mut n = NegotiationReport {
-        rounds: v["rounds"].as_u64().unwrap_or(0) as u16,
-        messages: v["radio_frames_out"].as_u64().unwrap_or(0),
-        bytes: v["radio_bytes_out"].as_u64().unwrap_or(0),
+        rounds: v.rounds,
+        messages: u64::from(v.radio_frames_out),
+        bytes: v.radio_bytes_out,
         ..NegotiationReport::default()
     };
-    if let (Some(w), Some(dt)) = (v["waypoints"].as_array(), v["intervals"].as_array()) {
-        let p: Vec<[f64; 3]> = w.iter().map(|q| [f(&q[0]), f(&q[1]), f(&q[2])]).collect();
-        n.intervals = dt.iter().map(|x| f(x) as f32).collect();
-        n.vector_crc = v["vector_crc"].as_u64().unwrap_or(0) as u32;
+    if let (Some(p), Some(dt), Some(crc)) = (&v.waypoints, &v.intervals, v.vector_crc) {
+        n.intervals = dt.iter().map(|&x| x as f32).collect();
+        n.vector_crc = crc;
         n.all_committed = true;
         n.committed_at = Some(0.0);
         r.qp_waypoints = p.clone();
         r.trajectory = Some(Trajectory::new(
-            p,
+            p.clone(),
             n.intervals.iter().map(|&x| f64::from(x)).collect(),
         ));
     }
     r.negotiation = n;
-    if let Some(s) = v["start_swarm_us"].as_u64() {
+    if let Some(s) = v.start_swarm_us {
         r.launch_at = Some((s as f64 - swarm0 as f64) * 1e-6);
     }
-    r.state = match state {
+    r.state = match v.state.as_str() {
         "Ready" => NodeState::Ready,
         "Flying" | "Holding" if r.launch_at.is_some() => NodeState::Flying,
         "Negotiating" | "Planning" => NodeState::Negotiating,
@@ -241,7 +244,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut enc = Encoder::with_signing(GROUND_SYSID, 190, key.clone(), 0);
     let mut dec = Decoder::with_key(key.clone());
     let mut neg_reported = false;
-    let mut reports: Vec<Option<serde_json::Value>> = vec![None; k_count];
+    let mut reports: Vec<Option<NodeReportFile>> = vec![None; k_count];
     let mut next_report_read = 0.0;
     let t0 = Instant::now();
     let swarm0 = swarm_now();
@@ -357,21 +360,15 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 .iter()
                 .filter_map(|r| {
                     let r = r.as_ref()?;
-                    r.get("start_swarm_us")?;
-                    let dt = r["intervals"].as_array()?;
-                    Some(dt.iter().filter_map(|x| x.as_f64()).sum::<f64>())
+                    r.start_swarm_us?;
+                    Some(r.intervals.as_ref()?.iter().sum::<f64>())
                 })
                 .collect();
             if durations.len() == k_count {
                 gs.end_at = Some(start + durations.iter().copied().fold(0.0, f64::max));
             } else if now > start + 5.0 {
                 let late = (0..k_count)
-                    .filter(|&k| {
-                        reports[k]
-                            .as_ref()
-                            .and_then(|r| r.get("start_swarm_us"))
-                            .is_none()
-                    })
+                    .filter(|&k| reports[k].as_ref().and_then(|r| r.start_swarm_us).is_none())
                     .collect();
                 gs.fail(Outcome::LaunchFailed(late), CommandAction::Hold, now);
             }
@@ -425,4 +422,69 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         launch_s,
         wall_s: wall0.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn agreed_report() -> NodeReportFile {
+        NodeReportFile {
+            sysid: 2,
+            index: Some(1),
+            state: "Flying".into(),
+            plan_id: 4,
+            rounds: 3,
+            radio_frames_out: 40,
+            radio_bytes_out: 2_000,
+            qp_ms: Some(1.25),
+            qp_iterations: Some(17),
+            qp_objective: Some(3.5),
+            qp_dropped_neighbour_constraints: Some(2),
+            qp_dropped_violated: Some(0),
+            waypoints: Some(vec![[0.0, 0.0, 10.0], [5.0, 0.0, 10.0], [10.0, 1.0, 10.0]]),
+            intervals: Some(vec![f64::from(1.5f32), f64::from(2.25f32)]),
+            interval_codes: Some(vec![1.5f32.to_bits(), 2.25f32.to_bits()]),
+            vector_crc: Some(0xDEAD_BEEF),
+            start_swarm_us: Some(7_500_000),
+        }
+    }
+
+    #[test]
+    fn node_report_maps_the_typed_file() {
+        let f = agreed_report();
+        let swarm0 = 5_000_000;
+        let r = node_report(&f, swarm0);
+        let qp = r.qp.as_ref().unwrap();
+        assert_eq!(
+            (qp.ms, qp.iterations, qp.objective),
+            (
+                f.qp_ms.unwrap(),
+                f.qp_iterations.unwrap(),
+                f.qp_objective.unwrap()
+            )
+        );
+        assert_eq!(qp.dropped_neighbour_constraints, 2);
+        let n = &r.negotiation;
+        assert_eq!((n.rounds, n.messages, n.bytes), (3, 40, 2_000));
+        assert_eq!(n.vector_crc, 0xDEAD_BEEF);
+        assert_eq!(n.intervals, vec![1.5f32, 2.25]);
+        assert_eq!(r.qp_waypoints, f.waypoints.clone().unwrap());
+        let launch = r.launch_at.unwrap();
+        assert!((launch - 2.5).abs() < 1e-12, "{launch}");
+        assert_eq!(r.state, NodeState::Flying);
+    }
+
+    #[test]
+    fn a_report_with_a_renamed_key_reads_as_not_yet_written() {
+        let dir = std::env::temp_dir().join(format!("sitl-report-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("drone.json");
+        let text = agreed_report().to_json();
+        std::fs::write(&path, &text).unwrap();
+        assert_eq!(read_report(&path), Some(agreed_report()));
+        std::fs::write(&path, text.replace("\"rounds\"", "\"negotiation_rounds\"")).unwrap();
+        assert_eq!(read_report(&path), None);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
