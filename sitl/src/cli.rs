@@ -73,6 +73,22 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Fly ours, the basic MILP, a vector field and a distributed MPC on one scenario; write compare.json, compare.html and <method>/flight.json.
+    Compare {
+        /// Scenario file (TOML; an optional [network] section).
+        scenario: PathBuf,
+        /// Output directory.
+        #[arg(long, default_value = "out-compare")]
+        out: PathBuf,
+        #[command(flatten)]
+        net: NetArgs,
+        /// Setpoint rate, Hz.
+        #[arg(long, default_value_t = 20.0)]
+        setpoint_hz: f64,
+        /// Print only the table.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Time every phase in one run; print one JSON line.
     Bench {
         /// Scenario file.
@@ -160,6 +176,13 @@ where
             setpoint_hz,
             quiet,
         ),
+        Command::Compare {
+            scenario,
+            out,
+            net,
+            setpoint_hz,
+            quiet,
+        } => compare(&scenario, &out, &net, setpoint_hz, quiet),
         Command::Bench { scenario, net } => bench(&scenario, &net),
     };
     match result {
@@ -184,9 +207,7 @@ fn run(
     let file = plans::load_scenario(path).map_err(|e| (2, e))?;
     let network = network(&file, net).map_err(|e| (2, e))?;
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
-    if !(setpoint_hz > 2.0 && setpoint_hz <= 200.0) {
-        return Err((2, format!("--setpoint-hz {setpoint_hz}: must be in (2, 200] (PX4 and ArduPilot need more than 2 Hz)")));
-    }
+    check_setpoint_hz(setpoint_hz)?;
     let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
     let opts = RunOptions {
         network,
@@ -223,6 +244,51 @@ fn run(
         eprintln!("error: {}", result.outcome.message());
     }
     Ok(result.outcome.exit_code())
+}
+
+fn check_setpoint_hz(setpoint_hz: f64) -> Result<(), (i32, String)> {
+    if !(setpoint_hz > 2.0 && setpoint_hz <= 200.0) {
+        return Err((2, format!("--setpoint-hz {setpoint_hz}: must be in (2, 200] (PX4 and ArduPilot need more than 2 Hz)")));
+    }
+    Ok(())
+}
+
+fn compare(
+    path: &Path,
+    out: &Path,
+    net: &NetArgs,
+    setpoint_hz: f64,
+    quiet: bool,
+) -> Result<i32, (i32, String)> {
+    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
+    let network = network(&file, net).map_err(|e| (2, e))?;
+    check_setpoint_hz(setpoint_hz)?;
+    // `sitl run` refuses this network when it runs (exit 5); here before anything flies.
+    crate::ground::check_launch_margin(&network).map_err(|e| (5, e))?;
+    let opts = crate::compare::CompareOptions {
+        network,
+        setpoint_hz,
+        verbose: !quiet,
+        ..Default::default()
+    };
+    let c = crate::compare::compare(&file.scenario, &opts)?;
+    let written = crate::compare::write(out, &c).map_err(|e| (5, e))?;
+    print!("{}", crate::compare::summary(&c.file));
+    if !quiet {
+        for w in written {
+            println!("wrote {}", w.display());
+        }
+    }
+    let ours = &c.file.methods[0];
+    if ours.outcome != "flown" {
+        eprintln!("error: ours: {}", ours.message);
+        return Ok(match ours.outcome.as_str() {
+            "uplink_failed" => 6,
+            "negotiation_failed" => 7,
+            _ => 8,
+        });
+    }
+    Ok(0)
 }
 
 fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {
@@ -291,15 +357,14 @@ fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {
     );
     let qp: Vec<String> = f.timing.qp_ms.iter().map(|x| format!("{x:.2}")).collect();
     row(&mut s, "QP per drone (ms)", qp.join(" "), "~10");
-    row(
-        &mut s,
-        "negotiation rounds / msgs / bytes",
-        format!(
-            "{} / {} / {}",
-            f.negotiation.rounds, f.negotiation.messages, f.negotiation.bytes
-        ),
-        "20 rounds",
-    );
+    if let Some(n) = &f.negotiation {
+        row(
+            &mut s,
+            "negotiation rounds / msgs / bytes",
+            format!("{} / {} / {}", n.rounds, n.messages, n.bytes),
+            "20 rounds",
+        );
+    }
     row(
         &mut s,
         "MILP / GA (s)",

@@ -39,10 +39,11 @@ pub struct FlightFile {
     pub drones: Vec<DroneInfo>,
     /// The metric table (null if nobody flew).
     pub metrics: Option<Metrics>,
-    /// Negotiation totals.
-    pub negotiation: NegotiationInfo,
-    /// Uplink totals.
-    pub uplink: UplinkInfo,
+    /// Negotiation totals (null for a method without one: `sitl compare`'s
+    /// online baselines).
+    pub negotiation: Option<NegotiationInfo>,
+    /// Uplink totals (null for a method without a plan uplink).
+    pub uplink: Option<UplinkInfo>,
     /// Network counters.
     pub network_stats: NetStatsInfo,
     /// Timing.
@@ -138,14 +139,14 @@ pub struct DroneInfo {
     pub flown: Flown,
     /// QP figures.
     pub qp: Option<QpInfo>,
-    /// Negotiation figures of this drone.
-    pub negotiation: DroneNegotiationInfo,
+    /// Negotiation figures of this drone (null without a negotiation).
+    pub negotiation: Option<DroneNegotiationInfo>,
     /// Autopilot counters.
     pub autopilot: AutopilotInfo,
 }
 
 /// Flown samples.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct Flown {
     /// Times from the launch, s.
     pub t: Vec<f64>,
@@ -418,14 +419,14 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
                         dropped_neighbour_constraints_violated: q
                             .dropped_neighbour_constraints_violated,
                     }),
-                    negotiation: DroneNegotiationInfo {
+                    negotiation: Some(DroneNegotiationInfo {
                         rounds: r.negotiation.rounds,
                         messages: r.negotiation.messages,
                         bytes: r.negotiation.bytes,
                         committed_at_s: r.negotiation.committed_at,
                         vector_crc: r.negotiation.vector_crc,
                         all_committed: r.negotiation.all_committed,
-                    },
+                    }),
                     autopilot: AutopilotInfo {
                         setpoints: d.autopilot.setpoints,
                         heartbeats: d.autopilot.heartbeats,
@@ -436,13 +437,13 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
             })
             .collect(),
         metrics,
-        negotiation: negotiation(run),
-        uplink: UplinkInfo {
+        negotiation: Some(negotiation(run)),
+        uplink: Some(UplinkInfo {
             frames: run.uplink.frames,
             resent: run.uplink.resent,
             bytes: run.uplink.bytes,
             complete_s: run.uplink.complete_s,
-        },
+        }),
         network_stats: NetStatsInfo {
             sent: run.net.sent,
             lost: run.net.lost,

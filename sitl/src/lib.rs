@@ -10,10 +10,12 @@
 //! [`runner`] ties it together; [`ground`] is the ground station's logic
 //! in both modes, [`uplink`] its side of the plan uplink. `--processes`
 //! runs the real `onboard` binary per drone instead ([`process`]), the same
-//! network between them as a UDP relay ([`relay`]).
+//! network between them as a UDP relay ([`relay`]). `sitl compare` flies
+//! our method against the basic MILP and two online baselines ([`compare`]).
 
 pub mod autopilot;
 pub mod cli;
+pub mod compare;
 pub mod drone;
 pub mod flight;
 pub mod ground;

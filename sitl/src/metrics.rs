@@ -168,42 +168,84 @@ pub fn segment_clearance(r: &ground::geometry::Rect, a: [f64; 2], b: [f64; 2]) -
     -(depth(a).max(depth(b)))
 }
 
-/// Computes every metric of a flown run.
-pub fn compute(run: &RunResult) -> Metrics {
-    let sc = &run.ground.planned.scenario;
-    let k_count = run.drones.len();
-    let launch = run.launch_s.unwrap_or(0.0);
-    let r_u = sc.drones.radius;
-    let dt_nominal = run.ground.planned.leader.dt;
-    let arrival_idx = run.ground.planned.leader.arrival_step - 1;
-    let traj = |k: usize| run.drones[k].report.trajectory.as_ref();
-    let arrival_time_s = traj(0).map_or(f64::NAN, |t| t.t[arrival_idx.min(t.t.len() - 1)]);
-    let flown_at =
-        |k: usize, t: f64| interpolate(&run.drones[k].flown_t, &run.drones[k].flown_p, launch + t);
-    let (formation_error_m2, formation_error_samples) =
-        formation_error(k_count, dt_nominal, arrival_time_s, flown_at);
-    let agreed_at = |k: usize, t: f64| traj(k).map_or([f64::NAN; 3], |tr| tr.sample(t).0);
-    let (formation_error_agreed_m2, _) =
-        formation_error(k_count, dt_nominal, arrival_time_s, agreed_at);
+/// One drone's recorded flight, times on any common clock.
+#[derive(Debug, Clone, Copy)]
+pub struct FlownPath<'a> {
+    /// Sample times, s.
+    pub t: &'a [f64],
+    /// Positions, ENU m.
+    pub p: &'a [[f64; 3]],
+    /// Velocities, m/s.
+    pub v: &'a [[f64; 3]],
+    /// Accelerations, m/s².
+    pub a: &'a [[f64; 3]],
+}
 
+/// The figures that need nothing but the flown paths and the map: what
+/// `sitl compare` scores every method with, and the flown part of
+/// [`Metrics`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlownFigures {
+    /// Cumulative formation error, m² ([`formation_error`]).
+    pub formation_error_m2: f64,
+    /// Samples summed.
+    pub formation_error_samples: usize,
+    /// Smallest signed clearance of a drone centre from an inflated obstacle, m.
+    pub min_obstacle_clearance_m: f64,
+    /// Smallest gap between a drone body and a raw obstacle, m.
+    pub min_raw_obstacle_clearance_m: f64,
+    /// Per drone, the inflated clearance, m.
+    pub min_obstacle_clearance_per_drone_m: Vec<f64>,
+    /// Episodes of a drone centre inside an inflated obstacle.
+    pub penetrations: usize,
+    /// Smallest centre distance between two drones (continuous), m.
+    pub min_inter_drone_m: f64,
+    /// Contact episodes: drone pairs closer than 2 r_u, and drone bodies
+    /// touching a raw obstacle.
+    pub collisions: usize,
+    /// Largest flown speed, m/s.
+    pub max_speed: f64,
+    /// Largest flown acceleration, m/s².
+    pub max_accel: f64,
+}
+
+/// Scores flown paths on `sc`'s map: the formation error sampled every
+/// `dt` from `launch` (t = 0) to `launch + until`, and every clearance,
+/// contact and limit figure over the whole recording.
+pub fn flown_figures(
+    sc: &ground::scenario::Scenario,
+    paths: &[FlownPath<'_>],
+    launch: f64,
+    dt: f64,
+    until: f64,
+) -> FlownFigures {
+    let k_count = paths.len();
+    let r_u = sc.drones.radius;
+    let flown_at = |k: usize, t: f64| interpolate(paths[k].t, paths[k].p, launch + t);
+    let (formation_error_m2, formation_error_samples) =
+        formation_error(k_count, dt, until, flown_at);
     let inflated = sc.inflated_obstacles();
     let raw: Vec<_> = sc.obstacles.iter().map(|o| o.raw()).collect();
     let mut min_inf = f64::INFINITY;
     let mut min_raw = f64::INFINITY;
     let mut per_drone = Vec::new();
-    let mut collisions = 0;
+    let (mut collisions, mut penetrations) = (0, 0);
     let mut max_speed: f64 = 0.0;
     let mut max_accel: f64 = 0.0;
-    let mut track_max = Vec::new();
-    let (mut sq, mut n_sq) = (0.0, 0usize);
-    for (k, d) in run.drones.iter().enumerate() {
+    for d in paths {
         let mut m_k = f64::INFINITY;
-        let mut touching = false;
-        for w in d.flown_p.windows(2) {
+        let (mut touching, mut inside) = (false, false);
+        for w in d.p.windows(2) {
             let (a, b) = ([w[0][0], w[0][1]], [w[1][0], w[1][1]]);
+            let mut seg = f64::INFINITY;
             for r in &inflated {
-                m_k = m_k.min(segment_clearance(r, a, b));
+                seg = seg.min(segment_clearance(r, a, b));
             }
+            m_k = m_k.min(seg);
+            if seg < 0.0 && !inside {
+                penetrations += 1;
+            }
+            inside = seg < 0.0;
             let mut gap = f64::INFINITY;
             for r in &raw {
                 gap = gap.min(segment_clearance(r, a, b) - r_u);
@@ -216,12 +258,71 @@ pub fn compute(run: &RunResult) -> Metrics {
         }
         min_inf = min_inf.min(m_k);
         per_drone.push(m_k);
-        for v in &d.flown_v {
+        for v in d.v {
             max_speed = max_speed.max(norm(*v));
         }
-        for a in &d.flown_a {
+        for a in d.a {
             max_accel = max_accel.max(norm(*a));
         }
+    }
+    let mut min_pair = f64::INFINITY;
+    for i in 0..k_count {
+        for j in i + 1..k_count {
+            let (a, b) = (&paths[i], &paths[j]);
+            let mut touching = false;
+            for s in 1..a.t.len() {
+                let (t0, t1) = (a.t[s - 1], a.t[s]);
+                let (b0, b1) = (interpolate(b.t, b.p, t0), interpolate(b.t, b.p, t1));
+                let m = closest_approach(a.p[s - 1], a.p[s], b0, b1);
+                min_pair = min_pair.min(m);
+                if m < 2.0 * r_u && !touching {
+                    collisions += 1;
+                }
+                touching = m < 2.0 * r_u;
+            }
+        }
+    }
+    FlownFigures {
+        formation_error_m2,
+        formation_error_samples,
+        min_obstacle_clearance_m: min_inf,
+        min_raw_obstacle_clearance_m: min_raw,
+        min_obstacle_clearance_per_drone_m: per_drone,
+        penetrations,
+        min_inter_drone_m: min_pair,
+        collisions,
+        max_speed,
+        max_accel,
+    }
+}
+
+/// Computes every metric of a flown run.
+pub fn compute(run: &RunResult) -> Metrics {
+    let sc = &run.ground.planned.scenario;
+    let k_count = run.drones.len();
+    let launch = run.launch_s.unwrap_or(0.0);
+    let dt_nominal = run.ground.planned.leader.dt;
+    let arrival_idx = run.ground.planned.leader.arrival_step - 1;
+    let traj = |k: usize| run.drones[k].report.trajectory.as_ref();
+    let arrival_time_s = traj(0).map_or(f64::NAN, |t| t.t[arrival_idx.min(t.t.len() - 1)]);
+    let paths: Vec<FlownPath<'_>> = run
+        .drones
+        .iter()
+        .map(|d| FlownPath {
+            t: &d.flown_t,
+            p: &d.flown_p,
+            v: &d.flown_v,
+            a: &d.flown_a,
+        })
+        .collect();
+    let flown = flown_figures(sc, &paths, launch, dt_nominal, arrival_time_s);
+    let agreed_at = |k: usize, t: f64| traj(k).map_or([f64::NAN; 3], |tr| tr.sample(t).0);
+    let (formation_error_agreed_m2, _) =
+        formation_error(k_count, dt_nominal, arrival_time_s, agreed_at);
+
+    let mut track_max = Vec::new();
+    let (mut sq, mut n_sq) = (0.0, 0usize);
+    for (k, d) in run.drones.iter().enumerate() {
         let mut tm: f64 = 0.0;
         if let Some(tr) = traj(k) {
             for (t, p) in d.flown_t.iter().zip(&d.flown_p) {
@@ -233,26 +334,6 @@ pub fn compute(run: &RunResult) -> Metrics {
         }
         track_max.push(tm);
     }
-    let mut min_pair = f64::INFINITY;
-    for i in 0..k_count {
-        for j in i + 1..k_count {
-            let (a, b) = (&run.drones[i], &run.drones[j]);
-            let mut touching = false;
-            for s in 1..a.flown_t.len() {
-                let (t0, t1) = (a.flown_t[s - 1], a.flown_t[s]);
-                let (b0, b1) = (
-                    interpolate(&b.flown_t, &b.flown_p, t0),
-                    interpolate(&b.flown_t, &b.flown_p, t1),
-                );
-                let m = closest_approach(a.flown_p[s - 1], a.flown_p[s], b0, b1);
-                min_pair = min_pair.min(m);
-                if m < 2.0 * r_u && !touching {
-                    collisions += 1;
-                }
-                touching = m < 2.0 * r_u;
-            }
-        }
-    }
     let (mut agreed_max_speed, mut agreed_max_accel): (f64, f64) = (0.0, 0.0);
     for k in 0..k_count {
         if let Some(tr) = traj(k) {
@@ -262,19 +343,19 @@ pub fn compute(run: &RunResult) -> Metrics {
         }
     }
     Metrics {
-        formation_error_m2,
+        formation_error_m2: flown.formation_error_m2,
         formation_error_agreed_m2,
-        formation_error_samples,
+        formation_error_samples: flown.formation_error_samples,
         arrival_time_s,
         arrival_time_nominal_s: run.ground.planned.leader.arrival_time_s(),
-        min_obstacle_clearance_m: min_inf,
-        min_raw_obstacle_clearance_m: min_raw,
-        min_obstacle_clearance_per_drone_m: per_drone,
-        min_inter_drone_m: min_pair,
-        contact_distance_m: 2.0 * r_u,
-        collisions,
-        max_speed,
-        max_accel,
+        min_obstacle_clearance_m: flown.min_obstacle_clearance_m,
+        min_raw_obstacle_clearance_m: flown.min_raw_obstacle_clearance_m,
+        min_obstacle_clearance_per_drone_m: flown.min_obstacle_clearance_per_drone_m,
+        min_inter_drone_m: flown.min_inter_drone_m,
+        contact_distance_m: 2.0 * sc.drones.radius,
+        collisions: flown.collisions,
+        max_speed: flown.max_speed,
+        max_accel: flown.max_accel,
         agreed_max_speed,
         agreed_max_accel,
         v_max: sc.limits.v_max,

@@ -78,9 +78,14 @@ impl GroundPlan {
 /// corridor, formation search and schedule) and `ground::uplink::drone_plans`
 /// (one validated plan per drone, with the plan id naming its content).
 pub fn plan(scenario: Scenario) -> Result<GroundPlan, String> {
+    plan_with(scenario, &MilpOptions::default())
+}
+
+/// [`plan`] with the MILP's options (`sitl compare` plans the basic MILP
+/// with `basic` set).
+pub fn plan_with(scenario: Scenario, options: &MilpOptions) -> Result<GroundPlan, String> {
     let t0 = Instant::now();
-    let planned = pipeline::plan(scenario, &MilpOptions::default())
-        .map_err(|e| format!("planning failed: {e}"))?;
+    let planned = pipeline::plan(scenario, options).map_err(|e| format!("planning failed: {e}"))?;
     let total_s = t0.elapsed().as_secs_f64();
     let formation = planned.formation.clone();
     let ga_s = formation.solve_s;

@@ -304,13 +304,12 @@ fn chart(
 /// The agreed interval profile: one bar per Δt_i, in units of t_s, with
 /// t_s dashed, and the rounds the negotiation took in the title.
 fn interval_chart(f: &FlightFile) -> String {
+    let Some(neg) = f.negotiation.as_ref() else {
+        return String::new();
+    };
     let (w, h) = (440.0, 220.0);
-    let n = f.negotiation.stretch.len().max(1);
-    let y_max = f
-        .negotiation
-        .stretch
-        .iter()
-        .fold(1.2f64, |m, &s| m.max(s * 1.05));
+    let n = neg.stretch.len().max(1);
+    let y_max = neg.stretch.iter().fold(1.2f64, |m, &s| m.max(s * 1.05));
     let px = |i: f64, y: f64| {
         (
             50.0 + i / n as f64 * (w - 70.0),
@@ -319,11 +318,11 @@ fn interval_chart(f: &FlightFile) -> String {
     };
     let mut s = format!(
         r##"<svg id="intervals" xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11"><rect width="{w}" height="{h}" fill="#fff"/><text x="50" y="14" font-weight="bold">agreed Δt_i / t_s ({} rounds, {} of {} stretched)</text>"##,
-        f.negotiation.rounds,
-        f.negotiation.stretched,
-        f.negotiation.stretch.len()
+        neg.rounds,
+        neg.stretched,
+        neg.stretch.len()
     );
-    for (i, &r) in f.negotiation.stretch.iter().enumerate() {
+    for (i, &r) in neg.stretch.iter().enumerate() {
         let (x0, y) = px(i as f64, r);
         let (x1, y0) = px(i as f64 + 0.85, 0.0);
         let _ = write!(
@@ -409,7 +408,7 @@ svg {{ display: block; max-width: 100%; height: auto; }}
     }
     h.push_str(r#"<br>dashed: planned (agreed) · solid: flown · black dashed: leader · grey: obstacles, orange: inflated by inflation + r_u · blue: formation at several moments</div>"#);
     h.push_str(r#"<div><button id="play">▶ play</button> <input id="slider" type="range" min="0" max="1000" value="0" style="width:320px"> <span id="clock">t = 0.0 s</span></div></div><div class="row" style="margin-top:12px">"#);
-    if let Some(m) = &f.metrics {
+    if let (Some(m), Some(neg)) = (&f.metrics, &f.negotiation) {
         let pass = |ok: bool| {
             if ok {
                 r#"<span class="ok">✓</span>"#
@@ -462,10 +461,10 @@ svg {{ display: block; max-width: 100%; height: auto; }}
                 .map(|x| format!("{x:.2}"))
                 .collect::<Vec<_>>()
                 .join(" · "),
-            f.negotiation.rounds,
-            f.negotiation.messages,
-            f.negotiation.bytes,
-            pass(f.negotiation.converged),
+            neg.rounds,
+            neg.messages,
+            neg.bytes,
+            pass(neg.converged),
             f.timing.milp_s,
             f.timing.ga_s,
         );

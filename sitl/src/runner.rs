@@ -141,6 +141,12 @@ pub struct DroneRun {
 impl DroneRun {
     /// Drone `k` of `ground`'s formation before anything happened.
     pub fn waiting(ground: &GroundPlan, k: usize) -> DroneRun {
+        DroneRun::at(crate::plans::start_position(&ground.formation, k))
+    }
+
+    /// A drone at `start` before anything happened (`sitl compare`'s
+    /// online baselines, which have no ground plan).
+    pub fn at(start: [f64; 3]) -> DroneRun {
         DroneRun {
             report: NodeReport::waiting(),
             flown_t: Vec::new(),
@@ -148,7 +154,7 @@ impl DroneRun {
             flown_v: Vec::new(),
             flown_a: Vec::new(),
             autopilot: AutopilotStats::default(),
-            start: crate::plans::start_position(&ground.formation, k),
+            start,
             next_sample_s: None,
         }
     }

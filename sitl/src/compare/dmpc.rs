@@ -1,0 +1,507 @@
+//! The distributed-MPC baseline, after Luis & Schoellig, "Trajectory
+//! generation for multiagent point-to-point transitions via distributed
+//! model predictive control" (RA-L 2019).
+//!
+//! Every drone, every `step_s` (0.2 s), solves one QP over a horizon of
+//! `horizon` (15) steps of a double integrator with piecewise-constant
+//! acceleration a_j:
+//!
+//! min Σ_k w_k ‖p_k − s_k‖² + w_v ‖v_k − ṡ_k‖² + w_a Σ ‖a_j‖² + w_Δ Σ ‖a_j − a_{j−1}‖² + slack terms
+//!
+//! with s_k its slot on the virtual leader ([`super::guide`]) at t + k·h
+//! (w_k = w_track, the last one w_terminal), subject to
+//! - ‖a_j‖ ≤ a_max and ‖v_k‖ ≤ v_max as exact second-order cones
+//!   (Clarabel takes them as they are: no facets needed);
+//! - collision avoidance linearised against every neighbour's prediction
+//!   received over the radio: n_k·(p_k − q_k) ≥ c_d − ε_c, n_k the unit
+//!   vector from the neighbour's predicted position q_k to this drone's
+//!   previous prediction at the same time;
+//! - obstacles: per step the nearest inflated rectangle to the previous
+//!   prediction, as the half-plane through its nearest point facing the
+//!   drone: n_k·(p_k − c_k) ≥ m_o − ε_o.
+//!
+//! The two slacks ε_c, ε_o ≥ 0 are penalised heavily (linear + quadratic),
+//! so the QP is always feasible and a violation shows in the flown path,
+//! where the metric code counts it. The plan's first step is flown: the
+//! setpoints between solves sample it. Each solve starts from the previous
+//! plan's state at that time (the plan respects the limits, so the cones
+//! stay feasible), unless the measured state has drifted more than
+//! `reset_m` from it. The prediction (H + 1 positions) is broadcast after
+//! each solve, so the neighbours use it one step later, or later still
+//! when the network delays or drops it.
+
+use std::sync::Arc;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use ground::geometry::Rect;
+
+use super::guide::Guide;
+use super::online::{decode_f64s, encode_f64s, Command, Controller, State};
+use super::vector_field::away_from;
+use crate::trajectory::norm;
+
+/// The weights and horizon (tuned once on `scenarios/tuning-chicane.toml`;
+/// see docs/method.md, "Baselines of `sitl compare`").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DmpcGains {
+    /// Steps in the horizon, H.
+    pub horizon: usize,
+    /// MPC step h, s.
+    pub step_s: f64,
+    /// Slot tracking weight per step, 1/m².
+    pub w_track: f64,
+    /// Slot tracking weight of the last step, 1/m².
+    pub w_terminal: f64,
+    /// Velocity tracking weight, s²/m².
+    pub w_vel: f64,
+    /// Acceleration weight, s⁴/m².
+    pub w_accel: f64,
+    /// Weight of the acceleration's change, s⁴/m².
+    pub w_jerk: f64,
+    /// Safety distance between centres in the collision constraints, m
+    /// (none: the scenario's c_d).
+    pub r_min: Option<f64>,
+    /// Margin kept from the inflated obstacles, m.
+    pub obstacle_margin: f64,
+    /// Penalty of the slacks (linear and quadratic).
+    pub slack_weight: f64,
+    /// Re-start from the measured state when it is this far from the plan, m.
+    pub reset_m: f64,
+}
+
+impl Default for DmpcGains {
+    fn default() -> Self {
+        DmpcGains {
+            horizon: 15,
+            step_s: 0.2,
+            w_track: 1.0,
+            w_terminal: 10.0,
+            w_vel: 0.5,
+            w_accel: 1.0,
+            w_jerk: 2.0,
+            r_min: None,
+            obstacle_margin: 0.05,
+            slack_weight: 1e4,
+            reset_m: 0.5,
+        }
+    }
+}
+
+/// A plan: from (p0, v0) at t0, accelerations a_j over steps of h.
+#[derive(Debug, Clone)]
+struct Plan {
+    t0: f64,
+    p0: [f64; 3],
+    v0: [f64; 3],
+    a: Vec<[f64; 3]>,
+    h: f64,
+}
+
+impl Plan {
+    /// State and acceleration at `t` (after the last step: coasting).
+    fn sample(&self, t: f64) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let (mut p, mut v) = (self.p0, self.v0);
+        let mut tau = (t - self.t0).max(0.0);
+        for a in &self.a {
+            let s = tau.min(self.h);
+            for c in 0..3 {
+                p[c] += v[c] * s + 0.5 * a[c] * s * s;
+                v[c] += a[c] * s;
+            }
+            tau -= s;
+            if tau <= 0.0 {
+                return (p, v, *a);
+            }
+        }
+        for c in 0..3 {
+            p[c] += v[c] * tau;
+        }
+        (p, v, [0.0; 3])
+    }
+}
+
+/// A neighbour's broadcast prediction: positions at t0 + i·h.
+#[derive(Debug, Clone)]
+struct Prediction {
+    t0: f64,
+    h: f64,
+    p: Vec<[f64; 3]>,
+}
+
+impl Prediction {
+    fn at(&self, t: f64) -> [f64; 3] {
+        let n = self.p.len();
+        let x = ((t - self.t0) / self.h).max(0.0);
+        let i = (x.floor() as usize).min(n - 2);
+        let u = x - i as f64;
+        [0, 1, 2].map(|c| self.p[i][c] + u * (self.p[i + 1][c] - self.p[i][c]))
+    }
+}
+
+/// Solve counters of one drone.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DmpcStats {
+    /// QPs solved.
+    pub solves: u64,
+    /// Of which Clarabel did not report Solved or AlmostSolved (the
+    /// previous plan was flown on).
+    pub failed: u64,
+    /// Restarts from the measured state.
+    pub resets: u64,
+}
+
+/// One drone's DMPC.
+pub struct Dmpc {
+    k: usize,
+    slot: [f64; 2],
+    guide: Arc<Guide>,
+    gains: DmpcGains,
+    obstacles: Arc<Vec<Rect>>,
+    v_max: f64,
+    a_max: f64,
+    r_min: f64,
+    plan: Plan,
+    neighbours: Vec<Option<Prediction>>,
+    next_solve: f64,
+    /// Counters.
+    pub stats: DmpcStats,
+}
+
+impl Dmpc {
+    /// Drone `k` of `drones`, in `slot`, starting at `start` with `v0`.
+    #[allow(clippy::too_many_arguments)] // the controller's whole world
+    pub fn new(
+        k: usize,
+        drones: usize,
+        slot: [f64; 2],
+        guide: Arc<Guide>,
+        gains: DmpcGains,
+        obstacles: Arc<Vec<Rect>>,
+        limits: (f64, f64, f64),
+        start: ([f64; 3], [f64; 3]),
+    ) -> Dmpc {
+        Dmpc {
+            k,
+            slot,
+            guide,
+            gains,
+            obstacles,
+            v_max: limits.0,
+            a_max: limits.1,
+            r_min: gains.r_min.unwrap_or(limits.2),
+            plan: Plan {
+                t0: 0.0,
+                p0: start.0,
+                v0: start.1,
+                a: Vec::new(),
+                h: gains.step_s,
+            },
+            neighbours: vec![None; drones],
+            next_solve: 0.0,
+            stats: DmpcStats::default(),
+        }
+    }
+
+    fn hear(&mut self, inbox: &[Vec<u8>]) {
+        let n = self.gains.horizon + 1;
+        for bytes in inbox {
+            let Some(m) = decode_f64s(bytes) else {
+                continue;
+            };
+            if m.len() != 3 + 3 * n {
+                continue;
+            }
+            let j = m[0] as usize;
+            if j >= self.neighbours.len() || j == self.k {
+                continue;
+            }
+            if self.neighbours[j].as_ref().is_none_or(|p| p.t0 < m[1]) {
+                let p = (0..n)
+                    .map(|i| [m[3 + 3 * i], m[4 + 3 * i], m[5 + 3 * i]])
+                    .collect();
+                self.neighbours[j] = Some(Prediction {
+                    t0: m[1],
+                    h: m[2],
+                    p,
+                });
+            }
+        }
+    }
+
+    /// Builds and solves the QP at `t` from (p0, v0); the accelerations, or
+    /// `None` when Clarabel does not solve it.
+    // Matrix rows and columns read as the indices of the formulas.
+    #[allow(clippy::needless_range_loop)]
+    fn solve(&self, t: f64, p0: [f64; 3], v0: [f64; 3], a_prev: [f64; 3]) -> Option<Vec<[f64; 3]>> {
+        let g = &self.gains;
+        let (hn, h) = (g.horizon, g.step_s);
+        let n = 3 * hn + 2;
+        let (ec, eo) = (3 * hn, 3 * hn + 1);
+        // Position at step k (1..=H) = f_k + Σ_j gp[k][j] a_j per axis;
+        // velocity = v0 + Σ_j gv[k][j] a_j.
+        let gp = |k: usize, j: usize| {
+            if j < k {
+                h * h * (k - j) as f64 - 0.5 * h * h
+            } else {
+                0.0
+            }
+        };
+        let gv = |k: usize, j: usize| if j < k { h } else { 0.0 };
+        let f = |k: usize| [0, 1, 2].map(|c| p0[c] + k as f64 * h * v0[c]);
+        // Cost, per axis the same H × H block.
+        let mut m = vec![vec![0.0; hn]; hn];
+        let mut q = vec![0.0; n];
+        for k in 1..=hn {
+            let (s, sv) = self.guide.slot(t + k as f64 * h, self.slot);
+            let w = if k == hn { g.w_terminal } else { g.w_track };
+            let fk = f(k);
+            for i in 0..k {
+                for j in 0..k {
+                    m[i][j] += 2.0 * (w * gp(k, i) * gp(k, j) + g.w_vel * gv(k, i) * gv(k, j));
+                }
+                for c in 0..3 {
+                    q[3 * i + c] += 2.0
+                        * (w * (fk[c] - s[c]) * gp(k, i) + g.w_vel * (v0[c] - sv[c]) * gv(k, i));
+                }
+            }
+        }
+        for j in 0..hn {
+            m[j][j] += 2.0 * g.w_accel + 2.0 * g.w_jerk * if j + 1 < hn { 2.0 } else { 1.0 };
+            if j > 0 {
+                m[j][j - 1] -= 2.0 * g.w_jerk;
+                m[j - 1][j] -= 2.0 * g.w_jerk;
+            }
+        }
+        for c in 0..3 {
+            q[c] -= 2.0 * g.w_jerk * a_prev[c];
+        }
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..hn {
+            for j in i..hn {
+                if m[i][j] != 0.0 {
+                    for c in 0..3 {
+                        pi.push(3 * i + c);
+                        pj.push(3 * j + c);
+                        pv.push(m[i][j]);
+                    }
+                }
+            }
+        }
+        for e in [ec, eo] {
+            pi.push(e);
+            pj.push(e);
+            pv.push(2.0 * g.slack_weight);
+            q[e] = g.slack_weight;
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+
+        // Constraints A x + s = b: nonnegative rows, then the cones.
+        let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut row = 0;
+        for e in [ec, eo] {
+            ai.push(row);
+            aj.push(e);
+            av.push(-1.0);
+            b.push(0.0);
+            row += 1;
+        }
+        let mut half_plane = |nrm: [f64; 3], k: usize, slack: usize, rhs: f64, row: &mut usize| {
+            for j in 0..k {
+                for c in 0..3 {
+                    if nrm[c] != 0.0 {
+                        ai.push(*row);
+                        aj.push(3 * j + c);
+                        av.push(-nrm[c] * gp(k, j));
+                    }
+                }
+            }
+            ai.push(*row);
+            aj.push(slack);
+            av.push(-1.0);
+            b.push(rhs);
+            *row += 1;
+        };
+        for k in 1..=hn {
+            let tk = t + k as f64 * h;
+            let (pbar, _, _) = self.plan.sample(tk);
+            let fk = f(k);
+            for pred in self.neighbours.iter().flatten() {
+                if tk - pred.t0 > 2.0 {
+                    continue;
+                }
+                let qk = pred.at(tk);
+                let r = [pbar[0] - qk[0], pbar[1] - qk[1], pbar[2] - qk[2]];
+                let d = norm(r);
+                if d <= 1e-6 {
+                    continue;
+                }
+                let nrm = r.map(|c| c / d);
+                let rhs = (0..3).map(|c| nrm[c] * (fk[c] - qk[c])).sum::<f64>() - self.r_min;
+                half_plane(nrm, k, ec, rhs, &mut row);
+            }
+            let nearest = self
+                .obstacles
+                .iter()
+                .map(|o| (o, away_from(o, [pbar[0], pbar[1]])))
+                .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
+            if let Some((o, (_, nh))) = nearest {
+                let c = [
+                    pbar[0].clamp(o.x_min, o.x_max),
+                    pbar[1].clamp(o.y_min, o.y_max),
+                ];
+                // Inside, the nearest point is on the side the normal names.
+                let c = if o.contains([pbar[0], pbar[1]]) {
+                    [
+                        if nh[0] > 0.0 {
+                            o.x_max
+                        } else if nh[0] < 0.0 {
+                            o.x_min
+                        } else {
+                            pbar[0]
+                        },
+                        if nh[1] > 0.0 {
+                            o.y_max
+                        } else if nh[1] < 0.0 {
+                            o.y_min
+                        } else {
+                            pbar[1]
+                        },
+                    ]
+                } else {
+                    c
+                };
+                let nrm = [nh[0], nh[1], 0.0];
+                let rhs = nh[0] * (fk[0] - c[0]) + nh[1] * (fk[1] - c[1]) - g.obstacle_margin;
+                half_plane(nrm, k, eo, rhs, &mut row);
+            }
+        }
+        let n_lin = row;
+        let mut cones = vec![SupportedConeT::NonnegativeConeT(n_lin)];
+        for j in 0..hn {
+            b.push(self.a_max);
+            row += 1;
+            for c in 0..3 {
+                ai.push(row);
+                aj.push(3 * j + c);
+                av.push(-1.0);
+                b.push(0.0);
+                row += 1;
+            }
+            cones.push(SupportedConeT::SecondOrderConeT(4));
+        }
+        for k in 1..=hn {
+            b.push(self.v_max);
+            row += 1;
+            for c in 0..3 {
+                for j in 0..k {
+                    ai.push(row);
+                    aj.push(3 * j + c);
+                    av.push(-gv(k, j));
+                }
+                b.push(v0[c]);
+                row += 1;
+            }
+            cones.push(SupportedConeT::SecondOrderConeT(4));
+        }
+        let a = CscMatrix::new_from_triplets(row, n, ai, aj, av);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(100)
+            .build()
+            .ok()?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+        solver.solve();
+        let sol = &solver.solution;
+        if !matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            return None;
+        }
+        Some(
+            (0..hn)
+                .map(|j| [sol.x[3 * j], sol.x[3 * j + 1], sol.x[3 * j + 2]])
+                .collect(),
+        )
+    }
+}
+
+impl Controller for Dmpc {
+    fn step(&mut self, t: f64, own: State, inbox: &[Vec<u8>]) -> Command {
+        self.hear(inbox);
+        let mut computed = false;
+        let mut broadcast = None;
+        if t >= self.next_solve - 1e-9 {
+            computed = true;
+            self.next_solve += self.gains.step_s;
+            let (pp, pv, pa) = self.plan.sample(t);
+            let drift = norm([pp[0] - own.p[0], pp[1] - own.p[1], pp[2] - own.p[2]]);
+            let (p0, mut v0) = if drift > self.gains.reset_m {
+                self.stats.resets += 1;
+                (own.p, own.v)
+            } else {
+                (pp, pv)
+            };
+            let s = norm(v0);
+            if s > self.v_max {
+                v0 = v0.map(|c| c * self.v_max / s);
+            }
+            let a_prev = if self.plan.a.is_empty() { [0.0; 3] } else { pa };
+            self.stats.solves += 1;
+            match self.solve(t, p0, v0, a_prev) {
+                Some(a) => {
+                    self.plan = Plan {
+                        t0: t,
+                        p0,
+                        v0,
+                        a,
+                        h: self.gains.step_s,
+                    };
+                }
+                None => self.stats.failed += 1,
+            }
+            let h = self.gains.step_s;
+            let mut msg = vec![self.k as f64, t, h];
+            for i in 0..=self.gains.horizon {
+                let (p, _, _) = self.plan.sample(t + i as f64 * h);
+                msg.extend_from_slice(&p);
+            }
+            broadcast = Some(encode_f64s(&msg));
+        }
+        let (p, v, a) = self.plan.sample(t);
+        Command {
+            p,
+            v,
+            a,
+            broadcast,
+            computed,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plan_integrates_its_accelerations() {
+        let plan = Plan {
+            t0: 1.0,
+            p0: [0.0; 3],
+            v0: [1.0, 0.0, 0.0],
+            a: vec![[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]],
+            h: 0.2,
+        };
+        let (p, v, a) = plan.sample(1.3);
+        assert!((p[0] - 0.3).abs() < 1e-12);
+        // 0.2 s at +1 then 0.1 s at −1: v = 0.1, y = 0.02 + 0.02 − 0.005.
+        assert!(
+            (v[1] - 0.1).abs() < 1e-12 && (p[1] - 0.035).abs() < 1e-12,
+            "{p:?} {v:?}"
+        );
+        assert_eq!(a, [0.0, -1.0, 0.0]);
+    }
+}
