@@ -17,8 +17,9 @@
 //!   vector from the neighbour's predicted position q_k to this drone's
 //!   previous prediction at the same time;
 //! - obstacles: per step the nearest inflated rectangle to the previous
-//!   prediction, as the half-plane through its nearest point facing the
-//!   drone: n_k·(p_k − c_k) ≥ m_o − ε_o.
+//!   prediction, as the half-plane of one of its sides, n_k·p_k ≥ c_k +
+//!   m_o − ε_o: the side both the previous prediction and the slot
+//!   reference clear best ([`facing_side`]).
 //!
 //! The two slacks ε_c, ε_o ≥ 0 are penalised heavily (linear + quadratic),
 //! so the QP is always feasible and a violation shows in the flown path,
@@ -74,20 +75,45 @@ pub struct DmpcGains {
 
 impl Default for DmpcGains {
     fn default() -> Self {
+        // w_terminal, w_vel and w_jerk chosen by `cargo run --release -p
+        // sitl --example tune_baselines`.
         DmpcGains {
             horizon: 15,
             step_s: 0.2,
             w_track: 1.0,
-            w_terminal: 10.0,
-            w_vel: 0.5,
+            w_terminal: 30.0,
+            w_vel: 2.0,
             w_accel: 1.0,
-            w_jerk: 2.0,
+            w_jerk: 0.5,
             r_min: None,
             obstacle_margin: 0.05,
             slack_weight: 1e4,
             reset_m: 0.5,
         }
     }
+}
+
+/// The side of rectangle `o` whose half-plane n·p ≥ c the drone keeps:
+/// of the four, the one both the linearisation point `at` and the slot
+/// reference `slot` clear best (the larger of their smaller clearances), so
+/// that an obstacle ahead is passed beside, where the slot goes, rather
+/// than stopped at (the nearest point of a face ahead would ask the drone
+/// to stop before it, which a_max does not allow at cruise speed).
+pub fn facing_side(o: &Rect, at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
+    let sides = [
+        ([-1.0, 0.0], -o.x_min),
+        ([1.0, 0.0], o.x_max),
+        ([0.0, -1.0], -o.y_min),
+        ([0.0, 1.0], o.y_max),
+    ];
+    let clear = |n: [f64; 2], c: f64, p: [f64; 2]| n[0] * p[0] + n[1] * p[1] - c;
+    sides
+        .into_iter()
+        .max_by(|a, b| {
+            let m = |s: &([f64; 2], f64)| clear(s.0, s.1, at).min(clear(s.0, s.1, slot));
+            m(a).total_cmp(&m(b))
+        })
+        .unwrap_or(sides[0])
 }
 
 /// A plan: from (p0, v0) at t0, accelerations a_j over steps of h.
@@ -342,40 +368,15 @@ impl Dmpc {
                 let rhs = (0..3).map(|c| nrm[c] * (fk[c] - qk[c])).sum::<f64>() - self.r_min;
                 half_plane(nrm, k, ec, rhs, &mut row);
             }
-            let nearest = self
-                .obstacles
-                .iter()
-                .map(|o| (o, away_from(o, [pbar[0], pbar[1]])))
-                .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0));
-            if let Some((o, (_, nh))) = nearest {
-                let c = [
-                    pbar[0].clamp(o.x_min, o.x_max),
-                    pbar[1].clamp(o.y_min, o.y_max),
-                ];
-                // Inside, the nearest point is on the side the normal names.
-                let c = if o.contains([pbar[0], pbar[1]]) {
-                    [
-                        if nh[0] > 0.0 {
-                            o.x_max
-                        } else if nh[0] < 0.0 {
-                            o.x_min
-                        } else {
-                            pbar[0]
-                        },
-                        if nh[1] > 0.0 {
-                            o.y_max
-                        } else if nh[1] < 0.0 {
-                            o.y_min
-                        } else {
-                            pbar[1]
-                        },
-                    ]
-                } else {
-                    c
-                };
-                let nrm = [nh[0], nh[1], 0.0];
-                let rhs = nh[0] * (fk[0] - c[0]) + nh[1] * (fk[1] - c[1]) - g.obstacle_margin;
-                half_plane(nrm, k, eo, rhs, &mut row);
+            let nearest = self.obstacles.iter().min_by(|a, b| {
+                let d = |o: &Rect| away_from(o, [pbar[0], pbar[1]]).0;
+                d(a).total_cmp(&d(b))
+            });
+            if let Some(o) = nearest {
+                let (s, _) = self.guide.slot(tk, self.slot);
+                let (nrm, c) = facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
+                let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - c - g.obstacle_margin;
+                half_plane([nrm[0], nrm[1], 0.0], k, eo, rhs, &mut row);
             }
         }
         let n_lin = row;

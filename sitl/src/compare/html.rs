@@ -27,7 +27,7 @@ fn num(v: Option<f64>, d: usize) -> String {
 
 fn table(c: &CompareFile) -> String {
     let mut h = String::from(
-        r#"<table id="compare"><tr><th>method</th><th>formation error (m²)</th><th>arrival (s)</th><th>min clearance inflated / raw (m)</th><th>penetrations</th><th>min inter-drone (m)</th><th>collisions</th><th>max speed (m/s)</th><th>max accel (m/s²)</th><th>offline (s)</th><th>per step per drone, mean / max (ms)</th></tr>"#,
+        r#"<table id="compare"><tr><th>method</th><th>formation error (m²)</th><th>arrival, formation / leader (s)</th><th>min clearance inflated / raw (m)</th><th>penetrations</th><th>min inter-drone (m)</th><th>collisions</th><th>max speed (m/s)</th><th>max accel (m/s²)</th><th>offline (s)</th><th>per step per drone, mean / max (ms)</th></tr>"#,
     );
     for (i, r) in c.methods.iter().enumerate() {
         let sw = format!(
@@ -52,10 +52,11 @@ fn table(c: &CompareFile) -> String {
         };
         let _ = write!(
             h,
-            r#"<tr><td>{sw}{}</td><td>{:.3}</td><td>{}</td><td>{:.3} / {:.3}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{step}</td></tr>"#,
+            r#"<tr><td>{sw}{}</td><td>{:.3}</td><td>{} / {}</td><td>{:.3} / {:.3}</td><td>{}</td><td>{:.3}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{step}</td></tr>"#,
             esc(&r.method),
             s.formation_error_m2,
             num(s.arrival_s, 2),
+            num(s.leader_arrival_s, 2),
             s.min_clearance_inflated_m,
             s.min_clearance_raw_m,
             s.penetrations,

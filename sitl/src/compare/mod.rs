@@ -200,7 +200,7 @@ fn run_pipeline(
     let result = runner::run(ground, &run_opts).map_err(|e| (5, e))?;
     let m = (result.outcome == Outcome::Flown).then(|| metrics::compute(&result));
     let f = flight::build(&result, "threads", m);
-    let scores = (result.outcome == Outcome::Flown).then(|| score::score(sc, &flown_of(&f)));
+    let scores = (result.outcome == Outcome::Flown).then(|| score_flight(sc, &f));
     let qp = f.timing.qp_ms.iter().copied().fold(f64::NAN, f64::max);
     let row = MethodRow {
         method: method.into(),
@@ -219,12 +219,19 @@ fn run_pipeline(
     Ok((row, Some(f)))
 }
 
+/// The scores of a flight file, from its leader and flown samples only.
+pub fn score_flight(sc: &Scenario, f: &FlightFile) -> Scores {
+    score::score(sc, (&f.leader.t, &f.leader.p), &flown_of(f))
+}
+
 /// The flown samples of a flight file, as its readers see them.
 pub fn flown_of(f: &FlightFile) -> Vec<flight::Flown> {
     f.drones.iter().map(|d| d.flown.clone()).collect()
 }
 
-fn run_online(
+/// Flies one online baseline (`vector-field` or `dmpc`) on `sc`: its row and
+/// its flight.json content.
+pub fn run_online(
     method: &str,
     sc: &Scenario,
     opts: &CompareOptions,
@@ -287,7 +294,7 @@ fn run_online(
     };
     let run = online::fly(&settings, &starts, v0, controllers, done)?;
     let f = online_flight(sc, method, &run, &guide, &opts.network);
-    let scores = score::score(sc, &flown_of(&f));
+    let scores = score_flight(sc, &f);
     let all: Vec<f64> = run.step_ms.iter().flatten().copied().collect();
     let row = MethodRow {
         method: method.into(),
@@ -330,7 +337,7 @@ fn online_flight(
             a: d.flown_a.clone(),
         })
         .collect();
-    let s = score::score(sc, &flown);
+    let s = score::score(sc, (&lt, &lp), &flown);
     let nan = f64::NAN;
     let metrics = Metrics {
         formation_error_m2: s.formation_error_m2,
@@ -391,8 +398,8 @@ fn online_flight(
         intervals: Vec::new(),
         times: Vec::new(),
         leader: flight::LeaderInfo {
-            t: lt,
-            p: lp,
+            t: lt.clone(),
+            p: lp.clone(),
             arrival_step: 0,
             d_safe: nan,
             corridor_radius: Vec::new(),
@@ -546,10 +553,11 @@ fn fmt(v: Option<f64>, digits: usize) -> String {
 /// The table on stdout.
 pub fn summary(c: &CompareFile) -> String {
     let mut s = format!(
-        "{:<13} {:>9} {:>8} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
+        "{:<13} {:>9} {:>8} {:>7} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
         "method",
         "form.err",
         "arrival",
+        "leader",
         "clear.inf",
         "clear.raw",
         "pen",
@@ -561,8 +569,8 @@ pub fn summary(c: &CompareFile) -> String {
         "step ms"
     );
     s.push_str(&format!(
-        "{:<13} {:>9} {:>8} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
-        "", "m²", "s", "m", "m", "", "m", "", "m/s", "m/s²", "s", "mean/max"
+        "{:<13} {:>9} {:>8} {:>7} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
+        "", "m²", "s", "s", "m", "m", "", "m", "", "m/s", "m/s²", "s", "mean/max"
     ));
     for r in &c.methods {
         let Some(sc) = &r.scores else {
@@ -574,10 +582,11 @@ pub fn summary(c: &CompareFile) -> String {
             _ => "—".into(),
         };
         s.push_str(&format!(
-            "{:<13} {:>9.3} {:>8} {:>9.3} {:>9.3} {:>4} {:>9.3} {:>4} {:>7.3} {:>7.3} {:>9.3} {:>9}\n",
+            "{:<13} {:>9.3} {:>8} {:>7} {:>9.3} {:>9.3} {:>4} {:>9.3} {:>4} {:>7.3} {:>7.3} {:>9.3} {:>9}\n",
             r.method,
             sc.formation_error_m2,
             fmt(sc.arrival_s, 2),
+            fmt(sc.leader_arrival_s, 2),
             sc.min_clearance_inflated_m,
             sc.min_clearance_raw_m,
             sc.penetrations,

@@ -47,9 +47,10 @@ pub struct VfGains {
 
 impl Default for VfGains {
     fn default() -> Self {
+        // Chosen by `cargo run --release -p sitl --example tune_baselines`.
         VfGains {
-            k_f: 0.8,
-            k_o: 0.3,
+            k_f: 1.2,
+            k_o: 10.0,
             r_s: 1.5,
             k_n: 0.3,
             r_n: 1.5,
