@@ -44,6 +44,9 @@ use super::online::{decode_f64s, encode_f64s, Command, Controller, State};
 use super::vector_field::away_from;
 use crate::trajectory::norm;
 
+/// A neighbour's prediction older than this at the solve is ignored, s.
+const MAX_PREDICTION_AGE_S: f64 = 2.0;
+
 /// The weights and horizon (tuned once on `scenarios/tuning-chicane.toml`;
 /// see docs/method.md, "Baselines of `sitl compare`").
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -81,8 +84,8 @@ impl Default for DmpcGains {
             horizon: 15,
             step_s: 0.2,
             w_track: 1.0,
-            w_terminal: 30.0,
-            w_vel: 2.0,
+            w_terminal: 3.0,
+            w_vel: 0.5,
             w_accel: 1.0,
             w_jerk: 0.5,
             r_min: None,
@@ -355,7 +358,7 @@ impl Dmpc {
             let (pbar, _, _) = self.plan.sample(tk);
             let fk = f(k);
             for pred in self.neighbours.iter().flatten() {
-                if tk - pred.t0 > 2.0 {
+                if t - pred.t0 > MAX_PREDICTION_AGE_S {
                     continue;
                 }
                 let qk = pred.at(tk);
@@ -486,6 +489,105 @@ impl Controller for Dmpc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn corridor() -> ground::scenario::Scenario {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/paper-corridor.toml");
+        crate::plans::load_scenario(&path).unwrap().scenario
+    }
+
+    fn drone(sc: &ground::scenario::Scenario, obstacles: Vec<Rect>) -> Dmpc {
+        let guide = Arc::new(Guide::new(sc, 30.0));
+        let slot = sc.drones.slots[1];
+        let start = (guide.slot(0.0, slot).0, sc.leader.start_velocity);
+        Dmpc::new(
+            1,
+            2,
+            slot,
+            guide,
+            DmpcGains::default(),
+            Arc::new(obstacles),
+            (sc.limits.v_max, sc.limits.a_max, sc.drones.min_separation),
+            start,
+        )
+    }
+
+    /// The plan keeps the cones and the neighbour's half-plane: a neighbour
+    /// predicted to close in from 1.5 m beside the slot path to 0.5 m over
+    /// the horizon, where c_d = 1 m (reachable: 0.5 m sideways in 3 s at
+    /// a_max = 0.4 m/s²).
+    #[test]
+    fn the_qp_keeps_its_limits_and_a_neighbour_at_c_d() {
+        let sc = corridor();
+        let mut d = drone(&sc, Vec::new());
+        let (h, n) = (d.gains.step_s, d.gains.horizon);
+        let q: Vec<[f64; 3]> = (0..=n)
+            .map(|i| {
+                let (p, _) = d.guide.slot(i as f64 * h, d.slot);
+                [p[0] + 1.5 - i as f64 / n as f64, p[1], p[2]]
+            })
+            .collect();
+        d.neighbours[0] = Some(Prediction {
+            t0: 0.0,
+            h,
+            p: q.clone(),
+        });
+        let (p0, v0) = (d.plan.p0, d.plan.v0);
+        let a = d.solve(0.0, p0, v0, [0.0; 3]).expect("Clarabel solves it");
+        let plan = Plan {
+            t0: 0.0,
+            p0,
+            v0,
+            a: a.clone(),
+            h,
+        };
+        for (k, qk) in q.iter().enumerate().skip(1) {
+            let (p, v, _) = plan.sample(k as f64 * h);
+            assert!(norm(v) <= sc.limits.v_max + 1e-6, "speed {}", norm(v));
+            // The half-plane is linearised about the straight extrapolation
+            // from the start; the distance itself can only be larger.
+            let gap = norm([p[0] - qk[0], p[1] - qk[1], p[2] - qk[2]]);
+            assert!(gap >= sc.drones.min_separation - 1e-3, "step {k}: {gap}");
+        }
+        for a in &a {
+            assert!(norm(*a) <= sc.limits.a_max + 1e-6, "accel {}", norm(*a));
+        }
+    }
+
+    /// An obstacle ahead of the slot is passed on the side the slot goes,
+    /// not stopped at: every predicted position stays out of it.
+    #[test]
+    fn an_obstacle_beside_the_slot_path_is_kept_out() {
+        let sc = corridor();
+        let d0 = drone(&sc, Vec::new());
+        let (p0, v0) = (d0.plan.p0, d0.plan.v0);
+        // A wall whose face lies 0.3 m beside the start, parallel to travel.
+        let wall = Rect::new([p0[0] + 0.3 + 2.0, p0[1] + 10.0], [2.0, 10.0]);
+        let d = drone(&sc, vec![wall]);
+        let (h, n) = (d.gains.step_s, d.gains.horizon);
+        let a = d.solve(0.0, p0, v0, [0.0; 3]).expect("Clarabel solves it");
+        let plan = Plan {
+            t0: 0.0,
+            p0,
+            v0,
+            a,
+            h,
+        };
+        for k in 1..=n {
+            let (p, _, _) = plan.sample(k as f64 * h);
+            assert!(
+                p[0] <= wall.x_min - d.gains.obstacle_margin + 1e-6,
+                "step {k}: x {}",
+                p[0]
+            );
+        }
+        let (n_side, _) = facing_side(&wall, [p0[0], p0[1] + 5.0], [p0[0], p0[1] + 5.0]);
+        assert_eq!(
+            n_side,
+            [-1.0, 0.0],
+            "the side facing the drone, not the face ahead"
+        );
+    }
 
     #[test]
     fn a_plan_integrates_its_accelerations() {

@@ -231,6 +231,51 @@ impl Controller for VectorField {
 mod tests {
     use super::*;
 
+    /// Within r_s the field pushes away from an obstacle, beyond it not at
+    /// all; the command's acceleration never exceeds a_max.
+    #[test]
+    fn the_field_repels_within_r_s_and_the_loop_keeps_a_max() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../scenarios/paper-corridor.toml");
+        let sc = crate::plans::load_scenario(&path).unwrap().scenario;
+        let guide = Arc::new(Guide::new(&sc, 30.0));
+        let slot = sc.drones.slots[0];
+        let (p_s, v_s) = guide.slot(0.0, slot);
+        // A wall 1 m to the east of the slot, and one 3 m to the west.
+        let near = Rect::new([p_s[0] + 1.0 + 1.0, p_s[1]], [1.0, 5.0]);
+        let far = Rect::new([p_s[0] - 3.0 - 1.0, p_s[1]], [1.0, 5.0]);
+        let gains = VfGains::default();
+        let mk = |obstacles: Vec<Rect>| {
+            VectorField::new(
+                0,
+                1,
+                slot,
+                guide.clone(),
+                gains,
+                Arc::new(obstacles),
+                (sc.limits.v_max, sc.limits.a_max),
+                (p_s, v_s),
+            )
+        };
+        let free = mk(Vec::new()).field(0.0, p_s);
+        let pushed = mk(vec![near, far]).field(0.0, p_s);
+        let expect = gains.k_o * 0.5 * (1.0 - 1.0 / (gains.r_s * gains.r_s));
+        assert!(
+            (free[0] - pushed[0] - expect).abs() < 1e-9,
+            "{free:?} {pushed:?}"
+        );
+        let mut vf = mk(vec![near]);
+        let own = State { p: p_s, v: v_s };
+        let mut v_prev = v_s;
+        for i in 0..40 {
+            let c = vf.step(i as f64 * 0.05, own, &[]);
+            assert!(norm(c.a) <= sc.limits.a_max + 1e-12);
+            let dv = norm([c.v[0] - v_prev[0], c.v[1] - v_prev[1], c.v[2] - v_prev[2]]);
+            assert!(dv <= sc.limits.a_max * 0.05 + 1e-9, "{dv}");
+            v_prev = c.v;
+        }
+    }
+
     #[test]
     fn away_from_points_out_of_the_rectangle() {
         let r = Rect::new([0.0, 0.0], [1.0, 1.0]);
