@@ -260,43 +260,68 @@ impl Dmpc {
         }
     }
 
-    /// Builds and solves the QP at `t` from (p0, v0); the accelerations, or
-    /// `None` when Clarabel does not solve it.
+    /// Solves the QP at `t` from (p0, v0): the accelerations, or `None` when
+    /// Clarabel does not report Solved or AlmostSolved.
+    fn solve(&self, t: f64, p0: [f64; 3], v0: [f64; 3], a_prev: [f64; 3]) -> Option<Vec<[f64; 3]>> {
+        let hn = self.gains.horizon;
+        let (p, q) = self.cost(t, p0, v0, a_prev);
+        let (a, b, cones) = self.constraints(t, p0, v0);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(100)
+            .build()
+            .ok()?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+        solver.solve();
+        let sol = &solver.solution;
+        if !matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) {
+            return None;
+        }
+        Some(
+            (0..hn)
+                .map(|j| [sol.x[3 * j], sol.x[3 * j + 1], sol.x[3 * j + 2]])
+                .collect(),
+        )
+    }
+
+    /// The cost ½xᵀPx + qᵀx over x = [a_0 … a_{H−1} (3 each), ε_c, ε_o]:
+    /// P (3H + 2 square, upper triangle) is the same H × H block on each
+    /// axis plus the slacks' diagonal.
     // Matrix rows and columns read as the indices of the formulas.
     #[allow(clippy::needless_range_loop)]
-    fn solve(&self, t: f64, p0: [f64; 3], v0: [f64; 3], a_prev: [f64; 3]) -> Option<Vec<[f64; 3]>> {
+    fn cost(
+        &self,
+        t: f64,
+        p0: [f64; 3],
+        v0: [f64; 3],
+        a_prev: [f64; 3],
+    ) -> (CscMatrix<f64>, Vec<f64>) {
         let g = &self.gains;
         let (hn, h) = (g.horizon, g.step_s);
         let n = 3 * hn + 2;
-        let (ec, eo) = (3 * hn, 3 * hn + 1);
-        // Position at step k (1..=H) = f_k + Σ_j gp[k][j] a_j per axis;
-        // velocity = v0 + Σ_j gv[k][j] a_j.
-        let gp = |k: usize, j: usize| {
-            if j < k {
-                h * h * (k - j) as f64 - 0.5 * h * h
-            } else {
-                0.0
-            }
-        };
-        let gv = |k: usize, j: usize| if j < k { h } else { 0.0 };
-        let f = |k: usize| [0, 1, 2].map(|c| p0[c] + k as f64 * h * v0[c]);
-        // Cost, per axis the same H × H block.
-        let mut m = vec![vec![0.0; hn]; hn];
+        let mut m = vec![vec![0.0; hn]; hn]; // H × H, per axis
         let mut q = vec![0.0; n];
         for k in 1..=hn {
             let (s, sv) = self.guide.slot(t + k as f64 * h, self.slot);
             let w = if k == hn { g.w_terminal } else { g.w_track };
-            let fk = f(k);
+            let fk = free_position(p0, v0, h, k);
             for i in 0..k {
                 for j in 0..k {
-                    m[i][j] += 2.0 * (w * gp(k, i) * gp(k, j) + g.w_vel * gv(k, i) * gv(k, j));
+                    m[i][j] += 2.0
+                        * (w * pos_gain(h, k, i) * pos_gain(h, k, j)
+                            + g.w_vel * vel_gain(h, k, i) * vel_gain(h, k, j));
                 }
                 for c in 0..3 {
                     q[3 * i + c] += 2.0
-                        * (w * (fk[c] - s[c]) * gp(k, i) + g.w_vel * (v0[c] - sv[c]) * gv(k, i));
+                        * (w * (fk[c] - s[c]) * pos_gain(h, k, i)
+                            + g.w_vel * (v0[c] - sv[c]) * vel_gain(h, k, i));
                 }
             }
         }
+        // Σ‖a_j − a_{j−1}‖² with a_{−1} the acceleration flown.
         for j in 0..hn {
             m[j][j] += 2.0 * g.w_accel + 2.0 * g.w_jerk * if j + 1 < hn { 2.0 } else { 1.0 };
             if j > 0 {
@@ -319,44 +344,48 @@ impl Dmpc {
                 }
             }
         }
-        for e in [ec, eo] {
+        for e in [3 * hn, 3 * hn + 1] {
             pi.push(e);
             pj.push(e);
             pv.push(2.0 * g.slack_weight);
             q[e] = g.slack_weight;
         }
-        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+        (CscMatrix::new_from_triplets(n, n, pi, pj, pv), q)
+    }
 
-        // Constraints A x + s = b: nonnegative rows, then the cones.
-        let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut row = 0;
+    /// A x + s = b, s in: the nonnegative cone (slacks ≥ 0, the neighbours'
+    /// and the obstacles' half-planes), then one 4-dimensional second-order
+    /// cone per acceleration and per predicted velocity.
+    fn constraints(
+        &self,
+        t: f64,
+        p0: [f64; 3],
+        v0: [f64; 3],
+    ) -> (CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>) {
+        let g = &self.gains;
+        let (hn, h) = (g.horizon, g.step_s);
+        let (ec, eo) = (3 * hn, 3 * hn + 1);
+        let mut rows = Rows::default();
         for e in [ec, eo] {
-            ai.push(row);
-            aj.push(e);
-            av.push(-1.0);
-            b.push(0.0);
-            row += 1;
+            rows.entry(e, -1.0);
+            rows.end(0.0);
         }
-        let mut half_plane = |nrm: [f64; 3], k: usize, slack: usize, rhs: f64, row: &mut usize| {
+        // n·p_k + ε ≥ n·(point) + r, written −n·G_k a − ε ≤ n·f_k − rhs.
+        let half_plane = |rows: &mut Rows, nrm: [f64; 3], k: usize, slack: usize, rhs: f64| {
             for j in 0..k {
-                for c in 0..3 {
-                    if nrm[c] != 0.0 {
-                        ai.push(*row);
-                        aj.push(3 * j + c);
-                        av.push(-nrm[c] * gp(k, j));
+                for (c, &nc) in nrm.iter().enumerate() {
+                    if nc != 0.0 {
+                        rows.entry(3 * j + c, -nc * pos_gain(h, k, j));
                     }
                 }
             }
-            ai.push(*row);
-            aj.push(slack);
-            av.push(-1.0);
-            b.push(rhs);
-            *row += 1;
+            rows.entry(slack, -1.0);
+            rows.end(rhs);
         };
         for k in 1..=hn {
             let tk = t + k as f64 * h;
             let (pbar, _, _) = self.plan.sample(tk);
-            let fk = f(k);
+            let fk = free_position(p0, v0, h, k);
             for pred in self.neighbours.iter().flatten() {
                 if t - pred.t0 > MAX_PREDICTION_AGE_S {
                     continue;
@@ -369,7 +398,7 @@ impl Dmpc {
                 }
                 let nrm = r.map(|c| c / d);
                 let rhs = (0..3).map(|c| nrm[c] * (fk[c] - qk[c])).sum::<f64>() - self.r_min;
-                half_plane(nrm, k, ec, rhs, &mut row);
+                half_plane(&mut rows, nrm, k, ec, rhs);
             }
             let nearest = self.obstacles.iter().min_by(|a, b| {
                 let d = |o: &Rect| away_from(o, [pbar[0], pbar[1]]).0;
@@ -379,58 +408,78 @@ impl Dmpc {
                 let (s, _) = self.guide.slot(tk, self.slot);
                 let (nrm, c) = facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
                 let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - c - g.obstacle_margin;
-                half_plane([nrm[0], nrm[1], 0.0], k, eo, rhs, &mut row);
+                half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k, eo, rhs);
             }
         }
-        let n_lin = row;
-        let mut cones = vec![SupportedConeT::NonnegativeConeT(n_lin)];
+        let mut cones = vec![SupportedConeT::NonnegativeConeT(rows.b.len())];
+        // (a_max, a_j) and (v_max, v_k) with v_k = v0 + Σ_{j<k} h·a_j.
         for j in 0..hn {
-            b.push(self.a_max);
-            row += 1;
+            rows.end(self.a_max);
             for c in 0..3 {
-                ai.push(row);
-                aj.push(3 * j + c);
-                av.push(-1.0);
-                b.push(0.0);
-                row += 1;
+                rows.entry(3 * j + c, -1.0);
+                rows.end(0.0);
             }
             cones.push(SupportedConeT::SecondOrderConeT(4));
         }
         for k in 1..=hn {
-            b.push(self.v_max);
-            row += 1;
-            for c in 0..3 {
+            rows.end(self.v_max);
+            for (c, &v0_c) in v0.iter().enumerate() {
                 for j in 0..k {
-                    ai.push(row);
-                    aj.push(3 * j + c);
-                    av.push(-gv(k, j));
+                    rows.entry(3 * j + c, -vel_gain(h, k, j));
                 }
-                b.push(v0[c]);
-                row += 1;
+                rows.end(v0_c);
             }
             cones.push(SupportedConeT::SecondOrderConeT(4));
         }
-        let a = CscMatrix::new_from_triplets(row, n, ai, aj, av);
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(100)
-            .build()
-            .ok()?;
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-        solver.solve();
-        let sol = &solver.solution;
-        if !matches!(
-            sol.status,
-            SolverStatus::Solved | SolverStatus::AlmostSolved
-        ) {
-            return None;
-        }
-        Some(
-            (0..hn)
-                .map(|j| [sol.x[3 * j], sol.x[3 * j + 1], sol.x[3 * j + 2]])
-                .collect(),
-        )
+        let m = rows.b.len();
+        let a = CscMatrix::new_from_triplets(m, 3 * hn + 2, rows.ai, rows.aj, rows.av);
+        (a, rows.b, cones)
     }
+}
+
+/// Constraint rows as triplets, one row at a time.
+#[derive(Default)]
+struct Rows {
+    ai: Vec<usize>,
+    aj: Vec<usize>,
+    av: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    fn entry(&mut self, col: usize, val: f64) {
+        self.ai.push(self.b.len());
+        self.aj.push(col);
+        self.av.push(val);
+    }
+
+    fn end(&mut self, b: f64) {
+        self.b.push(b);
+    }
+}
+
+/// ∂p_k/∂a_j per axis: h²(k − j − ½) for j < k (constant acceleration over
+/// each step), else 0.
+fn pos_gain(h: f64, k: usize, j: usize) -> f64 {
+    if j < k {
+        h * h * ((k - j) as f64 - 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// ∂v_k/∂a_j per axis: h for j < k, else 0.
+fn vel_gain(h: f64, k: usize, j: usize) -> f64 {
+    if j < k {
+        h
+    } else {
+        0.0
+    }
+}
+
+/// p_k without any acceleration: p0 + k·h·v0.
+fn free_position(p0: [f64; 3], v0: [f64; 3], h: f64, k: usize) -> [f64; 3] {
+    [0, 1, 2].map(|c| p0[c] + k as f64 * h * v0[c])
 }
 
 impl Controller for Dmpc {

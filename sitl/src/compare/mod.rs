@@ -14,14 +14,15 @@
 //! each ([`score::Scores`]) is computed from that file's flown samples
 //! only, so it can be recomputed from the files. See docs/compare.md.
 
+mod baseline_flight;
 pub mod dmpc;
 pub mod guide;
 pub mod html;
 pub mod online;
+mod output;
 pub mod score;
 pub mod vector_field;
 
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use ground::milp::MilpOptions;
@@ -29,13 +30,15 @@ use ground::scenario::Scenario;
 use serde::Serialize;
 
 use crate::flight::{self, FlightFile};
-use crate::metrics::{self, Metrics, SeedFigures};
+use crate::metrics;
 use crate::net::NetworkConfig;
 use crate::plans;
 use crate::runner::{self, Outcome, RunOptions};
+pub use output::{summary, write};
+
 use dmpc::{Dmpc, DmpcGains};
 use guide::Guide;
-use online::{Controller, FlySettings, OnlineRun};
+use online::{Controller, FlySettings};
 use score::Scores;
 use vector_field::{VectorField, VfGains};
 
@@ -293,7 +296,7 @@ pub fn run_online(
         score::arrival(sc, &paths).is_some()
     };
     let run = online::fly(&settings, &starts, v0, controllers, done)?;
-    let f = online_flight(sc, method, &run, &guide, &opts.network);
+    let f = baseline_flight::online_flight(sc, method, &run, &guide, &opts.network);
     let scores = score_flight(sc, &f);
     let all: Vec<f64> = run.step_ms.iter().flatten().copied().collect();
     let row = MethodRow {
@@ -311,177 +314,6 @@ pub fn run_online(
         wall_s: wall0.elapsed().as_secs_f64(),
     };
     Ok((row, Some(f)))
-}
-
-fn rect(r: &ground::geometry::Rect) -> [f64; 4] {
-    [r.x_min, r.y_min, r.x_max, r.y_max]
-}
-
-/// The flight.json of an online baseline: what applies to a method without
-/// a plan, a negotiation or an uplink is empty or null.
-fn online_flight(
-    sc: &Scenario,
-    method: &str,
-    run: &OnlineRun,
-    guide: &Guide,
-    net: &NetworkConfig,
-) -> FlightFile {
-    let (lt, lp) = guide.samples(sc.horizon.dt, run.flown_s);
-    let flown: Vec<flight::Flown> = run
-        .drones
-        .iter()
-        .map(|d| flight::Flown {
-            t: d.flown_t.clone(),
-            p: d.flown_p.clone(),
-            v: d.flown_v.clone(),
-            a: d.flown_a.clone(),
-        })
-        .collect();
-    let s = score::score(sc, (&lt, &lp), &flown);
-    let nan = f64::NAN;
-    let metrics = Metrics {
-        formation_error_m2: s.formation_error_m2,
-        formation_error_agreed_m2: nan,
-        formation_error_samples: s.formation_error_samples,
-        arrival_time_s: s.arrival_s.unwrap_or(nan),
-        arrival_time_nominal_s: nan,
-        min_obstacle_clearance_m: s.min_clearance_inflated_m,
-        min_raw_obstacle_clearance_m: s.min_clearance_raw_m,
-        min_obstacle_clearance_per_drone_m: metrics::flown_figures(
-            sc,
-            &flown
-                .iter()
-                .map(|f| metrics::FlownPath {
-                    t: &f.t,
-                    p: &f.p,
-                    v: &f.v,
-                    a: &f.a,
-                })
-                .collect::<Vec<_>>(),
-            0.0,
-            sc.horizon.dt,
-            0.0,
-        )
-        .min_obstacle_clearance_per_drone_m,
-        min_inter_drone_m: s.min_inter_drone_m,
-        contact_distance_m: 2.0 * sc.drones.radius,
-        collisions: s.collisions,
-        max_speed: s.max_speed,
-        max_accel: s.max_accel,
-        agreed_max_speed: nan,
-        agreed_max_accel: nan,
-        v_max: sc.limits.v_max,
-        a_max: sc.limits.a_max,
-        tracking_error_max_m: nan,
-        tracking_error_rms_m: nan,
-        tracking_error_max_per_drone_m: Vec::new(),
-        seed: SeedFigures {
-            formation_error_m2: metrics::SEED_FORMATION_ERROR_M2,
-            vector_field_m2: metrics::SEED_VECTOR_FIELD_M2,
-            distributed_mpc_m2: metrics::SEED_DMPC_M2,
-            arrival_time_s: metrics::SEED_ARRIVAL_S,
-        },
-    };
-    FlightFile {
-        format: 1,
-        scenario: sc.name.clone(),
-        mode: format!("online:{method}"),
-        outcome: "flown".into(),
-        message: format!(
-            "{method}: {:.2} s flown by {} drones, online controller at the setpoint rate (no plan, no negotiation)",
-            run.flown_s,
-            run.drones.len()
-        ),
-        network: network_info(net),
-        dt: sc.horizon.dt,
-        launch_s: Some(0.0),
-        intervals: Vec::new(),
-        times: Vec::new(),
-        leader: flight::LeaderInfo {
-            t: lt.clone(),
-            p: lp.clone(),
-            arrival_step: 0,
-            d_safe: nan,
-            corridor_radius: Vec::new(),
-        },
-        obstacles: sc
-            .obstacles
-            .iter()
-            .map(|o| flight::ObstacleInfo {
-                raw: rect(&o.raw()),
-                inflated: rect(&o.inflated(sc.drones.radius)),
-            })
-            .collect(),
-        formation: flight::FormationInfo {
-            slots: sc.drones.slots.clone(),
-            narrowest: Vec::new(),
-            d_i_safe: Vec::new(),
-            radius: sc.drones.radius,
-            min_separation: sc.drones.min_separation,
-            v_max: sc.limits.v_max,
-            a_max: sc.limits.a_max,
-        },
-        drones: run
-            .drones
-            .iter()
-            .zip(flown)
-            .enumerate()
-            .map(|(k, (d, fl))| flight::DroneInfo {
-                id: k,
-                sysid: (k + 1) as u8,
-                state: "Online".into(),
-                start: d.start,
-                launch_s: Some(0.0),
-                t: Vec::new(),
-                p: Vec::new(),
-                intervals: Vec::new(),
-                flown: fl,
-                qp: None,
-                negotiation: None,
-                autopilot: flight::AutopilotInfo {
-                    setpoints: d.autopilot.setpoints,
-                    heartbeats: d.autopilot.heartbeats,
-                    ignored: d.autopilot.ignored,
-                    failsafes: d.autopilot.failsafes,
-                },
-            })
-            .collect(),
-        metrics: Some(metrics),
-        negotiation: None,
-        uplink: None,
-        network_stats: flight::NetStatsInfo {
-            sent: run.net.sent,
-            lost: run.net.lost,
-            duplicated: run.net.duplicated,
-            reordered: run.net.reordered,
-            delivered: run.net.delivered,
-        },
-        timing: flight::TimingInfo {
-            milp_s: nan,
-            ga_s: nan,
-            qp_ms: Vec::new(),
-            negotiation_ms: nan,
-            wall_s: run.wall_s,
-        },
-        phases: vec![flight::PhaseInfo {
-            name: "flight".into(),
-            sim_s: run.flown_s,
-            wall_s: run.wall_s,
-        }],
-    }
-}
-
-fn network_info(net: &NetworkConfig) -> flight::NetworkInfo {
-    flight::NetworkInfo {
-        seed: net.seed,
-        loss: net.loss,
-        delay_ms: net.delay_ms,
-        jitter_ms: net.jitter_ms,
-        duplicate: net.duplicate,
-        reorder: net.reorder,
-        topology: net.topology.to_string(),
-        cut_off: net.cut_off.clone(),
-    }
 }
 
 /// Flies every method on `sc`. Fails (with `sitl run`'s exit code) only
@@ -516,7 +348,7 @@ pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32,
     let file = CompareFile {
         format: 1,
         scenario: sc.name.clone(),
-        network: network_info(&opts.network),
+        network: baseline_flight::network_info(&opts.network),
         setpoint_hz: opts.setpoint_hz,
         methods: rows,
         paper: PaperRow {
@@ -541,131 +373,4 @@ pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32,
         },
     };
     Ok(Comparison { file, flights })
-}
-
-fn fmt(v: Option<f64>, digits: usize) -> String {
-    match v {
-        Some(x) if x.is_finite() => format!("{x:.digits$}"),
-        _ => "—".into(),
-    }
-}
-
-/// The table on stdout.
-pub fn summary(c: &CompareFile) -> String {
-    let mut s = format!(
-        "{:<13} {:>9} {:>8} {:>7} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
-        "method",
-        "form.err",
-        "arrival",
-        "leader",
-        "clear.inf",
-        "clear.raw",
-        "pen",
-        "min.pair",
-        "col",
-        "v.max",
-        "a.max",
-        "offline",
-        "step ms"
-    );
-    s.push_str(&format!(
-        "{:<13} {:>9} {:>8} {:>7} {:>9} {:>9} {:>4} {:>9} {:>4} {:>7} {:>7} {:>9} {:>9}\n",
-        "", "m²", "s", "s", "m", "m", "", "m", "", "m/s", "m/s²", "s", "mean/max"
-    ));
-    for r in &c.methods {
-        let Some(sc) = &r.scores else {
-            s.push_str(&format!("{:<13} did not fly: {}\n", r.method, r.outcome));
-            continue;
-        };
-        let step = match (r.compute.step_ms_mean, r.compute.step_ms_max) {
-            (Some(a), Some(b)) => format!("{a:.2}/{b:.2}"),
-            _ => "—".into(),
-        };
-        s.push_str(&format!(
-            "{:<13} {:>9.3} {:>8} {:>7} {:>9.3} {:>9.3} {:>4} {:>9.3} {:>4} {:>7.3} {:>7.3} {:>9.3} {:>9}\n",
-            r.method,
-            sc.formation_error_m2,
-            fmt(sc.arrival_s, 2),
-            fmt(sc.leader_arrival_s, 2),
-            sc.min_clearance_inflated_m,
-            sc.min_clearance_raw_m,
-            sc.penetrations,
-            sc.min_inter_drone_m,
-            sc.collisions,
-            sc.max_speed,
-            sc.max_accel,
-            r.compute.offline_s,
-            step,
-        ));
-    }
-    let p = &c.paper;
-    s.push_str(&format!(
-        "paper (its corridor): vector field {:.3} m² ~{:.0} s · distributed MPC {:.3} m² {:.1} s · its method {:.3} m² {:.1} s\n",
-        p.vector_field.0, p.vector_field.1, p.dmpc.0, p.dmpc.1, p.ours.0, p.ours.1
-    ));
-    s
-}
-
-/// Writes compare.json, compare.html and `<method>/flight.json` into `out`:
-/// staged in a sibling temporary directory and renamed into place, so a
-/// failure leaves nothing half-written.
-pub fn write(out: &Path, c: &Comparison) -> Result<Vec<PathBuf>, String> {
-    let mut files: Vec<(String, String)> = Vec::new();
-    files.push((
-        "compare.json".into(),
-        serde_json::to_string_pretty(&c.file).map_err(|e| e.to_string())?,
-    ));
-    for (m, f) in METHODS.iter().zip(&c.flights) {
-        if let Some(f) = f {
-            files.push((
-                format!("{m}/flight.json"),
-                serde_json::to_string(f).map_err(|e| e.to_string())?,
-            ));
-        }
-    }
-    files.push(("compare.html".into(), html::render(&c.file, &c.flights)));
-    let name = out
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_else(|| "out".into());
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let io = |e: std::io::Error, p: &Path| format!("{}: {e}", p.display());
-    std::fs::create_dir_all(&parent).map_err(|e| io(e, &parent))?;
-    let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    let stage = || -> Result<(), String> {
-        for (rel, content) in &files {
-            let p = tmp.join(rel);
-            if let Some(d) = p.parent() {
-                std::fs::create_dir_all(d).map_err(|e| io(e, d))?;
-            }
-            std::fs::write(&p, content).map_err(|e| io(e, &p))?;
-        }
-        Ok(())
-    };
-    if let Err(e) = stage() {
-        let _ = std::fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    let result = if out.exists() {
-        // Replace what a previous comparison wrote, entry by entry.
-        (|| -> Result<(), String> {
-            for entry in std::fs::read_dir(&tmp).map_err(|e| io(e, &tmp))? {
-                let entry = entry.map_err(|e| io(e, &tmp))?;
-                let dest = out.join(entry.file_name());
-                if dest.is_dir() {
-                    std::fs::remove_dir_all(&dest).map_err(|e| io(e, &dest))?;
-                }
-                std::fs::rename(entry.path(), &dest).map_err(|e| io(e, &dest))?;
-            }
-            Ok(())
-        })()
-    } else {
-        std::fs::rename(&tmp, out).map_err(|e| io(e, out))
-    };
-    let _ = std::fs::remove_dir_all(&tmp);
-    result?;
-    Ok(files.iter().map(|(rel, _)| out.join(rel)).collect())
 }
