@@ -134,6 +134,7 @@ pub fn fly(
         ap.spawn(0.0, starts[k], v0);
         runs[k].record(ap, record_s);
     }
+    let second = (1.0 / tick_s).round() as u64;
     let mut tick: u64 = 0;
     loop {
         let now = tick as f64 * tick_s;
@@ -154,6 +155,11 @@ pub fn fly(
                 let msg = mav::setpoint((now * 1e3) as u32, (k + 1) as u8, cmd.p, cmd.v, cmd.a);
                 let mut bytes = Vec::new();
                 let sysid = (k + 1) as u8;
+                // A heartbeat every second, as the onboard node sends.
+                if tick.is_multiple_of(second) {
+                    let hb = mav::onboard_heartbeat();
+                    mav::encode(&mut bytes, sysid, mav::ONBOARD_COMPID, &mut seq[k], &hb);
+                }
                 mav::encode(&mut bytes, sysid, mav::ONBOARD_COMPID, &mut seq[k], &msg);
                 aps[k].receive(now, &bytes);
                 if let Some(b) = cmd.broadcast {
@@ -185,7 +191,6 @@ pub fn fly(
         }
         tick += 1;
         let t = tick as f64 * tick_s;
-        let second = (1.0 / tick_s).round() as u64;
         if t >= settings.max_s - 1e-9
             || (t >= settings.min_s - 1e-9 && tick.is_multiple_of(second) && done(&runs))
         {
