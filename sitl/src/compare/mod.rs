@@ -1,0 +1,376 @@
+//! `sitl compare`: four methods on one scenario, flown by the same
+//! simulated autopilots over the same network and scored by the same code.
+//!
+//! - `ours`: the full pipeline, [`crate::runner::run`] exactly as `sitl run`.
+//! - `basic-milp`: the seed's basic MILP (`MilpOptions::basic`: arrival at
+//!   the last waypoint, no d_safe) and then the rest of our pipeline.
+//! - `vector-field`: the online potential-field controller of
+//!   [`vector_field`], per drone at the setpoint rate ([`online`]).
+//! - `dmpc`: the distributed MPC of [`dmpc`], a Clarabel QP per drone every
+//!   0.2 s, predictions exchanged over the simulated network.
+//!
+//! The baselines follow the virtual leader of [`guide`]. Every method's
+//! `flight.json` is written as `sitl run` writes it; the comparison row of
+//! each ([`score::Scores`]) is computed from that file's flown samples
+//! only, so it can be recomputed from the files. See docs/compare.md.
+
+mod baseline_flight;
+pub mod dmpc;
+pub mod guide;
+pub mod html;
+pub mod online;
+mod output;
+pub mod score;
+pub mod vector_field;
+
+use std::sync::Arc;
+
+use ground::milp::MilpOptions;
+use ground::scenario::Scenario;
+use serde::Serialize;
+
+use crate::flight::{self, FlightFile};
+use crate::metrics;
+use crate::net::NetworkConfig;
+use crate::plans;
+use crate::runner::{self, Outcome, RunOptions};
+pub use output::{summary, write};
+
+use dmpc::{Dmpc, DmpcGains};
+use guide::Guide;
+use online::{Controller, FlySettings};
+use score::Scores;
+use vector_field::{VectorField, VfGains};
+
+/// The methods, in the table's order.
+pub const METHODS: [&str; 4] = ["ours", "basic-milp", "vector-field", "dmpc"];
+
+/// How to compare.
+#[derive(Debug, Clone)]
+pub struct CompareOptions {
+    /// The network every method flies over.
+    pub network: NetworkConfig,
+    /// Setpoint rate, Hz (also the vector field's control rate).
+    pub setpoint_hz: f64,
+    /// The vector field's gains.
+    pub vf: VfGains,
+    /// The DMPC's weights.
+    pub dmpc: DmpcGains,
+    /// Print progress on stderr.
+    pub verbose: bool,
+}
+
+impl Default for CompareOptions {
+    fn default() -> Self {
+        CompareOptions {
+            network: NetworkConfig::default(),
+            setpoint_hz: 20.0,
+            vf: VfGains::default(),
+            dmpc: DmpcGains::default(),
+            verbose: false,
+        }
+    }
+}
+
+/// Compute time of one method.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ComputeTime {
+    /// Planning before the flight (the ground's MILP and formation search), s;
+    /// 0 for an online method.
+    pub offline_s: f64,
+    /// The onboard QP every drone solves once before the flight, largest
+    /// over the drones, ms (null for an online method).
+    pub onboard_once_ms: Option<f64>,
+    /// Per control step per drone: mean over every drone's computing steps, ms
+    /// (null for ours: the node samples its agreed trajectory).
+    pub step_ms_mean: Option<f64>,
+    /// The same, largest, ms.
+    pub step_ms_max: Option<f64>,
+    /// Computing steps timed, all drones.
+    pub steps: usize,
+}
+
+/// One method's row.
+#[derive(Debug, Clone, Serialize)]
+pub struct MethodRow {
+    /// `ours`, `basic-milp`, `vector-field` or `dmpc`.
+    pub method: String,
+    /// `flown`, or why it did not fly (`planning_failed`, the run's outcome).
+    pub outcome: String,
+    /// One line.
+    pub message: String,
+    /// The figures (null if nobody flew).
+    pub scores: Option<Scores>,
+    /// Compute time.
+    pub compute: ComputeTime,
+    /// Wall time of the method's run, s.
+    pub wall_s: f64,
+}
+
+/// compare.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct CompareFile {
+    /// Format version.
+    pub format: u32,
+    /// Scenario name.
+    pub scenario: String,
+    /// The network every method flew over.
+    pub network: flight::NetworkInfo,
+    /// Setpoint rate, Hz.
+    pub setpoint_hz: f64,
+    /// The rows, in [`METHODS`] order.
+    pub methods: Vec<MethodRow>,
+    /// The paper's figures (its own corridor, not this scenario).
+    pub paper: PaperRow,
+    /// The baselines' gains.
+    pub gains: GainsInfo,
+}
+
+/// The paper's table.
+#[derive(Debug, Clone, Serialize)]
+pub struct PaperRow {
+    /// Vector field, m² and s.
+    pub vector_field: (f64, f64),
+    /// Distributed MPC, m² and s.
+    pub dmpc: (f64, f64),
+    /// Its method, m² and s.
+    pub ours: (f64, f64),
+}
+
+/// The gains the baselines flew with.
+#[derive(Debug, Clone, Serialize)]
+pub struct GainsInfo {
+    /// Vector field: k_f, k_o, r_s, k_n, r_n, k_v.
+    pub vector_field: [f64; 6],
+    /// DMPC: horizon, step, w_track, w_terminal, w_vel, w_accel, w_jerk, obstacle margin, slack weight.
+    pub dmpc: [f64; 9],
+    /// The leader guide's cruise speed, m/s.
+    pub guide_speed: f64,
+}
+
+/// Everything a comparison produced.
+pub struct Comparison {
+    /// compare.json.
+    pub file: CompareFile,
+    /// Every method's flight.json content, in [`METHODS`] order (none for a
+    /// method whose planning failed).
+    pub flights: Vec<Option<FlightFile>>,
+}
+
+fn log(verbose: bool, s: &str) {
+    if verbose {
+        eprintln!("{s}");
+    }
+}
+
+fn run_pipeline(
+    method: &str,
+    sc: &Scenario,
+    milp: &MilpOptions,
+    opts: &CompareOptions,
+) -> Result<(MethodRow, Option<FlightFile>), (i32, String)> {
+    let wall0 = std::time::Instant::now();
+    let ground = match plans::plan_with(sc.clone(), milp) {
+        Ok(g) => g,
+        Err(e) if method != "ours" => {
+            return Ok((
+                MethodRow {
+                    method: method.into(),
+                    outcome: "planning_failed".into(),
+                    message: e,
+                    scores: None,
+                    compute: ComputeTime {
+                        offline_s: wall0.elapsed().as_secs_f64(),
+                        onboard_once_ms: None,
+                        step_ms_mean: None,
+                        step_ms_max: None,
+                        steps: 0,
+                    },
+                    wall_s: wall0.elapsed().as_secs_f64(),
+                },
+                None,
+            ))
+        }
+        Err(e) => return Err((3, e)),
+    };
+    let offline_s = ground.milp_s + ground.ga_s;
+    let run_opts = RunOptions {
+        network: opts.network.clone(),
+        setpoint_hz: opts.setpoint_hz,
+        verbose: false,
+        ..RunOptions::default()
+    };
+    let result = runner::run(ground, &run_opts).map_err(|e| (5, e))?;
+    let m = (result.outcome == Outcome::Flown).then(|| metrics::compute(&result));
+    let f = flight::build(&result, "threads", m);
+    let scores = (result.outcome == Outcome::Flown).then(|| score_flight(sc, &f));
+    let qp = f.timing.qp_ms.iter().copied().fold(f64::NAN, f64::max);
+    let row = MethodRow {
+        method: method.into(),
+        outcome: f.outcome.clone(),
+        message: f.message.clone(),
+        scores,
+        compute: ComputeTime {
+            offline_s,
+            onboard_once_ms: Some(qp),
+            step_ms_mean: None,
+            step_ms_max: None,
+            steps: 0,
+        },
+        wall_s: wall0.elapsed().as_secs_f64(),
+    };
+    Ok((row, Some(f)))
+}
+
+/// The scores of a flight file, from its leader and flown samples only.
+pub fn score_flight(sc: &Scenario, f: &FlightFile) -> Scores {
+    score::score(sc, (&f.leader.t, &f.leader.p), &flown_of(f))
+}
+
+/// The flown samples of a flight file, as its readers see them.
+pub fn flown_of(f: &FlightFile) -> Vec<flight::Flown> {
+    f.drones.iter().map(|d| d.flown.clone()).collect()
+}
+
+/// Flies one online baseline (`vector-field` or `dmpc`) on `sc`: its row and
+/// its flight.json content.
+pub fn run_online(
+    method: &str,
+    sc: &Scenario,
+    opts: &CompareOptions,
+) -> Result<(MethodRow, Option<FlightFile>), String> {
+    let wall0 = std::time::Instant::now();
+    let k_count = sc.drones.slots.len();
+    let min_s = sc.horizon.steps as f64 * sc.horizon.dt;
+    let max_s = 2.0 * min_s + 10.0;
+    let guide = Arc::new(Guide::new(sc, max_s + 5.0));
+    let obstacles = Arc::new(sc.inflated_obstacles());
+    let v0 = sc.leader.start_velocity;
+    let starts: Vec<[f64; 3]> = sc
+        .drones
+        .slots
+        .iter()
+        .map(|&s| guide.slot(0.0, s).0)
+        .collect();
+    let (v_max, a_max) = (sc.limits.v_max, sc.limits.a_max);
+    let controllers: Vec<Box<dyn Controller>> = (0..k_count)
+        .map(|k| -> Box<dyn Controller> {
+            let slot = sc.drones.slots[k];
+            let start = (starts[k], v0);
+            if method == "dmpc" {
+                Box::new(Dmpc::new(
+                    k,
+                    k_count,
+                    slot,
+                    guide.clone(),
+                    opts.dmpc,
+                    obstacles.clone(),
+                    (v_max, a_max, sc.drones.min_separation),
+                    start,
+                ))
+            } else {
+                Box::new(VectorField::new(
+                    k,
+                    k_count,
+                    slot,
+                    guide.clone(),
+                    opts.vf,
+                    obstacles.clone(),
+                    (v_max, a_max),
+                    start,
+                ))
+            }
+        })
+        .collect();
+    let settings = FlySettings {
+        network: &opts.network,
+        setpoint_hz: opts.setpoint_hz,
+        min_s,
+        max_s,
+    };
+    let done = |runs: &[runner::DroneRun]| {
+        let paths: Vec<(&[f64], &[[f64; 3]])> = runs
+            .iter()
+            .map(|r| (r.flown_t.as_slice(), r.flown_p.as_slice()))
+            .collect();
+        score::arrival(sc, &paths).is_some()
+    };
+    let run = online::fly(&settings, &starts, v0, controllers, done)?;
+    let f = baseline_flight::online_flight(sc, method, &run, &guide, &opts.network);
+    let scores = score_flight(sc, &f);
+    let all: Vec<f64> = run.step_ms.iter().flatten().copied().collect();
+    let row = MethodRow {
+        method: method.into(),
+        outcome: "flown".into(),
+        message: f.message.clone(),
+        scores: Some(scores),
+        compute: ComputeTime {
+            offline_s: 0.0,
+            onboard_once_ms: None,
+            step_ms_mean: (!all.is_empty()).then(|| all.iter().sum::<f64>() / all.len() as f64),
+            step_ms_max: all.iter().copied().reduce(f64::max),
+            steps: all.len(),
+        },
+        wall_s: wall0.elapsed().as_secs_f64(),
+    };
+    Ok((row, Some(f)))
+}
+
+/// Flies every method on `sc`. Fails (with `sitl run`'s exit code) only
+/// when our own pipeline cannot plan or run; a baseline that cannot plan
+/// has its row say so.
+pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32, String)> {
+    let mut rows = Vec::new();
+    let mut flights = Vec::new();
+    for method in METHODS {
+        log(opts.verbose, &format!("compare: flying {method}"));
+        let (row, f) = match method {
+            "ours" => run_pipeline(method, sc, &MilpOptions::default(), opts)?,
+            "basic-milp" => run_pipeline(
+                method,
+                sc,
+                &MilpOptions {
+                    basic: true,
+                    ..MilpOptions::default()
+                },
+                opts,
+            )?,
+            _ => run_online(method, sc, opts).map_err(|e| (5, e))?,
+        };
+        log(
+            opts.verbose,
+            &format!("compare: {method} done in {:.2} s wall", row.wall_s),
+        );
+        rows.push(row);
+        flights.push(f);
+    }
+    let (vf, d) = (opts.vf, opts.dmpc);
+    let file = CompareFile {
+        format: 1,
+        scenario: sc.name.clone(),
+        network: baseline_flight::network_info(&opts.network),
+        setpoint_hz: opts.setpoint_hz,
+        methods: rows,
+        paper: PaperRow {
+            vector_field: (metrics::SEED_VECTOR_FIELD_M2, 15.0),
+            dmpc: (metrics::SEED_DMPC_M2, 24.0),
+            ours: (metrics::SEED_FORMATION_ERROR_M2, metrics::SEED_ARRIVAL_S),
+        },
+        gains: GainsInfo {
+            vector_field: [vf.k_f, vf.k_o, vf.r_s, vf.k_n, vf.r_n, vf.k_v],
+            dmpc: [
+                d.horizon as f64,
+                d.step_s,
+                d.w_track,
+                d.w_terminal,
+                d.w_vel,
+                d.w_accel,
+                d.w_jerk,
+                d.obstacle_margin,
+                d.slack_weight,
+            ],
+            guide_speed: guide::cruise_speed(sc),
+        },
+    };
+    Ok(Comparison { file, flights })
+}
