@@ -264,7 +264,8 @@ fn compare(
     let network = network(&file, net).map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
     // `sitl run` refuses this network when it runs (exit 5); here before anything flies.
-    ground::station::check_launch_margin(network.delay_ms, network.jitter_ms).map_err(|e| (5, e))?;
+    ground::station::check_launch_margin(network.delay_ms, network.jitter_ms)
+        .map_err(|e| (5, e))?;
     let opts = crate::compare::CompareOptions {
         network,
         setpoint_hz,

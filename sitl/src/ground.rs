@@ -1,13 +1,17 @@
 //! The ground station as both sitl drivers run it: `ground::station`'s
-//! [`GroundStation`] with sitl's timeouts, behind its [`GroundRadio`], and
-//! its events turned into the run's progress lines. The drivers supply the
-//! time and carry the bytes.
+//! [`GroundStation`] with sitl's timeouts, behind its [`GroundRadio`], over
+//! a [`GroundTransport`] (the simulated network in thread mode, the UDP
+//! relay with `--processes`), its events turned into the run's progress
+//! lines ([`Ground::step`]). The drivers supply the time.
 
 use std::time::Instant;
 
 pub use ground::station::GroundRadio;
 use ground::station::{check_launch_margin, Event, GroundStation, PlanIds, StationConfig};
-use protocol::DronePlan;
+use protocol::{DronePlan, SigningKey, Timestamp};
+
+use crate::net::{drone_node, Datagram, Network, GROUND};
+use crate::relay::Relay;
 
 use crate::runner::{progress, Phase, RunOptions};
 
@@ -53,4 +57,97 @@ pub fn report_events(
         }
     }
     launched
+}
+
+/// How a sitl driver carries the ground's frames.
+pub trait GroundTransport {
+    /// Sends one of the ground's frames to drone `k` at `now_us`.
+    fn to_drone(&mut self, now_us: u64, k: usize, frame: &[u8]);
+    /// Hands every datagram that has reached the ground by `now_us` to
+    /// `heard`.
+    fn to_ground(&mut self, now_us: u64, heard: &mut dyn FnMut(&[u8]));
+}
+
+/// Thread mode's simulated network as the ground's transport: what it
+/// delivers to the drones waits in `for_drones` for the driver.
+pub struct SimLink {
+    /// The network (the drones send on it directly).
+    pub net: Network,
+    /// Datagrams delivered to drones by the last [`GroundTransport::to_ground`].
+    pub for_drones: Vec<Datagram>,
+}
+
+impl GroundTransport for SimLink {
+    fn to_drone(&mut self, now_us: u64, k: usize, frame: &[u8]) {
+        self.net.send(now_us, GROUND, drone_node(k), frame);
+    }
+
+    fn to_ground(&mut self, now_us: u64, heard: &mut dyn FnMut(&[u8])) {
+        for d in self.net.deliver(now_us) {
+            if d.to == GROUND {
+                heard(&d.bytes);
+            } else {
+                self.for_drones.push(d);
+            }
+        }
+    }
+}
+
+impl GroundTransport for Relay {
+    fn to_drone(&mut self, now_us: u64, k: usize, frame: &[u8]) {
+        self.send_from_ground(now_us, k, frame);
+    }
+
+    fn to_ground(&mut self, now_us: u64, heard: &mut dyn FnMut(&[u8])) {
+        for d in self.poll(now_us) {
+            heard(&d.bytes);
+        }
+    }
+}
+
+/// The ground of a sitl run: the station and its radio.
+pub struct Ground {
+    /// The station.
+    pub gs: GroundStation,
+    radio: GroundRadio,
+}
+
+impl Ground {
+    /// The ground for `plans` (see [`station`]), signing with `key`.
+    pub fn new(
+        plans: &[DronePlan],
+        opts: &RunOptions,
+        swarm0_us: u64,
+        key: &SigningKey,
+    ) -> Result<Ground, String> {
+        Ok(Ground {
+            gs: station(plans, opts, swarm0_us)?,
+            radio: GroundRadio::new(Some(key)),
+        })
+    }
+
+    /// One step at `now` (s; `now_us` on the transport's clock, frames
+    /// stamped `stamp`): the station takes what it heard since the last
+    /// step and sends over `link`, its events become progress lines, then
+    /// what reached the ground is heard. Returns the shared start when the
+    /// Launch went out.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        link: &mut impl GroundTransport,
+        (now, now_us): (f64, u64),
+        stamp: Timestamp,
+        verbose: bool,
+        phases: &mut Vec<Phase>,
+        wall0: Instant,
+    ) -> Option<f64> {
+        self.radio.poll(&mut self.gs, now, stamp, |k, bytes| {
+            link.to_drone(now_us, k, bytes)
+        });
+        let launched = report_events(&mut self.gs, verbose, phases, wall0, now);
+        let n = self.gs.drones();
+        let radio = &mut self.radio;
+        link.to_ground(now_us, &mut |bytes| radio.receive(stamp, bytes, n));
+        launched
+    }
 }

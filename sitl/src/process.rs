@@ -32,7 +32,7 @@ use protocol::Timestamp;
 
 use crate::autopilot::Autopilot;
 use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
-use crate::ground::{report_events, station, GroundRadio};
+use crate::ground::{station, Ground};
 use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
 use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, MAX_RUN_S};
@@ -241,13 +241,12 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut runs: Vec<DroneRun> = (0..k_count)
         .map(|k| DroneRun::waiting(&ground, k))
         .collect();
-    let mut radio = GroundRadio::new(Some(&key));
     let mut neg_reported = false;
     let mut reports: Vec<Option<NodeReportFile>> = vec![None; k_count];
     let mut next_report_read = 0.0;
     let t0 = Instant::now();
     let swarm0 = swarm_now();
-    let mut gs = station(&ground.drone_plans, opts, swarm0)?;
+    let mut g = Ground::new(&ground.drone_plans, opts, swarm0, &key)?;
     let a_max: Vec<f64> = ground
         .drone_plans
         .iter()
@@ -262,16 +261,18 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         if now > MAX_RUN_S {
             return Err(format!("the run exceeded {MAX_RUN_S} s"));
         }
-        // Ground: what it heard; uplink, resend, launch.
-        radio.poll(&mut gs, now, Timestamp::now(), |k, bytes| {
-            relay.send_from_ground(now_us, k, bytes)
-        });
-        report_events(&mut gs, opts.verbose, &mut phases, wall0, now);
-        // The network; the ground: what the drones sent.
-        for d in relay.poll(now_us) {
-            radio.receive(Timestamp::now(), &d.bytes, k_count);
-        }
-        if !neg_reported && gs.all_ready() {
+        // Ground: what it heard; uplink, resend, launch; then the relay
+        // delivers.
+        let at = (now, now_us);
+        g.step(
+            &mut relay,
+            at,
+            Timestamp::now(),
+            opts.verbose,
+            &mut phases,
+            wall0,
+        );
+        if !neg_reported && g.gs.all_ready() {
             neg_reported = true;
             progress(
                 opts.verbose,
@@ -300,7 +301,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             let next = sim + opts.tick_s;
             for k in 0..k_count {
                 if let (Some(start), false) =
-                    (gs.launch().map(|l| l.start_s), autopilots[k].is_flying())
+                    (g.gs.launch().map(|l| l.start_s), autopilots[k].is_flying())
                 {
                     if next + 1e-9 >= start {
                         // The agreed trajectory's first state (as in
@@ -323,7 +324,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             }
             sim = next;
         }
-        if let (Some(l), None) = (gs.launch(), gs.end_time()) {
+        if let (Some(l), None) = (g.gs.launch(), g.gs.end_time()) {
             let durations: Vec<f64> = reports
                 .iter()
                 .filter_map(|r| {
@@ -333,10 +334,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 })
                 .collect();
             if durations.len() == k_count {
-                gs.end_at(l.start_s + durations.iter().copied().fold(0.0, f64::max));
+                g.gs.end_at(l.start_s + durations.iter().copied().fold(0.0, f64::max));
             }
         }
-        if let Some(e) = gs.end_time() {
+        if let Some(e) = g.gs.end_time() {
             if now > e {
                 break;
             }
@@ -352,8 +353,11 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         runs[k].autopilot = autopilots[k].stats;
     }
-    let outcome = gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
-    let launch_s = gs.launch().map(|l| l.start_s).filter(|_| outcome.is_none());
+    let outcome = g.gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
+    let launch_s =
+        g.gs.launch()
+            .map(|l| l.start_s)
+            .filter(|_| outcome.is_none());
     if let Some(l) = launch_s {
         let skew = runs
             .iter()
@@ -373,7 +377,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     }
     drop(drones);
     let _ = std::fs::remove_dir_all(&dir);
-    let uplink = gs.uplink().stats;
+    let uplink = g.gs.uplink().stats;
     Ok(RunResult {
         ground,
         drones: runs,

@@ -18,7 +18,7 @@ use protocol::{CommandAction, SigningKey, Timestamp};
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
-use crate::ground::{report_events, station, GroundRadio};
+use crate::ground::{Ground, SimLink};
 use crate::net::{drone_node, Network, NetworkConfig, GROUND};
 use crate::onboard_node::OnboardAdapter;
 use crate::plans::GroundPlan;
@@ -325,7 +325,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         &ground.summary(),
     );
 
-    let mut net = Network::new(opts.network.clone(), k_count);
+    let mut link = SimLink {
+        net: Network::new(opts.network.clone(), k_count),
+        for_drones: Vec::new(),
+    };
     let mut drones = Vec::new();
     for k in 0..k_count {
         drones.push(spawn_thread(NodeConfig {
@@ -355,8 +358,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     // Ground station state.
     // Every drone starts LAUNCH_LEAD_S after the first copy on the shared
     // clock, whatever its link delay.
-    let mut gs = station(&ground.drone_plans, opts, CLOCK_BASE_TICKS * 10)?;
-    let mut radio = GroundRadio::new(Some(&key));
+    let mut g = Ground::new(&ground.drone_plans, opts, CLOCK_BASE_TICKS * 10, &key)?;
     let mut launch_s: Option<f64> = None;
     let mut qp_reported = false;
     let mut neg_reported = false;
@@ -377,22 +379,15 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 "the run exceeded {MAX_RUN_S} s of simulated time (longest agreed trajectory: {longest:.1} s)"
             ));
         }
-        // 1. Ground station: what it heard last tick; uplink, resend, launch.
-        radio.poll(&mut gs, now, stamp(now), |k, bytes| {
-            net.send(now_us, GROUND, drone_node(k), bytes)
-        });
-        if let Some(start) = report_events(&mut gs, opts.verbose, &mut phases, wall0, now) {
+        // 1. Ground station: what it heard last tick; uplink, resend,
+        // launch; then the network delivers.
+        let at = (now, now_us);
+        if let Some(start) = g.step(&mut link, at, stamp(now), opts.verbose, &mut phases, wall0) {
             launch_s = Some(start);
         }
-
-        // 2. Deliver the network.
         let mut inboxes: Vec<Vec<Input>> = vec![Vec::new(); k_count];
-        for d in net.deliver(now_us) {
-            if d.to == GROUND {
-                radio.receive(stamp(now), &d.bytes, k_count);
-            } else {
-                inboxes[d.to - 1].push(Input::Radio(d.bytes));
-            }
+        for d in link.for_drones.drain(..) {
+            inboxes[d.to - 1].push(Input::Radio(d.bytes));
         }
         for k in 0..k_count {
             if !ap_to_node[k].is_empty() {
@@ -418,9 +413,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             for o in reply.outputs {
                 match o {
                     Output::Radio(bytes) => {
-                        net.send(now_us, drone_node(k), GROUND, &bytes);
-                        for n in net.drone_neighbours(drone_node(k)) {
-                            net.send(now_us, drone_node(k), n, &bytes);
+                        link.net.send(now_us, drone_node(k), GROUND, &bytes);
+                        for n in link.net.drone_neighbours(drone_node(k)) {
+                            link.net.send(now_us, drone_node(k), n, &bytes);
                         }
                     }
                     Output::Autopilot(bytes) => {
@@ -477,7 +472,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 &format!("every drone committed the same intervals ({rounds} rounds)"),
             );
         }
-        if gs.outcome().is_none() {
+        if g.gs.outcome().is_none() {
             let failed: Vec<(usize, String)> = reports
                 .iter()
                 .enumerate()
@@ -489,9 +484,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             // A drone without its plan is the root cause when there is one:
             // the others stall negotiating without it (3 s), but the run
             // reports the uplink failure (at `uplink_timeout_s`).
-            let uplink_done = gs.uplink().stats.complete_s.is_some();
-            if !failed.is_empty() && gs.launch().is_none() && uplink_done {
-                gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
+            let uplink_done = g.gs.uplink().stats.complete_s.is_some();
+            if !failed.is_empty() && g.gs.launch().is_none() && uplink_done {
+                g.gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
             }
         }
 
@@ -504,7 +499,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                     })
                 })
                 .collect();
-            let seen: Vec<_> = (0..k_count).map(|k| gs.state(k)).collect();
+            let seen: Vec<_> = (0..k_count).map(|k| g.gs.state(k)).collect();
             eprintln!("t = {now:.2}: ground sees {seen:?}; drones {st:?}");
         }
         // 4. Autopilots.
@@ -526,7 +521,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             ap_to_node[k].extend(back);
             runs[k].record(&autopilots[k], record_s);
         }
-        if let (Some(_), None) = (launch_s, gs.end_time()) {
+        if let (Some(_), None) = (launch_s, g.gs.end_time()) {
             let launched = reports.iter().all(|r| {
                 r.as_ref()
                     .is_some_and(|r| r.trajectory.is_some() && r.launch_at.is_some())
@@ -547,15 +542,15 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                         &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
                     );
                 }
-                gs.end_at(end);
+                g.gs.end_at(end);
             }
         }
-        if let Some(e) = gs.end_time() {
+        if let Some(e) = g.gs.end_time() {
             if next > e + 1e-9 {
                 break;
             }
         }
-        if let (Some(_), Some(l)) = (&opts.mavlink_out, gs.launch()) {
+        if let (Some(_), Some(l)) = (&opts.mavlink_out, g.gs.launch()) {
             let target = Duration::from_secs_f64((next - l.first_s).max(0.0));
             let pace0 = *pace0.get_or_insert_with(Instant::now);
             let elapsed = pace0.elapsed();
@@ -570,7 +565,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
         .collect();
     let launch_s = launch_s.and(launches.iter().copied().reduce(f64::min));
-    let outcome = gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
+    let outcome = g.gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
     if let (None, Some(l)) = (&outcome, launch_s) {
         let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
         progress(
@@ -597,14 +592,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         let _ = d.2.join();
         runs[k].autopilot = autopilots[k].stats;
     }
-    let uplink = gs.uplink().stats;
+    let uplink = g.gs.uplink().stats;
     Ok(RunResult {
         ground,
         drones: runs,
         outcome: outcome.unwrap_or(Outcome::Flown),
         phases,
         uplink,
-        net: net.stats,
+        net: link.net.stats,
         ground_network: opts.network.clone(),
         launch_s,
         wall_s: wall0.elapsed().as_secs_f64(),
