@@ -518,11 +518,7 @@ impl Negotiator {
     /// a positive finite `f32` no longer than the cap, counting the reason.
     fn accept_part(&mut self, p: &Proposal) -> bool {
         let n = self.timeline.intervals.len();
-        let offset = usize::from(p.offset);
-        let well_formed = usize::from(p.n_intervals) == n
-            && offset % PROPOSAL_PART_LEN == 0
-            && offset < n
-            && p.intervals.len() == (n - offset).min(PROPOSAL_PART_LEN)
+        let well_formed = p.check_shape(n).is_ok()
             && p.sender < self.setup.n_drones
             && p.sender != self.setup.own_index;
         let counter = if !well_formed {

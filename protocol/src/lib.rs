@@ -95,7 +95,7 @@ pub use messages::{
     AckStatus, Command, CommandAction, Commit, DroneMask, DroneState, Heartbeat, Message,
     MessageId, PlanAck, PlanChunk, PlanHeader, Proposal, ProposalAck, Refusal, PROTOCOL_VERSION,
 };
-pub use negotiation::{split_proposal, PeerProposal, ProposalAssembler, ProposalMeta};
+pub use negotiation::{split_proposal, ProposalMeta};
 pub use plan::{DronePlan, PlanError, QpParams};
 pub use sign::{ReplayGuard, SigningKey, Timestamp};
 pub use uplink::{PlanAssembler, PlanUplink};

@@ -1,12 +1,11 @@
 //! Time-reallocation messages between drones: splitting an interval vector
-//! Δt into [`Proposal`] parts, and reassembling every peer's latest vector
-//! in fixed storage.
+//! Δt into [`Proposal`] parts, and the shape check a receiver applies to
+//! every part ([`Proposal::check_shape`]). The receiver merges each part on
+//! its own (max-consensus needs no reassembly: `onboard::negotiation`).
 //!
 //! The interval codes are opaque `u32`s carried bit for bit, so whatever the
 //! onboard algorithm adopts (raw `f32::to_bits` of Δt_i, or an integer
-//! stretch exponent) every drone sees exactly the same bits. A vector is only
-//! handed out once all its parts are in and its CRC-32 matches, so parts of
-//! different vectors are never mixed.
+//! stretch exponent) every drone sees exactly the same bits.
 
 use heapless::Vec;
 
@@ -38,30 +37,21 @@ pub const fn part_count(n: usize) -> usize {
 /// Problems with a proposal or one of its parts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NegotiationError {
-    /// Vector empty or longer than [`MAX_INTERVALS`].
+    /// Vector empty, longer than [`MAX_INTERVALS`], or not the length the
+    /// receiver negotiates.
     BadLength,
-    /// Part of another plan than the one negotiated.
-    WrongPlan,
     /// Sender index ≥ [`MAX_DRONES`].
     BadSender,
     /// Offset not at a part boundary, or the part's length does not match it.
     BadPart,
-    /// Same sender and round, but another vector than the one being assembled
-    /// (first kept).
-    Conflict,
-    /// All parts in, but their CRC-32 does not match `vector_crc`; discarded.
-    DigestMismatch,
 }
 
 impl core::fmt::Display for NegotiationError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
-            NegotiationError::BadLength => "interval vector empty or too long",
-            NegotiationError::WrongPlan => "proposal for another plan",
+            NegotiationError::BadLength => "interval vector empty, too long or of another length",
             NegotiationError::BadSender => "sender index out of range",
             NegotiationError::BadPart => "part offset or length inconsistent",
-            NegotiationError::Conflict => "two different vectors for one sender and round",
-            NegotiationError::DigestMismatch => "reassembled vector does not match its digest",
         })
     }
 }
@@ -152,154 +142,26 @@ impl Iterator for ProposalParts<'_> {
     }
 }
 
-/// A peer's complete proposal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct PeerProposal<'a> {
-    /// Sender's round.
-    pub round: u16,
-    /// The interval codes, bit for bit as sent.
-    pub intervals: &'a [u32],
-    /// Their CRC-32.
-    pub vector_crc: u32,
-    /// Sender's agreement set.
-    pub agreed: DroneMask,
-    /// Sender's stable-round count.
-    pub stable_rounds: u16,
-}
-
-/// What one part did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PartOutcome {
-    /// Stored; the vector still misses parts.
-    Stored,
-    /// The vector is now complete: [`ProposalAssembler::latest`] returns it.
-    Complete,
-    /// Already held.
-    Duplicate,
-    /// Of an older round than the one held for that sender; ignored.
-    Stale,
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Slot {
-    used: bool,
-    complete: bool,
-    round: u16,
-    crc: u32,
-    n: u8,
-    have: u8,
-    agreed: DroneMask,
-    stable_rounds: u16,
-    values: [u32; MAX_INTERVALS],
-}
-
-const EMPTY_SLOT: Slot = Slot {
-    used: false,
-    complete: false,
-    round: 0,
-    crc: 0,
-    n: 0,
-    have: 0,
-    agreed: DroneMask::EMPTY,
-    stable_rounds: 0,
-    values: [0; MAX_INTERVALS],
-};
-
-/// Latest proposal of every peer of one plan (one vector per sender; the
-/// first part of a newer round replaces the older vector).
-#[derive(Debug, Clone)]
-pub struct ProposalAssembler {
-    plan_id: u32,
-    slots: [Slot; MAX_DRONES],
-}
-
-impl ProposalAssembler {
-    /// An assembler for the negotiation of plan `plan_id`.
-    pub const fn new(plan_id: u32) -> Self {
-        ProposalAssembler {
-            plan_id,
-            slots: [EMPTY_SLOT; MAX_DRONES],
-        }
-    }
-
-    /// Forgets everything and follows plan `plan_id`.
-    pub fn reset(&mut self, plan_id: u32) {
-        *self = Self::new(plan_id);
-    }
-
-    /// The plan negotiated about.
-    pub fn plan_id(&self) -> u32 {
-        self.plan_id
-    }
-
-    /// Feeds one part.
-    pub fn insert(&mut self, p: &Proposal) -> Result<PartOutcome, NegotiationError> {
-        if p.plan_id != self.plan_id {
-            return Err(NegotiationError::WrongPlan);
-        }
-        let slot = self
-            .slots
-            .get_mut(usize::from(p.sender))
-            .ok_or(NegotiationError::BadSender)?;
-        let n = usize::from(p.n_intervals);
-        let offset = usize::from(p.offset);
-        if n == 0 || n > MAX_INTERVALS {
+impl Proposal {
+    /// Checks this part against a vector of `n` intervals (what the
+    /// receiver negotiates: its own plan's N − 1): the announced length is
+    /// `n`, the offset is a part boundary inside the vector, and the part
+    /// holds exactly what the offset leaves, up to [`PROPOSAL_PART_LEN`];
+    /// the sender is a drone index. Values are the receiver's to judge.
+    pub fn check_shape(&self, n: usize) -> Result<(), NegotiationError> {
+        if n == 0 || n > MAX_INTERVALS || usize::from(self.n_intervals) != n {
             return Err(NegotiationError::BadLength);
         }
+        if usize::from(self.sender) >= MAX_DRONES {
+            return Err(NegotiationError::BadSender);
+        }
+        let offset = usize::from(self.offset);
         if offset % PROPOSAL_PART_LEN != 0
             || offset >= n
-            || p.intervals.len() != (n - offset).min(PROPOSAL_PART_LEN)
+            || self.intervals.len() != (n - offset).min(PROPOSAL_PART_LEN)
         {
             return Err(NegotiationError::BadPart);
         }
-        if slot.used && p.round < slot.round {
-            return Ok(PartOutcome::Stale);
-        }
-        if !slot.used || p.round > slot.round {
-            *slot = Slot {
-                used: true,
-                complete: false,
-                round: p.round,
-                crc: p.vector_crc,
-                n: p.n_intervals,
-                have: 0,
-                agreed: p.agreed,
-                stable_rounds: p.stable_rounds,
-                values: [0; MAX_INTERVALS],
-            };
-        } else if slot.crc != p.vector_crc || slot.n != p.n_intervals {
-            return Err(NegotiationError::Conflict);
-        }
-        let bit = 1u8 << (offset / PROPOSAL_PART_LEN);
-        if slot.have & bit != 0 {
-            return if slot.values[offset..offset + p.intervals.len()] == p.intervals[..] {
-                Ok(PartOutcome::Duplicate)
-            } else {
-                Err(NegotiationError::Conflict)
-            };
-        }
-        slot.values[offset..offset + p.intervals.len()].copy_from_slice(&p.intervals);
-        slot.have |= bit;
-        if slot.have.count_ones() as usize != part_count(n) {
-            return Ok(PartOutcome::Stored);
-        }
-        if vector_crc(&slot.values[..n]) != slot.crc {
-            *slot = EMPTY_SLOT;
-            return Err(NegotiationError::DigestMismatch);
-        }
-        slot.complete = true;
-        Ok(PartOutcome::Complete)
-    }
-
-    /// The latest complete proposal of drone `sender`.
-    pub fn latest(&self, sender: u8) -> Option<PeerProposal<'_>> {
-        let s = self.slots.get(usize::from(sender))?;
-        s.complete.then(|| PeerProposal {
-            round: s.round,
-            intervals: &s.values[..usize::from(s.n)],
-            vector_crc: s.crc,
-            agreed: s.agreed,
-            stable_rounds: s.stable_rounds,
-        })
+        Ok(())
     }
 }

@@ -17,14 +17,14 @@ use std::time::Instant;
 
 use common::*;
 use protocol::frame::STX;
-use protocol::negotiation::{
-    split_proposal, vector_crc, PartOutcome, ProposalAssembler, ProposalMeta,
-};
+use protocol::negotiation::{split_proposal, ProposalMeta};
 use protocol::uplink::{AssemblyState, PlanAssembler, PlanUplink, Progress};
 use protocol::*;
 
 const ME: u8 = 9;
 const PLAN_ID: u32 = 77;
+/// Length of the corpus's interval vectors.
+const CORPUS_INTERVALS: usize = 59;
 
 fn payload_bytes(m: &Message) -> Vec<u8> {
     let mut buf = [0u8; MAX_PAYLOAD_LEN];
@@ -42,7 +42,7 @@ fn corpus() -> (Vec<Message>, DronePlan, DronePlan) {
         let up = PlanUplink::new(plan, ME).unwrap();
         msgs.extend((0..up.message_count()).map(|i| up.message(i).unwrap()));
     }
-    let codes: Vec<u32> = (0..59u32)
+    let codes: Vec<u32> = (0..CORPUS_INTERVALS as u32)
         .map(|i| (0.4f32 * (1.0 + i as f32 * 1e-4)).to_bits())
         .collect();
     for sender in 0..3u8 {
@@ -127,17 +127,15 @@ fn feed(
 
 /// Hands a decoded message to the assemblers and checks whatever they
 /// complete (only then, to keep the loop cheap).
-fn assemble(
-    msg: &Message,
-    plans: &mut PlanAssembler,
-    props: &mut ProposalAssembler,
-) -> Option<DronePlan> {
+fn assemble(msg: &Message, plans: &mut PlanAssembler, parts_ok: &mut usize) -> Option<DronePlan> {
     match msg {
+        // A receiver negotiating the corpus's 59 intervals checks each part's
+        // shape before merging it; a part that passes fits its slice.
         Message::Proposal(p) => {
-            if props.insert(p) == Ok(PartOutcome::Complete) {
-                let v = props.latest(p.sender).expect("complete vector");
-                assert_eq!(vector_crc(v.intervals), v.vector_crc);
-                assert_eq!(v.round, p.round);
+            if p.check_shape(CORPUS_INTERVALS).is_ok() {
+                *parts_ok += 1;
+                let end = usize::from(p.offset) + p.intervals.len();
+                assert!(end <= CORPUS_INTERVALS);
             }
             None
         }
@@ -175,7 +173,7 @@ fn half_a_million_signed_inputs_accept_only_sent_frames() {
         originals.push((bytes, m.clone()));
     }
     let mut plans = PlanAssembler::new(ME);
-    let mut props = ProposalAssembler::new(PLAN_ID);
+    let mut parts_ok = 0usize;
     let mut input = Vec::new();
     let (mut accepted, mut rejected, mut completed) = (0usize, 0usize, 0usize);
     for k in 0..INPUTS {
@@ -202,7 +200,7 @@ fn half_a_million_signed_inputs_accept_only_sent_frames() {
                     "accepted a frame never sent"
                 );
                 assert_eq!((frame.sysid, frame.seq), (bytes[5], bytes[4]));
-                if let Some(p) = assemble(&frame.message, &mut plans, &mut props) {
+                if let Some(p) = assemble(&frame.message, &mut plans, &mut parts_ok) {
                     assert!(p == plan_a || p == plan_b, "assembled a plan never sent");
                     completed += 1;
                 }
@@ -215,6 +213,7 @@ fn half_a_million_signed_inputs_accept_only_sent_frames() {
         "accepted {accepted}, rejected {rejected}"
     );
     assert!(completed >= 1);
+    assert!(parts_ok > 0, "no proposal part got through");
     assert_eq!(plans.plan(), Some(&plan_b), "the newest plan got through");
     assert_eq!(plans.plan(), Some(&plan_b), "the newest plan got through");
     eprintln!(
@@ -235,7 +234,7 @@ fn half_a_million_unsigned_inputs_yield_only_well_formed_frames() {
     let mut corrupt_but_crc_valid = 0usize;
     let mut dec = Decoder::new();
     let mut plans = PlanAssembler::new(ME);
-    let mut props = ProposalAssembler::new(PLAN_ID);
+    let mut parts_ok = 0usize;
     let mut input = Vec::new();
     let (mut accepted, mut rejected) = (0usize, 0usize);
     for k in 0..INPUTS {
@@ -257,7 +256,7 @@ fn half_a_million_unsigned_inputs_yield_only_well_formed_frames() {
                     Message::decode_payload(frame.message.id(), &bytes).expect("re-decodes");
                 assert_eq!(payload_bytes(&again), bytes);
                 corrupt_but_crc_valid += usize::from(!sent.contains(&bytes));
-                assemble(&frame.message, &mut plans, &mut props);
+                assemble(&frame.message, &mut plans, &mut parts_ok);
             }
             Err(_) => rejected += 1,
         });

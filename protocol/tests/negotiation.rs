@@ -1,6 +1,5 @@
-//! Time-reallocation proposals: split into parts, carried through frames,
-//! reassembled bit for bit in any order; stale, conflicting and mismatched
-//! parts are handled.
+//! Time-reallocation proposals: split into parts, carried through frames
+//! bit for bit, and every part's shape checked as a receiver checks it.
 
 mod common;
 
@@ -32,21 +31,21 @@ fn through_frames(p: Proposal) -> Proposal {
 
 proptest! {
     /// Any codes — including NaN and signalling-NaN bit patterns when the
-    /// codes are raw f32 bits — come back identical, whatever the part order.
+    /// codes are raw f32 bits — come back identical through frames, part
+    /// by part, and every part passes the receiver's shape check.
     #[test]
-    fn vectors_round_trip_bit_exact(codes in proptest::collection::vec(any::<u32>(), 1..=MAX_INTERVALS), reverse: bool) {
+    fn vectors_round_trip_bit_exact(codes in proptest::collection::vec(any::<u32>(), 1..=MAX_INTERVALS)) {
         let parts: Vec<Proposal> = split_proposal(meta(4, 3), &codes).unwrap().map(through_frames).collect();
         prop_assert_eq!(parts.len(), part_count(codes.len()));
-        let mut asm = ProposalAssembler::new(7);
-        let order: Vec<usize> = if reverse { (0..parts.len()).rev().collect() } else { (0..parts.len()).collect() };
-        for (k, &j) in order.iter().enumerate() {
-            let expected = if k + 1 == parts.len() { PartOutcome::Complete } else { PartOutcome::Stored };
-            prop_assert_eq!(asm.insert(&parts[j]).unwrap(), expected);
+        let mut back = Vec::new();
+        for p in &parts {
+            prop_assert_eq!(p.check_shape(codes.len()), Ok(()));
+            prop_assert_eq!(usize::from(p.offset), back.len());
+            prop_assert_eq!((p.round, p.agreed, p.stable_rounds), (4, DroneMask(0b101), 3));
+            prop_assert_eq!(p.vector_crc, vector_crc(&codes));
+            back.extend_from_slice(&p.intervals);
         }
-        let got = asm.latest(3).unwrap();
-        prop_assert_eq!(got.intervals, &codes[..]);
-        prop_assert_eq!((got.round, got.agreed, got.stable_rounds), (4, DroneMask(0b101), 3));
-        prop_assert_eq!(got.vector_crc, vector_crc(&codes));
+        prop_assert_eq!(back, codes);
     }
 }
 
@@ -65,75 +64,28 @@ fn full_vector_takes_two_parts_that_fit_a_frame() {
 }
 
 #[test]
-fn incomplete_vectors_are_not_handed_out() {
-    let codes: Vec<u32> = (0..60).collect();
-    let parts: Vec<Proposal> = split_proposal(meta(1, 2), &codes).unwrap().collect();
-    let mut asm = ProposalAssembler::new(7);
-    assert_eq!(asm.insert(&parts[1]), Ok(PartOutcome::Stored));
-    assert_eq!(asm.insert(&parts[1]), Ok(PartOutcome::Duplicate));
-    assert!(asm.latest(2).is_none());
-    assert_eq!(asm.insert(&parts[0]), Ok(PartOutcome::Complete));
-    assert_eq!(asm.latest(2).unwrap().intervals, &codes[..]);
-    assert_eq!(asm.insert(&parts[0]), Ok(PartOutcome::Duplicate));
-}
-
-#[test]
-fn rounds_replace_and_stale_parts_are_ignored() {
-    let old: Vec<u32> = vec![1; 50];
-    let new: Vec<u32> = vec![2; 50];
-    let old_parts: Vec<Proposal> = split_proposal(meta(1, 0), &old).unwrap().collect();
-    let new_parts: Vec<Proposal> = split_proposal(meta(2, 0), &new).unwrap().collect();
-    let mut asm = ProposalAssembler::new(7);
-    for p in &old_parts {
-        asm.insert(p).unwrap();
-    }
-    assert_eq!(asm.insert(&new_parts[0]), Ok(PartOutcome::Stored));
-    // A late part of round 1 can no longer mix into round 2.
-    assert_eq!(asm.insert(&old_parts[1]), Ok(PartOutcome::Stale));
-    assert!(asm.latest(0).is_none());
-    assert_eq!(asm.insert(&new_parts[1]), Ok(PartOutcome::Complete));
-    assert_eq!(asm.latest(0).unwrap().intervals, &new[..]);
-    assert_eq!(asm.latest(0).unwrap().round, 2);
-}
-
-#[test]
-fn inconsistent_parts_are_refused() {
+fn misshapen_parts_are_refused() {
     let codes: Vec<u32> = (0..50).collect();
     let parts: Vec<Proposal> = split_proposal(meta(1, 0), &codes).unwrap().collect();
-    let mut asm = ProposalAssembler::new(7);
-    asm.insert(&parts[0]).unwrap();
-
-    // Another vector in the same round.
-    let other: Vec<u32> = (100..150).collect();
-    let other_parts: Vec<Proposal> = split_proposal(meta(1, 0), &other).unwrap().collect();
-    assert_eq!(asm.insert(&other_parts[1]), Err(NegotiationError::Conflict));
-
-    let mut p = parts[1].clone();
-    p.plan_id = 8;
-    assert_eq!(asm.insert(&p), Err(NegotiationError::WrongPlan));
+    assert!(parts.iter().all(|p| p.check_shape(50).is_ok()));
+    // A vector of another length than the receiver negotiates.
+    assert_eq!(parts[1].check_shape(49), Err(NegotiationError::BadLength));
+    assert_eq!(parts[1].check_shape(0), Err(NegotiationError::BadLength));
     let mut p = parts[1].clone();
     p.sender = MAX_DRONES as u8;
-    assert_eq!(asm.insert(&p), Err(NegotiationError::BadSender));
+    assert_eq!(p.check_shape(50), Err(NegotiationError::BadSender));
     let mut p = parts[1].clone();
     p.offset = 3;
-    assert_eq!(asm.insert(&p), Err(NegotiationError::BadPart));
+    assert_eq!(p.check_shape(50), Err(NegotiationError::BadPart));
+    let mut p = parts[1].clone();
+    p.offset = 88;
+    assert_eq!(p.check_shape(50), Err(NegotiationError::BadPart));
     let mut p = parts[1].clone();
     p.intervals.pop();
-    assert_eq!(asm.insert(&p), Err(NegotiationError::BadPart));
-    let mut p = parts[1].clone();
+    assert_eq!(p.check_shape(50), Err(NegotiationError::BadPart));
+    let mut p = parts[0].clone();
     p.n_intervals = 0;
-    assert_eq!(asm.insert(&p), Err(NegotiationError::BadLength));
-
-    // Right shape, wrong contents: caught by the digest, nothing handed out.
-    let mut p = parts[1].clone();
-    p.intervals[0] ^= 1;
-    assert_eq!(asm.insert(&p), Err(NegotiationError::DigestMismatch));
-    assert!(asm.latest(0).is_none());
-    // Starting again works.
-    for p in &parts {
-        asm.insert(p).unwrap();
-    }
-    assert_eq!(asm.latest(0).unwrap().intervals, &codes[..]);
+    assert_eq!(p.check_shape(50), Err(NegotiationError::BadLength));
 }
 
 #[test]
@@ -146,23 +98,4 @@ fn split_rejects_bad_lengths() {
         split_proposal(meta(0, 0), &[0; MAX_INTERVALS + 1]).unwrap_err(),
         NegotiationError::BadLength
     );
-}
-
-#[test]
-fn peers_are_kept_apart() {
-    let mut asm = ProposalAssembler::new(7);
-    for sender in 0..MAX_DRONES as u8 {
-        let codes: Vec<u32> = (0..63).map(|i| i * 100 + sender as u32).collect();
-        for p in split_proposal(meta(1, sender), &codes).unwrap() {
-            asm.insert(&p).unwrap();
-        }
-    }
-    for sender in 0..MAX_DRONES as u8 {
-        let got = asm.latest(sender).unwrap().intervals;
-        assert!(got
-            .iter()
-            .enumerate()
-            .all(|(i, &v)| v == i as u32 * 100 + sender as u32));
-    }
-    assert!(asm.latest(MAX_DRONES as u8).is_none());
 }

@@ -5,7 +5,7 @@
 //! protocol`), where an arithmetic overflow panics.
 
 use heapless::Vec;
-use protocol::negotiation::{NegotiationError, ProposalAssembler};
+use protocol::negotiation::NegotiationError;
 use protocol::uplink::{PlanAssembler, UplinkError};
 use protocol::{
     AckStatus, Command, CommandAction, Commit, Decoder, DroneMask, DroneState, EncodeError,
@@ -120,22 +120,24 @@ fn maximal_fields_cross_the_wire_bit_for_bit() {
 
 #[test]
 fn maximal_proposal_parts_are_refused() {
-    let mut a = ProposalAssembler::new(7);
+    // Every field at its maximum: sender 255, n_intervals 255, offset 255.
     let p = maximal_proposal();
-    assert_eq!(a.insert(&p), Err(NegotiationError::WrongPlan));
-    let p = Proposal { plan_id: 7, ..p };
-    assert_eq!(a.insert(&p), Err(NegotiationError::BadSender));
-    let p = Proposal { sender: 1, ..p };
-    assert_eq!(a.insert(&p), Err(NegotiationError::BadLength));
-    // A plausible length, an offset past it.
+    assert_eq!(p.check_shape(255), Err(NegotiationError::BadLength));
+    assert_eq!(
+        p.check_shape(protocol::messages::MAX_INTERVALS),
+        Err(NegotiationError::BadLength)
+    );
     let p = Proposal {
         n_intervals: 29,
         ..p
     };
-    assert_eq!(a.insert(&p), Err(NegotiationError::BadPart));
+    assert_eq!(p.check_shape(29), Err(NegotiationError::BadSender));
+    // A plausible length and sender, an offset past it.
+    let p = Proposal { sender: 1, ..p };
+    assert_eq!(p.check_shape(29), Err(NegotiationError::BadPart));
     // Offset 0 of a 29-long vector needs 29 values, not 44.
     let p = Proposal { offset: 0, ..p };
-    assert_eq!(a.insert(&p), Err(NegotiationError::BadPart));
+    assert_eq!(p.check_shape(29), Err(NegotiationError::BadPart));
 }
 
 #[test]

@@ -1,18 +1,16 @@
-//! Arbitrary sequences of plan and proposal payloads into the plan and
-//! proposal assemblers. Payloads skip the frame layer (no CRC to guess), so
-//! the fuzzer reaches the reassembly logic directly.
+//! Arbitrary sequences of plan and proposal payloads into the plan
+//! assembler and the proposal shape check. Payloads skip the frame layer
+//! (no CRC to guess), so the fuzzer reaches the reassembly logic directly.
 //! Run: `cargo +nightly fuzz run assembler`.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 use protocol::messages::MessageId;
-use protocol::negotiation::{vector_crc, ProposalAssembler};
 use protocol::uplink::PlanAssembler;
 use protocol::Message;
 
 fuzz_target!(|data: &[u8]| {
     let mut plans = PlanAssembler::new(7);
-    let mut props = ProposalAssembler::new(1);
     let mut rest = data;
     // Records: [message selector, payload length, payload...].
     while let [sel, len, tail @ ..] = rest {
@@ -23,9 +21,10 @@ fuzz_target!(|data: &[u8]| {
         let Ok(msg) = Message::decode_payload(id, payload) else { continue };
         match &msg {
             Message::Proposal(p) => {
-                let _ = props.insert(p);
-                if let Some(v) = props.latest(p.sender) {
-                    assert_eq!(vector_crc(v.intervals), v.vector_crc);
+                // A part that passes fits inside the vector it announces.
+                let n = usize::from(p.n_intervals);
+                if p.check_shape(n).is_ok() {
+                    assert!(usize::from(p.offset) + p.intervals.len() <= n);
                 }
             }
             other => {
