@@ -316,6 +316,21 @@ pub fn run_online(
     Ok((row, Some(f)))
 }
 
+/// Time budget of the basic MILP, s. It has no warm start and no d_safe
+/// bound to prune with, and takes 3–5 s of CPU to prove its optimum on the
+/// paper corridor: with the scenario's default budget (5 s of wall time) a
+/// loaded machine stops it at whatever incumbent it has, and the row would
+/// depend on the load. Its optimum is the baseline, so it gets the time.
+pub const BASIC_MILP_TIME_LIMIT_S: f64 = 60.0;
+
+/// `sc` with the basic MILP's budget ([`BASIC_MILP_TIME_LIMIT_S`], or the
+/// scenario's own if longer).
+fn basic_scenario(sc: &Scenario) -> Scenario {
+    let mut b = sc.clone();
+    b.milp.time_limit_s = b.milp.time_limit_s.max(BASIC_MILP_TIME_LIMIT_S);
+    b
+}
+
 /// Flies every method on `sc`. Fails (with `sitl run`'s exit code) only
 /// when our own pipeline cannot plan or run; a baseline that cannot plan
 /// has its row say so.
@@ -328,7 +343,7 @@ pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32,
             "ours" => run_pipeline(method, sc, &MilpOptions::default(), opts)?,
             "basic-milp" => run_pipeline(
                 method,
-                sc,
+                &basic_scenario(sc),
                 &MilpOptions {
                     basic: true,
                     ..MilpOptions::default()
