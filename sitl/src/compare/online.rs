@@ -20,7 +20,12 @@ use mavlink::dialects::common::MavMessage;
 use mavlink::{MavlinkReader, MavlinkVersion};
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
-use crate::mav::{self, ned_to_enu};
+use onboard::mavlink_out::{
+    AutopilotFrame, CompanionStatus, MavlinkEncoder, PositionTargetNed, MAVLINK_MAX_FRAME,
+};
+use onboard::setpoint::Setpoint;
+
+use crate::mav::ned_to_enu;
 use crate::net::{drone_node, NetStats, Network, NetworkConfig};
 use crate::runner::DroneRun;
 
@@ -129,7 +134,15 @@ pub fn fly(
     let mut states: Vec<State> = starts.iter().map(|&p| State { p, v: v0 }).collect();
     let mut inboxes: Vec<Vec<Vec<u8>>> = vec![Vec::new(); k_count];
     let mut step_ms: Vec<Vec<f64>> = vec![Vec::new(); k_count];
-    let mut seq = vec![0u8; k_count];
+    // The same MAVLink encoder as the onboard node (its type_mask, ids and
+    // frame), one per drone.
+    let mut mav: Vec<MavlinkEncoder> = (0..k_count)
+        .map(|k| MavlinkEncoder::new((k + 1) as u8))
+        .collect();
+    let frame = AutopilotFrame {
+        origin_enu: [0.0; 3],
+        yaw: 0.0,
+    };
     for (k, ap) in aps.iter_mut().enumerate() {
         ap.spawn(0.0, starts[k], v0);
         runs[k].record(ap, record_s);
@@ -152,15 +165,22 @@ pub fn fly(
                 if cmd.computed {
                     step_ms[k].push(t0.elapsed().as_secs_f64() * 1e3);
                 }
-                let msg = mav::setpoint((now * 1e3) as u32, (k + 1) as u8, cmd.p, cmd.v, cmd.a);
+                let sp = Setpoint {
+                    t: now,
+                    position: cmd.p,
+                    velocity: cmd.v,
+                    acceleration: cmd.a,
+                };
+                let target = PositionTargetNed::from_setpoint(&sp, &frame, (now * 1e3) as u32);
                 let mut bytes = Vec::new();
-                let sysid = (k + 1) as u8;
+                let mut buf = [0u8; MAVLINK_MAX_FRAME];
                 // A heartbeat every second, as the onboard node sends.
                 if tick.is_multiple_of(second) {
-                    let hb = mav::onboard_heartbeat();
-                    mav::encode(&mut bytes, sysid, mav::ONBOARD_COMPID, &mut seq[k], &hb);
+                    let n = mav[k].heartbeat(CompanionStatus::Active, &mut buf);
+                    bytes.extend_from_slice(&buf[..n]);
                 }
-                mav::encode(&mut bytes, sysid, mav::ONBOARD_COMPID, &mut seq[k], &msg);
+                let n = mav[k].setpoint(&target, &mut buf);
+                bytes.extend_from_slice(&buf[..n]);
                 aps[k].receive(now, &bytes);
                 if let Some(b) = cmd.broadcast {
                     for n in net.drone_neighbours(drone_node(k)) {
