@@ -24,6 +24,8 @@ use mavlink::dialects::common::{MavFrame, MavMessage};
 use mavlink::{MavlinkReader, MavlinkVersion};
 
 use crate::mav::{self, ned_to_enu};
+use crate::sim::multicopter::{Multicopter, Target};
+use crate::sim::{Model, SimConfig};
 
 /// Controller and physics settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,12 +85,17 @@ pub struct AutopilotStats {
     pub failsafes: u64,
 }
 
+/// A setpoint and when it became the autopilot's.
 #[derive(Debug, Clone, Copy)]
-struct Setpoint {
-    t: f64,
-    p: [f64; 3],
-    v: [f64; 3],
-    a: [f64; 3],
+pub struct TimedSetpoint {
+    /// When it took effect, s.
+    pub t: f64,
+    /// Position, ENU m.
+    pub p: [f64; 3],
+    /// Velocity, m/s.
+    pub v: [f64; 3],
+    /// Acceleration, m/s².
+    pub a: [f64; 3],
 }
 
 /// One simulated vehicle.
@@ -104,7 +111,7 @@ pub struct Autopilot {
     pub v: [f64; 3],
     /// Acceleration of the last step, ENU m/s².
     pub a: [f64; 3],
-    setpoint: Option<Setpoint>,
+    setpoint: Option<TimedSetpoint>,
     hold: Option<[f64; 3]>,
     spawned: bool,
     seq: u8,
@@ -112,6 +119,9 @@ pub struct Autopilot {
     next_heartbeat: f64,
     /// Counters.
     pub stats: AutopilotStats,
+    /// The PX4-like multicopter in place of the point mass (`None`: ideal).
+    vehicle: Option<Box<Multicopter>>,
+    spawn_t: f64,
 }
 
 impl Autopilot {
@@ -137,7 +147,25 @@ impl Autopilot {
             next_report: 0.0,
             next_heartbeat: 0.0,
             stats: AutopilotStats::default(),
+            vehicle: None,
+            spawn_t: 0.0,
         }
+    }
+
+    /// Drone `k`'s vehicle in the world `sim`: the point mass when
+    /// `sim.model` is ideal, else the PX4-like multicopter with its wind,
+    /// estimate and faults.
+    pub fn with_sim(sysid: u8, params: AutopilotParams, sim: &SimConfig, k: usize) -> Autopilot {
+        let mut ap = Autopilot::new(sysid, params);
+        if sim.model == Model::Px4 {
+            ap.vehicle = Some(Box::new(Multicopter::new(sim, k)));
+        }
+        ap
+    }
+
+    /// The PX4-like vehicle, if that is the model.
+    pub fn vehicle(&self) -> Option<&Multicopter> {
+        self.vehicle.as_deref()
     }
 
     /// The physics step, s.
@@ -154,6 +182,10 @@ impl Autopilot {
         self.v = v;
         self.spawned = true;
         self.next_report = t;
+        self.spawn_t = t;
+        if let Some(m) = &mut self.vehicle {
+            m.spawn(p, v);
+        }
     }
 
     /// Whether the vehicle is simulated.
@@ -189,7 +221,7 @@ impl Autopilot {
                 }
                 self.stats.setpoints += 1;
                 self.hold = None;
-                self.setpoint = Some(Setpoint {
+                let sp = TimedSetpoint {
                     t: now,
                     p: ned_to_enu([d.x, d.y, d.z]),
                     v: ned_to_enu([d.vx, d.vy, d.vz]),
@@ -198,7 +230,12 @@ impl Autopilot {
                     } else {
                         [0.0; 3]
                     },
-                });
+                };
+                match &mut self.vehicle {
+                    // The PX4-like model: the setpoint crosses the link's latency first.
+                    Some(m) => m.receive(now, sp),
+                    None => self.setpoint = Some(sp),
+                }
             }
             MavMessage::HEARTBEAT(_) => self.stats.heartbeats += 1,
             _ => self.stats.ignored += 1,
@@ -217,7 +254,12 @@ impl Autopilot {
             self.physics_step(h);
             if self.t >= self.next_report {
                 self.next_report += 1.0 / self.params.report_hz;
-                let msg = mav::local_position((self.t * 1e3) as u32, self.p, self.v);
+                // What the autopilot believes, as a real one reports it.
+                let (p, v) = self
+                    .vehicle
+                    .as_ref()
+                    .map_or((self.p, self.v), |m| m.estimate);
+                let msg = mav::local_position((self.t * 1e3) as u32, p, v);
                 mav::encode(out, self.sysid, mav::AUTOPILOT_COMPID, &mut self.seq, &msg);
             }
             if self.t >= self.next_heartbeat {
@@ -234,24 +276,10 @@ impl Autopilot {
     }
 
     fn physics_step(&mut self, h: f64) {
-        let (p_sp, v_sp, a_ff) = match (self.setpoint, self.hold) {
-            (_, Some(hold)) => (hold, [0.0; 3], [0.0; 3]),
-            (Some(s), None) if self.t - s.t <= self.params.setpoint_timeout_s => {
-                let tau = self.t - s.t;
-                let mut p = [0.0; 3];
-                let mut v = [0.0; 3];
-                for c in 0..3 {
-                    p[c] = s.p[c] + s.v[c] * tau + 0.5 * s.a[c] * tau * tau;
-                    v[c] = s.v[c] + s.a[c] * tau;
-                }
-                (p, v, s.a)
-            }
-            _ => {
-                self.stats.failsafes += 1;
-                self.hold = Some(self.p);
-                (self.p, [0.0; 3], [0.0; 3])
-            }
-        };
+        if self.vehicle.is_some() {
+            return self.vehicle_step(h);
+        }
+        let (p_sp, v_sp, a_ff) = self.target(self.p);
         let mut a = [0.0; 3];
         for c in 0..3 {
             a[c] = a_ff[c]
@@ -270,6 +298,55 @@ impl Autopilot {
         }
         self.a = a;
         self.t += h;
+    }
+
+    /// The PX4-like step: arrivals over the link, a stall's hold, the
+    /// common setpoint logic, then the multicopter.
+    fn vehicle_step(&mut self, h: f64) {
+        let Some(mut m) = self.vehicle.take() else {
+            return;
+        };
+        let now = self.t;
+        for sp in m.arrived(now) {
+            self.hold = None;
+            self.setpoint = Some(sp);
+        }
+        let flight_t = now - self.spawn_t;
+        let (p, v, a) = match m.stalled(flight_t) {
+            // Stalled: the stream still arrives (so no fail-safe), unfollowed.
+            Some(here) => (here, [0.0; 3], [0.0; 3]),
+            None => self.target(m.estimate.0),
+        };
+        m.step(h, flight_t, Target { p, v, a });
+        self.p = m.p;
+        self.v = m.v;
+        self.a = m.a;
+        self.t += h;
+        self.vehicle = Some(m);
+    }
+
+    /// What the controller follows now: the hold, or the last setpoint
+    /// extrapolated, or (none for `setpoint_timeout_s`) a new fail-safe hold.
+    /// `here` is where the vehicle believes it is.
+    fn target(&mut self, here: [f64; 3]) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        match (self.setpoint, self.hold) {
+            (_, Some(hold)) => (hold, [0.0; 3], [0.0; 3]),
+            (Some(s), None) if self.t - s.t <= self.params.setpoint_timeout_s => {
+                let tau = self.t - s.t;
+                let mut p = [0.0; 3];
+                let mut v = [0.0; 3];
+                for c in 0..3 {
+                    p[c] = s.p[c] + s.v[c] * tau + 0.5 * s.a[c] * tau * tau;
+                    v[c] = s.v[c] + s.a[c] * tau;
+                }
+                (p, v, s.a)
+            }
+            _ => {
+                self.stats.failsafes += 1;
+                self.hold = Some(here);
+                (here, [0.0; 3], [0.0; 3])
+            }
+        }
     }
 }
 

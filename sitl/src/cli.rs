@@ -59,6 +59,8 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         net: NetArgs,
+        #[command(flatten)]
+        sim: crate::sim::args::SimArgs,
         /// Run every onboard instance as its own OS process over UDP on 127.0.0.1
         /// (the same simulated network, through a relay in the harness).
         #[arg(long)]
@@ -80,6 +82,13 @@ enum Command {
         #[command(flatten)]
         net: NetArgs,
     },
+    /// Fly one plan N times in seeded simulated worlds; write sweep.json and sweep.html.
+    Sweep(crate::sweep::SweepArgs),
+}
+
+/// The network of a scenario file, as `sitl run` builds it without flags.
+pub fn scenario_network(file: &plans::ScenarioFile) -> Result<NetworkConfig, String> {
+    network(file, &NetArgs::default())
 }
 
 fn network(file: &plans::ScenarioFile, a: &NetArgs) -> Result<NetworkConfig, String> {
@@ -147,6 +156,7 @@ where
             scenario,
             out,
             net,
+            sim,
             processes,
             mavlink,
             setpoint_hz,
@@ -154,13 +164,14 @@ where
         } => run(
             &scenario,
             &out,
-            &net,
+            (&net, &sim),
             processes,
             mavlink.as_deref(),
             setpoint_hz,
             quiet,
         ),
         Command::Bench { scenario, net } => bench(&scenario, &net),
+        Command::Sweep(args) => crate::sweep::run(&args),
     };
     match result {
         Ok(code) => code,
@@ -175,7 +186,7 @@ where
 fn run(
     path: &Path,
     out: &Path,
-    net: &NetArgs,
+    (net, sim): (&NetArgs, &crate::sim::args::SimArgs),
     processes: bool,
     mavlink: Option<&str>,
     setpoint_hz: f64,
@@ -183,6 +194,10 @@ fn run(
 ) -> Result<i32, (i32, String)> {
     let file = plans::load_scenario(path).map_err(|e| (2, e))?;
     let network = network(&file, net).map_err(|e| (2, e))?;
+    let sim = sim.config(&file).map_err(|e| (2, e))?;
+    if processes {
+        sim.faults.processes_ok().map_err(|e| (2, e))?;
+    }
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
     if !(setpoint_hz > 2.0 && setpoint_hz <= 200.0) {
         return Err((2, format!("--setpoint-hz {setpoint_hz}: must be in (2, 200] (PX4 and ArduPilot need more than 2 Hz)")));
@@ -194,6 +209,7 @@ fn run(
         setpoint_hz,
         verbose: !quiet,
         processes,
+        sim,
         ..RunOptions::default()
     };
     let result = runner::run(ground, &opts).map_err(|e| (5, e))?;

@@ -26,5 +26,7 @@ pub mod process;
 pub mod relay;
 pub mod report;
 pub mod runner;
+pub mod sim;
+pub mod sweep;
 pub mod trajectory;
 pub mod uplink;

@@ -463,6 +463,14 @@ impl Network {
         out
     }
 
+    /// Kills every link of drone `k` from now on (a radio that went
+    /// silent mid-flight); datagrams already in flight still arrive.
+    pub fn silence(&mut self, k: usize) {
+        if !self.config.cut_off.contains(&k) {
+            self.config.cut_off.push(k);
+        }
+    }
+
     /// Datagrams still in flight.
     pub fn in_flight(&self) -> usize {
         self.queue.len()

@@ -19,6 +19,8 @@ pub struct ScenarioFile {
     pub scenario: Scenario,
     /// The `[network]` table, if any.
     pub network: Option<toml::Table>,
+    /// The `[sim]` table (the simulated world, `crate::sim`), if any.
+    pub sim: Option<toml::Table>,
 }
 
 /// Reads `path`, takes out `[network]`, validates the rest with `ground`.
@@ -28,26 +30,31 @@ pub fn load_scenario(path: &Path) -> Result<ScenarioFile, String> {
     let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         format!("{}: {}", path.display(), e.to_string().trim_end())
     })?;
-    let network = match table.remove("network") {
-        None => None,
-        Some(toml::Value::Table(t)) => Some(t),
-        Some(other) => {
-            return Err(format!(
-                "{}: network = {other}: expected a [network] table",
-                path.display()
-            ))
-        }
+    let mut section = |name: &str| match table.remove(name) {
+        None => Ok(None),
+        Some(toml::Value::Table(t)) => Ok(Some(t)),
+        Some(other) => Err(format!(
+            "{}: {name} = {other}: expected a [{name}] table",
+            path.display()
+        )),
     };
-    let rest = if network.is_some() {
+    let network = section("network")?;
+    let sim = section("sim")?;
+    let rest = if network.is_some() || sim.is_some() {
         toml::to_string(&table).map_err(|e| e.to_string())?
     } else {
         text
     };
     let scenario = Scenario::from_toml(&rest, path).map_err(|e| e.to_string())?;
-    Ok(ScenarioFile { scenario, network })
+    Ok(ScenarioFile {
+        scenario,
+        network,
+        sim,
+    })
 }
 
 /// Everything the ground computes before the uplink.
+#[derive(Clone)]
 pub struct GroundPlan {
     /// MILP, verification, corridor.
     pub planned: Planned,

@@ -232,7 +232,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let mut ap_params = opts.autopilot;
     ap_params.rate_hz = 1.0 / opts.tick_s;
     let mut autopilots: Vec<Autopilot> = (0..k_count)
-        .map(|k| Autopilot::new((k + 1) as u8, ap_params))
+        .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
         .collect();
     let mut runs: Vec<DroneRun> = (0..k_count)
         .map(|k| DroneRun::waiting(&ground, k))

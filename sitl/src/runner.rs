@@ -36,6 +36,8 @@ pub struct RunOptions {
     pub tick_s: f64,
     /// Autopilot settings (its `rate_hz` must be 1 / `tick_s`).
     pub autopilot: AutopilotParams,
+    /// The simulated world: vehicle model, wind, estimate noise, faults.
+    pub sim: crate::sim::SimConfig,
     /// Setpoint rate, Hz.
     pub setpoint_hz: f64,
     /// Recording rate of the flown states, Hz.
@@ -59,6 +61,7 @@ impl Default for RunOptions {
             network: NetworkConfig::default(),
             tick_s: 0.005,
             autopilot: AutopilotParams::default(),
+            sim: crate::sim::SimConfig::default(),
             setpoint_hz: 20.0,
             record_hz: 50.0,
             uplink_timeout_s: 10.0,
@@ -381,7 +384,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         })?);
     }
     let mut autopilots: Vec<Autopilot> = (0..k_count)
-        .map(|k| Autopilot::new((k + 1) as u8, ap_params))
+        .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
         .collect();
     let mut ap_to_node: Vec<Vec<u8>> = vec![Vec::new(); k_count];
     let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
@@ -421,6 +424,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 "the run exceeded {hard_end} s of simulated time (longest agreed trajectory: {longest:.1} s)"
             ));
         }
+        crate::sim::faults::silence_radios(&opts.sim.faults, launch_s, now, &mut net);
         // 1. Ground station: uplink, resend, launch.
         let mut ground_out: Vec<(usize, Message)> = Vec::new();
         // Every drone starts LAUNCH_LEAD_S after the first copy on the
