@@ -1,0 +1,158 @@
+//! `sitl sweep`: a small sweep in the normal suite (its files, its rates
+//! recomputed from the per-run figures, its page drawn by a real browser),
+//! and the issue-17 targets as `#[ignore]` tests (100 runs each; see
+//! docs/robustness.md for the figures and the command).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+const SCENARIO: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../scenarios/paper-corridor.toml"
+);
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sitl-sweep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn sweep(out: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = Command::new(env!("CARGO_BIN_EXE_sitl"))
+        .args(["sweep", SCENARIO, "--quiet", "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "sweep failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    eprintln!("{}", String::from_utf8_lossy(&o.stdout));
+    let text = std::fs::read_to_string(out.join("sweep.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The rate of runs whose own figures say they were safe, recomputed here
+/// from the per-run minima (not from the `success` flag).
+fn recomputed_success(s: &serde_json::Value) -> f64 {
+    let contact = s["contact_distance_m"].as_f64().unwrap();
+    let runs = s["per_run"].as_array().unwrap();
+    let ok = runs
+        .iter()
+        .filter(|r| {
+            r["outcome"] == "flown"
+                && r["collisions"] == 0
+                && r["min_raw_clearance_m"].as_f64().is_some_and(|x| x >= 0.0)
+                && r["min_separation_m"].as_f64().is_some_and(|x| x >= contact)
+        })
+        .count();
+    ok as f64 / runs.len() as f64
+}
+
+fn chromium() -> Option<&'static str> {
+    ["chromium", "chromium-browser"].into_iter().find(|c| {
+        Command::new(c)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    })
+}
+
+#[test]
+fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
+    let out = out_dir("small");
+    let s = sweep(
+        &out,
+        &[
+            "--runs", "3", "--wind", "3", "--gust", "5", "--noise", "0.05", "--seed", "11",
+        ],
+    );
+    assert_eq!(s["runs"], 3);
+    let per_run = s["per_run"].as_array().unwrap();
+    assert_eq!(per_run.len(), 3);
+    let seeds: Vec<u64> = per_run
+        .iter()
+        .map(|r| r["seed"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seeds, vec![11, 12, 13]);
+    let rate = s["success_rate"].as_f64().unwrap();
+    assert_eq!(rate, recomputed_success(&s));
+    // The worlds differ: three seeds, three different tracking errors.
+    let mut e: Vec<f64> = per_run
+        .iter()
+        .map(|r| r["tracking_error_max_m"].as_f64().unwrap())
+        .collect();
+    e.dedup();
+    assert_eq!(e.len(), 3, "{e:?}");
+    let d = &s["distributions"]["tracking_error_max_m"];
+    assert!(d["p50"].as_f64().unwrap() <= d["max"].as_f64().unwrap());
+
+    let html = std::fs::read_to_string(out.join("sweep.html")).unwrap();
+    assert!(!html.contains("src=\"http"), "self-contained");
+    let Some(chromium) = chromium() else {
+        if std::env::var_os("CI").is_some() {
+            panic!("chromium required under CI");
+        }
+        eprintln!("SKIPPED the browser check: chromium not installed");
+        return;
+    };
+    let profile = out.join("chromium-profile");
+    let dom = Command::new(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--window-size=1400,1000",
+            "--dump-dom",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("file://{}", out.join("sweep.html").display()))
+        .output()
+        .expect("run chromium");
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains("data-sweep-ready=\"yes\""),
+        "the page's script did not run"
+    );
+    let bars: usize = dom
+        .split("data-bars=\"")
+        .nth(1)
+        .and_then(|x| x.split('"').next())
+        .and_then(|x| x.parse().ok())
+        .expect("bar count");
+    // Five histograms of three runs: at least one bar each.
+    assert!(bars >= 5, "{bars} bars drawn");
+    assert!(dom.matches("class=\"bar\"").count() == bars);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Issue 17's target: 3 m/s wind, 5 m/s gusts, 5 cm noise, 100 runs: 100 %
+/// success, in under 60 s on two cores.
+#[test]
+#[ignore = "100 runs, about a minute: cargo test --release -p sitl --test sweep -- --ignored"]
+fn hundred_windy_runs_all_succeed_within_a_minute() {
+    let out = out_dir("windy100");
+    let t0 = Instant::now();
+    let s = sweep(
+        &out,
+        &[
+            "--runs", "100", "--wind", "3", "--gust", "5", "--noise", "0.05",
+        ],
+    );
+    let wall = t0.elapsed().as_secs_f64();
+    assert_eq!(s["runs"], 100);
+    assert_eq!(recomputed_success(&s), 1.0);
+    assert_eq!(s["success_rate"], 1.0);
+    eprintln!(
+        "c_d and walls kept in {} of runs; fly {:.1} s, whole command {wall:.1} s",
+        s["margin_rate"], s["fly_wall_s"]
+    );
+    assert!(s["fly_wall_s"].as_f64().unwrap() < 60.0);
+}
