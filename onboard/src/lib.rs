@@ -20,6 +20,7 @@ pub mod geometry;
 #[cfg(feature = "std")]
 pub mod host;
 pub mod mavlink_out;
+pub mod monitor;
 pub mod negotiation;
 pub mod node;
 pub mod qp;

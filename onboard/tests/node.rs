@@ -21,6 +21,19 @@ use protocol::{
 
 const KEY: [u8; 32] = [0x5A; 32];
 
+/// What a drone's stand-in autopilot reports to its node (LOCAL_POSITION_NED).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Autopilot {
+    /// Nothing: the monitor is never armed.
+    Off,
+    /// Exactly on the committed trajectory (a perfect vehicle).
+    Follow,
+    /// Stuck here, whatever the setpoints say.
+    Stuck([f64; 3]),
+    /// The link went silent.
+    Silent,
+}
+
 /// A drone with its radio.
 struct Drone {
     node: Box<Node<QpPlanner>>,
@@ -28,6 +41,7 @@ struct Drone {
     states: Vec<DroneState>,
     setpoints: Vec<Setpoint>,
     deadline: u64,
+    autopilot: Autopilot,
 }
 
 struct World {
@@ -62,6 +76,7 @@ impl World {
                     states: vec![DroneState::Idle],
                     setpoints: Vec::new(),
                     deadline: 0,
+                    autopilot: Autopilot::Off,
                 }
             })
             .collect();
@@ -159,6 +174,16 @@ impl World {
                 let d = &mut self.drones[k];
                 if inbox.is_empty() && d.deadline > now {
                     continue;
+                }
+                let ned = |p: [f64; 3]| [p[1] as f32, p[0] as f32, -p[2] as f32];
+                let at = Instant::from_micros(now);
+                match (d.autopilot, d.node.setpoint_at(at)) {
+                    (Autopilot::Follow, Some(s)) => {
+                        d.node
+                            .on_autopilot_position(at, ned(s.position), ned(s.velocity))
+                    }
+                    (Autopilot::Stuck(p), _) => d.node.on_autopilot_position(at, ned(p), [0.0; 3]),
+                    _ => {}
                 }
                 let mut radio_out: Vec<(Destination, Vec<u8>)> = Vec::new();
                 let (link, states, setpoints) = (&mut d.link, &mut d.states, &mut d.setpoints);
@@ -449,4 +474,101 @@ fn launch_starts_every_drone_at_the_shared_instant() {
             "flight time {t} s, 1 s after the start"
         );
     }
+}
+
+/// The in-flight monitor's rule (docs/protocol.md): a drone stuck off its
+/// trajectory reports `Deviating`, every peer holds on a paused clock, and
+/// once it is back everyone resumes together on the same timeline.
+#[test]
+fn a_stuck_drone_holds_the_swarm_until_it_is_back() {
+    let mut w = World::new(corridor_plans(8), Topology::Complete, LinkModel::PERFECT, 9);
+    w.run_until(5_000_000, uplink_until_acknowledged);
+    for d in &mut w.drones {
+        d.autopilot = Autopilot::Follow;
+    }
+    w.command(CommandAction::Launch);
+    w.run_until(w.now + 4_000_000, |_| {});
+    assert!(w
+        .drones
+        .iter()
+        .all(|d| d.node.state() == DroneState::Flying));
+    let threshold = w.drones[0].node.monitor_threshold_m();
+    // c_d − 2 r_u of the synthetic corridor's plan.
+    let p = &w.plans[0].params;
+    assert!((threshold - f64::from(p.min_separation - 2.0 * p.radius)).abs() < 1e-6);
+    let here = w.drones[0].setpoints.last().unwrap().position;
+    w.drones[0].autopilot = Autopilot::Stuck(here);
+    w.run_until(w.now + 2_000_000, |_| {});
+    assert!(
+        matches!(w.drones[0].node.state(), DroneState::Deviating { by_cm } if f64::from(by_cm) + 1.0 >= 100.0 * threshold),
+        "{:?}",
+        w.drones[0].states
+    );
+    for (k, d) in w.drones.iter().enumerate().skip(1) {
+        assert_eq!(d.node.state(), DroneState::Holding, "drone {k}");
+        assert!(d.node.flight_time(Instant::from_micros(w.now)).is_none());
+        assert_eq!(d.node.peers_deviating(), DroneMask::EMPTY.with(0));
+    }
+    assert!(
+        matches!(w.states[0], Some(DroneState::Deviating { .. })),
+        "the ground sees it: {:?}",
+        w.states
+    );
+    // Stopped dead, it is caught by its velocity error at once; stopped
+    // on its held point it resumes, and trips again once the ramping
+    // clock has taken the point c_d − 2 r_u away. Then it stays tripped.
+    assert!(
+        w.drones[0]
+            .states
+            .iter()
+            .filter(|s| matches!(s, DroneState::Deviating { .. }))
+            .count()
+            <= 2
+    );
+    // Back on its (held) committed point: the swarm flies on together.
+    w.drones[0].autopilot = Autopilot::Follow;
+    w.run_until(w.now + 1_000_000, |_| {});
+    let now = Instant::from_micros(w.now);
+    let t0 = w.drones[0].node.flight_time(now).unwrap();
+    for (k, d) in w.drones.iter().enumerate() {
+        assert_eq!(d.node.state(), DroneState::Flying, "drone {k}");
+        let t = d.node.flight_time(now).unwrap();
+        assert!((t - t0).abs() < 0.01, "drone {k}: flight time {t} vs {t0}");
+        assert_eq!(d.node.peers_deviating(), DroneMask::EMPTY);
+    }
+    // 7 s since the launch, 4 s of them flown before the stall: the clock
+    // stood (bar the creep of one ramp) and ramps slowly after the resume.
+    assert!(t0 > 4.0 && t0 < 4.5, "flight time {t0}");
+}
+
+/// An autopilot link that goes silent mid-flight trips the monitor with an
+/// unknown deviation: the swarm holds (the autopilot's own fail-safe holds
+/// the vehicle, PX4's offboard loss).
+#[test]
+fn a_lost_autopilot_link_holds_the_swarm() {
+    let mut w = World::new(
+        corridor_plans(9),
+        Topology::Complete,
+        LinkModel::PERFECT,
+        10,
+    );
+    w.run_until(5_000_000, uplink_until_acknowledged);
+    for d in &mut w.drones {
+        d.autopilot = Autopilot::Follow;
+    }
+    w.command(CommandAction::Launch);
+    w.run_until(w.now + 3_000_000, |_| {});
+    w.drones[1].autopilot = Autopilot::Silent;
+    w.run_until(w.now + 2_000_000, |_| {});
+    assert_eq!(
+        w.drones[1].node.state(),
+        DroneState::Deviating { by_cm: u16::MAX }
+    );
+    for k in [0, 2] {
+        assert_eq!(w.drones[k].node.state(), DroneState::Holding, "drone {k}");
+    }
+    // The ground takes over: Resume sends everyone on, the silent one too.
+    w.command(CommandAction::Resume);
+    w.run_until(w.now + 200_000, |_| {});
+    assert_eq!(w.drones[0].node.state(), DroneState::Flying);
 }

@@ -122,6 +122,16 @@ pub enum DroneState {
         /// Onboard-defined error code.
         code: u16,
     },
+    /// Airborne, off its committed trajectory by more than the plan's
+    /// margins allow (in-flight monitor): holding on a paused flight clock
+    /// until back; every airborne peer holds meanwhile. `by_cm` is the
+    /// deviation in cm, saturating at 65 534; 65 535 = unknown (the
+    /// autopilot link is lost). Appended last, so the tags of the other
+    /// states are unchanged.
+    Deviating {
+        /// Deviation, cm.
+        by_cm: u16,
+    },
 }
 
 /// Periodic status, every drone → ground and → every other drone.

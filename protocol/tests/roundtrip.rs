@@ -26,6 +26,7 @@ fn drone_state() -> impl Strategy<Value = DroneState> {
         Just(DroneState::Flying),
         Just(DroneState::Holding),
         any::<u16>().prop_map(|code| DroneState::Error { code }),
+        any::<u16>().prop_map(|by_cm| DroneState::Deviating { by_cm }),
     ]
 }
 

@@ -62,6 +62,13 @@ impl Default for AutopilotParams {
 #[derive(Debug, Default)]
 pub struct ByteQueue(VecDeque<u8>);
 
+impl ByteQueue {
+    /// Appends `bytes`.
+    pub fn extend(&mut self, bytes: &[u8]) {
+        self.0.extend(bytes);
+    }
+}
+
 impl Read for ByteQueue {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         let n = buf.len().min(self.0.len());

@@ -95,6 +95,15 @@ pub struct NodeReport {
     pub launch_at: Option<f64>,
     /// When the complete plan was received (shared clock, s).
     pub plan_at: Option<f64>,
+    /// Flight-clock time paused so far (holds, the monitor's rule), s.
+    #[serde(default)]
+    pub paused_s: f64,
+    /// Times the node's in-flight monitor tripped (entered `Deviating`).
+    #[serde(default)]
+    pub deviations: u32,
+    /// Times the node entered `Holding` (ordered, or for a deviating peer).
+    #[serde(default)]
+    pub holds: u32,
 }
 
 impl NodeReport {
@@ -108,6 +117,9 @@ impl NodeReport {
             qp_waypoints: Vec::new(),
             launch_at: None,
             plan_at: None,
+            paused_s: 0.0,
+            deviations: 0,
+            holds: 0,
         }
     }
 }

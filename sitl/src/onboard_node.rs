@@ -7,11 +7,14 @@
 
 use std::time::Instant as WallClock;
 
+use mavlink::MavlinkReader;
 use onboard::mavlink_out::{MavlinkEncoder, MAVLINK_MAX_FRAME};
 use onboard::node::{AutopilotOutput, Destination, Link, QpPlanner};
 use onboard::qp::Settings;
 use onboard::{Duration, Instant, NodeConfig as OnboardConfig, OnboardNode, Output as NodeOutput};
 use protocol::{DroneState, Message, Timestamp, MAX_FRAME_LEN};
+
+use crate::autopilot::ByteQueue;
 
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output, QpReport};
 use crate::trajectory::Trajectory;
@@ -31,6 +34,8 @@ pub struct OnboardAdapter {
     neg_bytes: u64,
     neg_frames: u64,
     lands: u64,
+    /// The autopilot's bytes, parsed by the `mavlink` crate as a companion would.
+    from_autopilot: MavlinkReader<ByteQueue>,
 }
 
 fn error_text(code: u16) -> String {
@@ -76,6 +81,7 @@ impl OnboardAdapter {
             neg_bytes: 0,
             neg_frames: 0,
             lands: 0,
+            from_autopilot: MavlinkReader::new(ByteQueue::default()),
         })
     }
 
@@ -93,9 +99,11 @@ impl OnboardAdapter {
         let ts = self.stamp(now);
         self.link.set_time(ts);
         let mut msgs: Vec<Message> = Vec::new();
+        let at = Instant::from_micros((now * 1e6).round() as u64);
         for i in inbox {
-            if let Input::Radio(bytes) = i {
-                self.link.receive(&bytes, |f| msgs.push(f.message));
+            match i {
+                Input::Radio(bytes) => self.link.receive(&bytes, |f| msgs.push(f.message)),
+                Input::Autopilot(bytes) => self.hear_autopilot(at, &bytes),
             }
         }
         let before = self.node.state();
@@ -103,6 +111,7 @@ impl OnboardAdapter {
         let link = &mut self.link;
         let mavlink = &mut self.mavlink;
         let (mut neg_bytes, mut neg_frames, mut lands) = (0u64, 0u64, 0u64);
+        let (mut deviations, mut holds) = (0u32, 0u32);
         let mut outbox = |o: NodeOutput<'_>| match o {
             NodeOutput::Radio { to, message } => {
                 let mut frame = [0u8; MAX_FRAME_LEN];
@@ -127,7 +136,11 @@ impl OnboardAdapter {
                 out.push(Output::Autopilot(frame[..n].to_vec()));
             }
             NodeOutput::Autopilot(AutopilotOutput::Land) => lands += 1,
-            NodeOutput::StateChanged { .. } => {}
+            NodeOutput::StateChanged { to, .. } => match to {
+                DroneState::Deviating { .. } => deviations += 1,
+                DroneState::Holding => holds += 1,
+                _ => {}
+            },
         };
         self.node.poll(
             Instant::from_micros((now * 1e6).round() as u64),
@@ -138,6 +151,9 @@ impl OnboardAdapter {
         self.neg_bytes += neg_bytes;
         self.neg_frames += neg_frames;
         self.lands += lands;
+        self.report.deviations += deviations;
+        self.report.holds += holds;
+        self.report.paused_s = self.node.paused_for(at);
         if self.report.qp.is_none()
             && (before == DroneState::Planning || self.node.stats().solve.is_some())
         {
@@ -145,6 +161,32 @@ impl OnboardAdapter {
             self.planning_ms += elapsed_ms;
         }
         self.update_report(now, before);
+    }
+
+    /// LOCAL_POSITION_NED and HEARTBEAT from the autopilot go to the node's monitor.
+    fn hear_autopilot(&mut self, at: Instant, bytes: &[u8]) {
+        use mavlink::dialects::common::MavMessage;
+        self.from_autopilot.get_mut().extend(bytes);
+        loop {
+            match self
+                .from_autopilot
+                .read_message::<MavMessage>(mavlink::MavlinkVersion::V2)
+            {
+                Ok((_, MavMessage::LOCAL_POSITION_NED(d))) => {
+                    self.node
+                        .on_autopilot_position(at, [d.x, d.y, d.z], [d.vx, d.vy, d.vz])
+                }
+                Ok((_, MavMessage::HEARTBEAT(_))) => self.node.on_autopilot_heartbeat(at),
+                Ok(_) => {}
+                Err(mavlink::error::MessageReadError::Io(e))
+                    if e.kind() == std::io::ErrorKind::UnexpectedEof =>
+                {
+                    break
+                }
+                // A bad candidate: the reader resumes after it.
+                Err(_) => {}
+            }
+        }
     }
 
     fn update_report(&mut self, now: f64, before: DroneState) {
@@ -195,7 +237,8 @@ impl OnboardAdapter {
             DroneState::Idle | DroneState::PlanIncomplete => NodeState::WaitingPlan,
             DroneState::Planning | DroneState::Negotiating => NodeState::Negotiating,
             DroneState::Ready => NodeState::Ready,
-            DroneState::Flying => NodeState::Flying,
+            // Airborne on the trajectory, its clock paused by the monitor's rule.
+            DroneState::Flying | DroneState::Deviating { .. } => NodeState::Flying,
             // The end of the trajectory: holding its last point.
             DroneState::Holding if self.report.launch_at.is_some() => NodeState::Flying,
             DroneState::Holding => NodeState::Holding("holding (ordered by the ground)".into()),

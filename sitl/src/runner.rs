@@ -261,6 +261,8 @@ fn key_of(r: &NodeReport) -> ReportKey {
         r.launch_at.map(f64::to_bits),
         r.negotiation.committed_at.is_some(),
         r.negotiation.all_committed,
+        // Tenths of a second of pause: the run's end moves with it.
+        (r.paused_s * 10.0) as u64,
     )
 }
 
@@ -272,7 +274,7 @@ pub type DroneHandle = (
 );
 
 /// Key of the report fields whose change is worth sending.
-pub type ReportKey = (String, u16, Option<u64>, bool, bool);
+pub type ReportKey = (String, u16, Option<u64>, bool, bool, u64);
 
 /// One drone's real onboard node.
 pub struct DroneInstance(Box<OnboardAdapter>);
@@ -638,7 +640,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             }
         }
         if let Some(e) = gs.end_at {
-            if next > e + 1e-9 {
+            // Paused flight clocks (holds, the monitor's rule) arrive later.
+            let paused = reports
+                .iter()
+                .filter_map(|r| r.as_ref().map(|r| r.paused_s))
+                .fold(0.0, f64::max);
+            // (The reports say it to 0.1 s: that much more.)
+            let late = if paused > 0.0 { paused + 0.1 } else { 0.0 };
+            if next > e + late + 1e-9 {
                 break;
             }
         }

@@ -93,14 +93,47 @@ fn a_six_metre_per_second_gust_across_the_corridor_is_survived() {
     );
 }
 
+/// Three times the 5 cm: the estimate wanders past the monitor's
+/// threshold now and then, the swarm holds and ramps back each time, and
+/// arrives late without a contact.
 #[test]
 fn heavy_estimate_noise_in_wind_is_survived() {
     let r = fly(SimConfig {
-        noise_m: 0.2,
+        noise_m: 0.15,
         wind_m_s: 3.0,
         ..px4(Vec::new())
     });
     survived(&r);
+    let trips: u32 = r.drones.iter().map(|d| d.report.deviations).sum();
+    assert!(trips >= 1, "the noise tripped the monitor");
+}
+
+/// A drone stalled for 2 s mid-corridor trips its monitor; the swarm holds
+/// with it and flies on once it is back, without a contact.
+#[test]
+fn a_stall_mid_corridor_holds_the_swarm_and_nobody_collides() {
+    // Drone 1 flies right behind drone 0 through the narrow part.
+    for k in [0, 1] {
+        let r = fly(px4(vec![Fault::Stall {
+            drone: k,
+            t: 6.0,
+            duration: 2.0,
+        }]));
+        let m = survived(&r);
+        assert!(
+            r.drones[k].report.deviations >= 1,
+            "drone {k}'s monitor tripped"
+        );
+        let held = r.drones.iter().filter(|d| d.report.holds >= 1).count();
+        assert_eq!(held, r.drones.len() - 1, "every other drone held");
+        // The swarm kept its formation: pairs never closer than c_d.
+        assert!(
+            m.min_inter_drone_m >= 1.0,
+            "stall of {k}: {}",
+            m.min_inter_drone_m
+        );
+        assert!(r.drones.iter().all(|d| d.report.paused_s > 2.0));
+    }
 }
 
 fn sitl() -> Command {

@@ -24,9 +24,11 @@
 //! ```
 
 mod link;
+mod monitoring;
 mod solver;
 
 pub use link::{Link, LinkStats};
+pub use monitoring::enu_of_local_ned;
 pub use solver::{
     build_qp, build_qp_ranked, violated_dropped_qp, QpPlanner, SolveError, SolveReport,
     TrajectorySolver, DROPPED_VIOLATION_TOLERANCE, MAX_NEIGHBOUR_PASSES,
@@ -37,6 +39,7 @@ use core::fmt;
 use protocol::{Command, CommandAction, DroneMask, DroneState, Heartbeat, Message};
 
 use crate::mavlink_out::{ned_yaw_of_enu, AutopilotFrame, CompanionStatus, PositionTargetNed};
+use crate::monitor::{trip_threshold, Monitor, MonitorConfig};
 use crate::negotiation::{Failure, NegotiationConfig, NegotiationStats, Negotiator, Phase, Setup};
 use crate::reception::{Reception, ReceptionConfig, ReceptionEvent};
 use crate::setpoint::{self, Setpoint, DEFAULT_RATE_HZ, MIN_RATE_HZ};
@@ -123,6 +126,8 @@ pub enum ConfigError {
     SetpointRate,
     /// A period or timeout is zero.
     ZeroPeriod,
+    /// The monitor's clear fraction is outside (0, 1] or its floor ≤ 0.
+    Monitor,
 }
 
 impl fmt::Display for ConfigError {
@@ -132,6 +137,9 @@ impl fmt::Display for ConfigError {
                 write!(f, "setpoint rate must be in {MIN_RATE_HZ}..=1000 Hz")
             }
             ConfigError::ZeroPeriod => f.write_str("periods and timeouts must be > 0"),
+            ConfigError::Monitor => {
+                f.write_str("monitor clear fraction must be in (0, 1] and its floor > 0")
+            }
         }
     }
 }
@@ -164,6 +172,8 @@ pub struct NodeConfig {
     /// supplies the offset (system clock on a drone, simulated clock in
     /// SITL). Default 0: `Instant`s are swarm-clock µs already.
     pub swarm_clock_at_zero: u64,
+    /// The in-flight monitor ([`crate::monitor`]).
+    pub monitor: MonitorConfig,
 }
 
 impl NodeConfig {
@@ -179,6 +189,7 @@ impl NodeConfig {
             reception: ReceptionConfig::DEFAULT,
             negotiation: NegotiationConfig::DEFAULT,
             swarm_clock_at_zero: 0,
+            monitor: MonitorConfig::DEFAULT,
         }
     }
 
@@ -194,6 +205,7 @@ impl NodeConfig {
             self.reception.ack_max_interval,
             self.negotiation.retransmit,
             self.negotiation.stall_timeout,
+            self.monitor.link_timeout,
         ];
         let mut i = 0;
         while i < periods.len() {
@@ -201,6 +213,10 @@ impl NodeConfig {
                 return Err(ConfigError::ZeroPeriod);
             }
             i += 1;
+        }
+        let c = self.monitor.clear_fraction;
+        if !(c > 0.0 && c <= 1.0 && self.monitor.floor_m > 0.0) {
+            return Err(ConfigError::Monitor);
         }
         Ok(())
     }
@@ -267,6 +283,14 @@ enum Event {
     PeerError(u8),
     Command(CommandAction),
     TrajectoryDone,
+    /// The monitor tripped (deviation, cm; `u16::MAX`: autopilot link lost).
+    Deviated(u16),
+    /// The monitor is within its clear level (or has nothing to judge).
+    Recovered,
+    /// A peer of this plan reported `Deviating`.
+    PeerDeviating,
+    /// No peer is `Deviating` any more.
+    PeersClear,
 }
 
 /// The drone: plan reception, QP, negotiation, flight, setpoints.
@@ -305,6 +329,13 @@ pub struct Node<S: TrajectorySolver> {
     /// solve takes its time.
     solve_deferred: bool,
     stats: NodeStats,
+    monitor: Monitor,
+    /// Peers whose last heartbeat said `Deviating`.
+    peers_deviating: DroneMask,
+    /// Holding because a peer deviates (not by command).
+    sympathetic: bool,
+    /// Since when the flight clock ramps back up after a monitor pause.
+    ramp_start: Option<Instant>,
 }
 
 /// Memory the node needs besides the QP solver, at the maximum capacities
@@ -391,6 +422,10 @@ impl<S: TrajectorySolver> Node<S> {
             setup: Setup::NONE,
             solve_deferred: false,
             stats: NodeStats::ZERO,
+            monitor: Monitor::new(cfg.monitor, cfg.monitor.floor_m),
+            peers_deviating: DroneMask::EMPTY,
+            sympathetic: false,
+            ramp_start: None,
         }
     }
 
@@ -461,9 +496,11 @@ impl<S: TrajectorySolver> Node<S> {
     /// Trajectory time at `now` (s since launch, holds excluded), while flying.
     pub fn flight_time(&self, now: Instant) -> Option<f64> {
         match self.motion {
-            Motion::Track => {
-                Some(now.saturating_since(self.t0).secs_f64() - self.paused_total.secs_f64())
-            }
+            Motion::Track => Some(
+                now.saturating_since(self.t0).secs_f64()
+                    - self.paused_total.secs_f64()
+                    - self.ramp(now).2,
+            ),
             _ => None,
         }
     }
@@ -479,9 +516,11 @@ impl<S: TrajectorySolver> Node<S> {
             Motion::Track if now < self.t0 => self
                 .timeline()
                 .map(|tl| Setpoint::hold(0.0, tl.waypoints.points()[0])),
-            Motion::Track => self
-                .timeline()
-                .map(|tl| setpoint::sample(tl, self.limits.a_max, t)),
+            Motion::Track => self.timeline().map(|tl| {
+                let sp = setpoint::sample(tl, self.limits.a_max, t);
+                let (rate, rate_dot, _) = self.ramp(now);
+                monitoring::time_scaled(sp, rate, rate_dot)
+            }),
         }
     }
 
@@ -524,8 +563,10 @@ impl<S: TrajectorySolver> Node<S> {
     }
 
     fn airborne_on_trajectory(&self) -> bool {
-        matches!(self.state, DroneState::Flying)
-            || (self.state == DroneState::Holding && self.resume == Resume::Flying)
+        matches!(
+            self.state,
+            DroneState::Flying | DroneState::Deviating { .. }
+        ) || (self.state == DroneState::Holding && self.resume == Resume::Flying)
     }
 
     /// Adopts the reception's complete plan: identity, limits, heading and
@@ -537,6 +578,12 @@ impl<S: TrajectorySolver> Node<S> {
         self.plan_id = plan.plan_id;
         self.index = Some(plan.drone_index);
         self.limits = Limits::from_plan(plan.params.v_max, plan.params.a_max);
+        self.monitor.set_threshold(trip_threshold(
+            f64::from(plan.params.min_separation),
+            f64::from(plan.params.radius),
+            self.cfg.monitor.floor_m,
+        ));
+        self.peers_deviating = DroneMask::EMPTY;
         let v0 = plan.leader_v[0].map(f64::from);
         self.frame.yaw = if v0[0] != 0.0 || v0[1] != 0.0 {
             ned_yaw_of_enu(v0)
@@ -645,6 +692,8 @@ impl<S: TrajectorySolver> Node<S> {
                 self.paused_total = Duration::ZERO;
                 self.motion = Motion::Track;
                 self.next_setpoint = now;
+                self.monitor.rearm(self.t0);
+                self.ramp_start = None;
                 Some(S::Flying)
             }
             (S::Ready, Event::Command(CommandAction::Hold)) => {
@@ -652,17 +701,50 @@ impl<S: TrajectorySolver> Node<S> {
                 Some(S::Holding)
             }
             (S::Flying, Event::Command(CommandAction::Hold)) => {
-                let here = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
-                self.paused_at = now;
-                self.motion = Motion::Hold(here);
-                self.resume = Resume::Flying;
+                self.pause(now);
                 Some(S::Holding)
+            }
+            // The ground takes over a deviating drone: the clock is paused already.
+            (S::Deviating { .. }, Event::Command(CommandAction::Hold)) => {
+                self.sympathetic = false;
+                Some(S::Holding)
+            }
+            (S::Deviating { .. }, Event::Command(CommandAction::Resume)) => {
+                self.unpause(now, true);
+                self.monitor.reset();
+                Some(S::Flying)
+            }
+            // The in-flight monitor's rule (monitoring.rs, docs/protocol.md).
+            (S::Flying, Event::Deviated(by_cm)) => {
+                self.pause(now);
+                self.sympathetic = false;
+                Some(S::Deviating { by_cm })
+            }
+            // The link went silent after the trip: tell everyone it is unknown now.
+            (S::Deviating { by_cm }, Event::Deviated(u16::MAX)) if by_cm != u16::MAX => {
+                Some(S::Deviating { by_cm: u16::MAX })
+            }
+            (S::Deviating { .. }, Event::Recovered) if self.peers_deviating.is_empty() => {
+                self.unpause(now, true);
+                Some(S::Flying)
+            }
+            (S::Deviating { .. }, Event::Recovered) => {
+                self.sympathetic = true;
+                Some(S::Holding)
+            }
+            (S::Flying, Event::PeerDeviating) => {
+                self.pause(now);
+                self.sympathetic = true;
+                Some(S::Holding)
+            }
+            (S::Holding, Event::PeersClear) if self.sympathetic => {
+                self.unpause(now, true);
+                Some(S::Flying)
             }
             (S::Holding, Event::Command(CommandAction::Resume)) => match self.resume {
                 Resume::Flying => {
-                    self.paused_total = self.paused_total + now.saturating_since(self.paused_at);
-                    self.motion = Motion::Track;
-                    self.resume = Resume::Nothing;
+                    let ramp = self.sympathetic;
+                    self.unpause(now, ramp);
                     Some(S::Flying)
                 }
                 Resume::Ready => {
@@ -753,6 +835,7 @@ impl<S: TrajectorySolver> Node<S> {
                     if let DroneState::Error { .. } = h.state {
                         self.transition(now, Event::PeerError(h.drone_index), out);
                     }
+                    self.peer_status(now, h, out);
                 }
             }
             Message::PlanAck(_) | Message::ProposalAck(_) => {}
@@ -794,6 +877,8 @@ impl<S: TrajectorySolver> Node<S> {
         for msg in inbox {
             self.on_message(now, msg, outbox);
         }
+
+        self.monitor_step(now, outbox);
 
         // Work of the current state.
         match self.state {
@@ -873,7 +958,9 @@ impl<S: TrajectorySolver> Node<S> {
 
         if now >= self.next_ap_heartbeat {
             let status = match self.state {
-                DroneState::Flying | DroneState::Holding => CompanionStatus::Active,
+                DroneState::Flying | DroneState::Holding | DroneState::Deviating { .. } => {
+                    CompanionStatus::Active
+                }
                 DroneState::Error { .. } => CompanionStatus::Critical,
                 _ => CompanionStatus::Standby,
             };

@@ -34,6 +34,8 @@ use crate::autopilot::TimedSetpoint;
 pub const G: f64 = 9.81;
 /// Largest vertical velocity setpoint of the position loop, m/s (PX4's MPC_Z_VEL_MAX_UP).
 const VEL_MAX_Z: f64 = 3.0;
+/// A stalled vehicle holds where it is once slower than this, m/s.
+const BRAKED_M_S: f64 = 0.3;
 /// The integrator's largest magnitude per axis, m/s².
 const INTEGRATOR_LIMIT: f64 = 5.0;
 
@@ -139,8 +141,9 @@ impl Multicopter {
         })
     }
 
-    /// Whether the autopilot ignores setpoints at `t` s after the launch;
-    /// on entering a stall it holds where it estimates it is.
+    /// Whether the autopilot ignores setpoints at `t` s after the launch.
+    /// Stalled, it does what PX4's Hold does: brakes (the target follows
+    /// the estimate while faster than 0.3 m/s) and holds where it stopped.
     pub fn stalled(&mut self, t: f64) -> Option<[f64; 3]> {
         let inside = self.stalls.iter().any(|&(a, b)| t >= a && t < b);
         if !inside {
@@ -148,7 +151,11 @@ impl Multicopter {
             return None;
         }
         self.stalled_steps += 1;
-        let here = self.estimate.0;
+        let (here, v) = self.estimate;
+        if crate::trajectory::norm(v) > BRAKED_M_S {
+            self.stall_hold = None;
+            return Some(here);
+        }
         Some(*self.stall_hold.get_or_insert(here))
     }
 

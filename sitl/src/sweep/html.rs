@@ -96,6 +96,8 @@ svg.hist {{ background: #fafafa; border: 1px solid #ddd; }}
 <tr><td>kept c_d = {cd} m and stayed out of the inflated walls</td><td>{margin}</td></tr>
 <tr><td>kept c_d</td><td>{cdrate}</td></tr>
 <tr><td>stayed out of the inflated walls</td><td>{wallrate}</td></tr>
+<tr><td>in-flight monitor trips (runs)</td><td>{trips} ({tripruns})</td></tr>
+<tr><td>holds entered by nodes</td><td>{nodeholds}</td></tr>
 <tr><td>autopilot fail-safe holds (runs)</td><td>{holds} ({holdruns})</td></tr>
 <tr><td>onboard nodes ending in a hold</td><td>{nodes}</td></tr>
 </table>
@@ -162,6 +164,9 @@ document.body.setAttribute('data-sweep-ready', 'yes');
         cdrate = pct(r.min_separation_rate),
         wallrate = pct(r.inflated_clearance_rate),
         holds = r.failsafes.autopilot_holds,
+        trips = r.failsafes.monitor_trips,
+        tripruns = r.failsafes.runs_with_monitor_trip,
+        nodeholds = r.failsafes.holds,
         holdruns = r.failsafes.runs_with_autopilot_hold,
         nodes = r.failsafes.nodes_holding,
     )

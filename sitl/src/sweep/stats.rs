@@ -48,6 +48,12 @@ pub struct RunSummary {
     pub autopilot_failsafes: u64,
     /// Drones whose onboard node ended holding for a reason (not the end of the trajectory).
     pub nodes_holding: usize,
+    /// In-flight monitor trips (a node entered `Deviating`), all drones.
+    pub monitor_trips: u32,
+    /// Holds entered (for a deviating peer, or ordered), all drones.
+    pub holds: u32,
+    /// Longest flight-clock pause of a drone (holds and their ramps), s.
+    pub paused_s: f64,
     /// The harness's error, if the run could not be flown.
     pub error: Option<String>,
 }
@@ -80,6 +86,9 @@ impl RunSummary {
             collisions: 0,
             autopilot_failsafes: 0,
             nodes_holding: 0,
+            monitor_trips: 0,
+            holds: 0,
+            paused_s: 0.0,
             error: Some(why.to_string()),
         }
     }
@@ -93,6 +102,13 @@ impl RunSummary {
             .iter()
             .filter(|d| matches!(d.report.state, NodeState::Holding(_)))
             .count();
+        let trips = result.drones.iter().map(|d| d.report.deviations).sum();
+        let holds = result.drones.iter().map(|d| d.report.holds).sum();
+        let paused_s = result
+            .drones
+            .iter()
+            .map(|d| d.report.paused_s)
+            .fold(0.0, f64::max);
         if result.outcome != Outcome::Flown {
             let mut s = RunSummary::failed(run, seed, &result.outcome.message());
             s.outcome = outcome_name(&result.outcome).into();
@@ -120,6 +136,9 @@ impl RunSummary {
             collisions: m.collisions,
             autopilot_failsafes: failsafes,
             nodes_holding: holding,
+            monitor_trips: trips,
+            holds,
+            paused_s,
             error: None,
         }
     }
@@ -210,6 +229,12 @@ pub struct Failsafes {
     pub runs_with_autopilot_hold: usize,
     /// Drones that ended holding for a reason, all runs.
     pub nodes_holding: usize,
+    /// In-flight monitor trips, all runs.
+    pub monitor_trips: u32,
+    /// Runs in which the monitor tripped.
+    pub runs_with_monitor_trip: usize,
+    /// Holds entered by nodes, all runs.
+    pub holds: u32,
     /// Runs by outcome.
     pub outcomes: BTreeMap<String, usize>,
 }
@@ -299,6 +324,9 @@ impl SweepReport {
                 autopilot_holds: runs.iter().map(|r| r.autopilot_failsafes).sum(),
                 runs_with_autopilot_hold: runs.iter().filter(|r| r.autopilot_failsafes > 0).count(),
                 nodes_holding: runs.iter().map(|r| r.nodes_holding).sum(),
+                monitor_trips: runs.iter().map(|r| r.monitor_trips).sum(),
+                runs_with_monitor_trip: runs.iter().filter(|r| r.monitor_trips > 0).count(),
+                holds: runs.iter().map(|r| r.holds).sum(),
                 outcomes,
             },
             plan_wall_s,
@@ -345,7 +373,10 @@ impl SweepReport {
         s.push_str(&row("min clearance, raw body (m)", &d.min_raw_clearance_m));
         s.push_str(&row("arrival (s)", &d.arrival_time_s));
         s.push_str(&format!(
-            "autopilot fail-safe holds {} (in {} runs), nodes holding {}, outcomes {:?}",
+            "monitor trips {} (in {} runs), holds {}; autopilot fail-safe holds {} (in {} runs), nodes ending held {}, outcomes {:?}",
+            self.failsafes.monitor_trips,
+            self.failsafes.runs_with_monitor_trip,
+            self.failsafes.holds,
             self.failsafes.autopilot_holds,
             self.failsafes.runs_with_autopilot_hold,
             self.failsafes.nodes_holding,
