@@ -156,3 +156,17 @@ fn hundred_windy_runs_all_succeed_within_a_minute() {
     );
     assert!(s["fly_wall_s"].as_f64().unwrap() < 60.0);
 }
+
+/// Issue 17's target: one drone (the one right behind drone 0 in the
+/// narrow part) stalled for 2 s mid-corridor, 100 runs: no collision.
+#[test]
+#[ignore = "100 runs, about a minute: cargo test --release -p sitl --test sweep -- --ignored"]
+fn hundred_runs_with_a_stalled_drone_have_no_collision() {
+    let out = out_dir("stall100");
+    let s = sweep(&out, &["--runs", "100", "--stall", "1:6:2"]);
+    assert_eq!(recomputed_success(&s), 1.0);
+    let runs = s["per_run"].as_array().unwrap();
+    assert!(runs.iter().all(|r| r["collisions"] == 0));
+    // Every run held the swarm for the stall.
+    assert_eq!(s["failsafes"]["runs_with_monitor_trip"], 100);
+}
