@@ -1,4 +1,4 @@
-//! The command line (`sitl run`, `sitl bench`), callable in-process so that
+//! The command line (`sitl run`, `sitl bench`, `sitl sweep`), callable in-process so that
 //! tests run exactly what a user runs.
 
 use std::path::{Path, PathBuf};

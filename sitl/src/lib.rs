@@ -10,7 +10,10 @@
 //! [`runner`] ties it together; [`ground`] is the ground station's logic
 //! in both modes, [`uplink`] its side of the plan uplink. `--processes`
 //! runs the real `onboard` binary per drone instead ([`process`]), the same
-//! network between them as a UDP relay ([`relay`]).
+//! network between them as a UDP relay ([`relay`]). [`sim`] is the
+//! simulated world beyond the ideal point mass (a PX4-like multicopter,
+//! wind, estimate noise, faults); `sitl sweep` ([`sweep`]) flies one plan
+//! in many seeded worlds and reports a success rate.
 
 pub mod autopilot;
 pub mod cli;
