@@ -219,6 +219,8 @@ fn run(
         if processes { "processes" } else { "threads" },
         m.clone(),
     );
+    let mut f = f;
+    f.world = (!opts.sim.is_ideal()).then(|| opts.sim.summary());
     let json = serde_json::to_string(&f).map_err(|e| (5, e.to_string()))?;
     // The plan beside the flight, as `ground plan` writes it; every file or none.
     let mut files = result

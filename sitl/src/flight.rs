@@ -49,6 +49,9 @@ pub struct FlightFile {
     pub timing: TimingInfo,
     /// Phases, with their end times.
     pub phases: Vec<PhaseInfo>,
+    /// The simulated world when it is not the ideal one (`sitl::sim`); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub world: Option<std::collections::BTreeMap<String, serde_json::Value>>,
 }
 
 /// Network settings.
@@ -470,5 +473,6 @@ pub fn build(run: &RunResult, mode: &str, metrics: Option<Metrics>) -> FlightFil
                 wall_s: p.wall_s,
             })
             .collect(),
+        world: None,
     }
 }

@@ -188,3 +188,23 @@ fn bad_world_input_exits_2_naming_the_field() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `flight.json` says which world a run flew in (and only when it is not
+/// the ideal one, whose file is unchanged).
+#[test]
+fn flight_json_names_a_non_ideal_world() {
+    let dir = std::env::temp_dir().join(format!("sitl-world-{}", std::process::id()));
+    let o = sitl()
+        .args([
+            "run", SCENARIO, "--quiet", "--model", "px4", "--wind", "2", "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let f: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("flight.json")).unwrap()).unwrap();
+    assert_eq!(f["world"]["model"], "px4");
+    assert_eq!(f["world"]["wind_m_s"], 2.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}

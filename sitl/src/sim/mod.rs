@@ -133,6 +133,28 @@ impl SimConfig {
         self.turbulence_m_s.unwrap_or(0.15 * self.wind_m_s)
     }
 
+    /// The world's main settings, for `sweep.json` and `flight.json`.
+    pub fn summary(&self) -> std::collections::BTreeMap<String, serde_json::Value> {
+        let c = self;
+        let mut m = std::collections::BTreeMap::new();
+        let mut put = |k: &str, v: serde_json::Value| {
+            m.insert(k.to_string(), v);
+        };
+        put("model", format!("{:?}", c.model).to_lowercase().into());
+        put("wind_m_s", c.wind_m_s.into());
+        put("wind_dir_deg", c.wind_dir_deg.into());
+        put("gust_m_s", c.gust_m_s.into());
+        put("turbulence_m_s", c.turbulence().into());
+        put("noise_m", c.noise_m.into());
+        put("bias_m_per_sqrt_s", c.bias_m_per_sqrt_s.into());
+        put("latency_ms", c.latency_ms.into());
+        put("mass_kg", c.mass_kg.into());
+        put("drag_n_per_m_s", c.drag_n_per_m_s.into());
+        put("attitude_tau_s", c.attitude_tau_s.into());
+        put("faults", format!("{:?}", c.faults.0).into());
+        m
+    }
+
     /// Whether anything differs from the ideal world.
     pub fn is_ideal(&self) -> bool {
         self.model == Model::Ideal && self.faults.is_empty()

@@ -304,7 +304,7 @@ impl SweepReport {
             scenario: sc.name.clone(),
             runs: runs.len(),
             seed: sweep.seed,
-            world: world_table(&sweep.opts.sim),
+            world: sweep.opts.sim.summary(),
             min_separation_m: sc.drones.min_separation,
             contact_distance_m: 2.0 * sc.drones.radius,
             success_rate: rate(&runs, |r| r.success),
@@ -384,26 +384,6 @@ impl SweepReport {
         ));
         s
     }
-}
-
-fn world_table(c: &crate::sim::SimConfig) -> BTreeMap<String, serde_json::Value> {
-    let mut m = BTreeMap::new();
-    let mut put = |k: &str, v: serde_json::Value| {
-        m.insert(k.to_string(), v);
-    };
-    put("model", format!("{:?}", c.model).to_lowercase().into());
-    put("wind_m_s", c.wind_m_s.into());
-    put("wind_dir_deg", c.wind_dir_deg.into());
-    put("gust_m_s", c.gust_m_s.into());
-    put("turbulence_m_s", c.turbulence().into());
-    put("noise_m", c.noise_m.into());
-    put("bias_m_per_sqrt_s", c.bias_m_per_sqrt_s.into());
-    put("latency_ms", c.latency_ms.into());
-    put("mass_kg", c.mass_kg.into());
-    put("drag_n_per_m_s", c.drag_n_per_m_s.into());
-    put("attitude_tau_s", c.attitude_tau_s.into());
-    put("faults", format!("{:?}", c.faults.0).into());
-    m
 }
 
 #[cfg(test)]
