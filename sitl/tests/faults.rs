@@ -93,6 +93,20 @@ fn a_six_metre_per_second_gust_across_the_corridor_is_survived() {
     );
 }
 
+/// 8 m/s put a body against a raw wall before the monitor; now the gust
+/// trips it and the swarm holds until the drone is back.
+#[test]
+fn an_eight_metre_per_second_gust_trips_the_monitor_and_is_survived() {
+    let r = fly(px4(vec![Fault::Gust {
+        speed: 8.0,
+        t: 5.0,
+        duration: 2.0,
+    }]));
+    survived(&r);
+    let trips: u32 = r.drones.iter().map(|d| d.report.deviations).sum();
+    assert!(trips >= 1, "the monitor tripped");
+}
+
 /// Three times the 5 cm: the estimate wanders past the monitor's
 /// threshold now and then, the swarm holds and ramps back each time, and
 /// arrives late without a contact.
