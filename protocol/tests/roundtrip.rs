@@ -27,6 +27,7 @@ fn drone_state() -> impl Strategy<Value = DroneState> {
         Just(DroneState::Holding),
         any::<u16>().prop_map(|code| DroneState::Error { code }),
         Just(DroneState::Finished),
+        any::<u16>().prop_map(|by_cm| DroneState::Deviating { by_cm }),
     ]
 }
 

@@ -1,4 +1,4 @@
-//! The command line (`sitl run`, `sitl bench`), callable in-process so that
+//! The command line (`sitl run`, `sitl bench`, `sitl sweep`), callable in-process so that
 //! tests run exactly what a user runs.
 
 use std::path::{Path, PathBuf};
@@ -59,6 +59,8 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         net: NetArgs,
+        #[command(flatten)]
+        sim: crate::sim::args::SimArgs,
         /// Run every onboard instance as its own OS process over UDP on 127.0.0.1
         /// (the same simulated network, through a relay in the harness).
         #[arg(long)]
@@ -96,6 +98,13 @@ enum Command {
         #[command(flatten)]
         net: NetArgs,
     },
+    /// Fly one plan N times in seeded simulated worlds; write sweep.json and sweep.html.
+    Sweep(crate::sweep::SweepArgs),
+}
+
+/// The network of a scenario file, as `sitl run` builds it without flags.
+pub fn scenario_network(file: &plans::ScenarioFile) -> Result<NetworkConfig, String> {
+    network(file, &NetArgs::default())
 }
 
 fn network(file: &plans::ScenarioFile, a: &NetArgs) -> Result<NetworkConfig, String> {
@@ -163,6 +172,7 @@ where
             scenario,
             out,
             net,
+            sim,
             processes,
             mavlink,
             setpoint_hz,
@@ -170,7 +180,7 @@ where
         } => run(
             &scenario,
             &out,
-            &net,
+            (&net, &sim),
             processes,
             mavlink.as_deref(),
             setpoint_hz,
@@ -184,6 +194,7 @@ where
             quiet,
         } => compare(&scenario, &out, &net, setpoint_hz, quiet),
         Command::Bench { scenario, net } => bench(&scenario, &net),
+        Command::Sweep(args) => crate::sweep::run(&args),
     };
     match result {
         Ok(code) => code,
@@ -198,7 +209,7 @@ where
 fn run(
     path: &Path,
     out: &Path,
-    net: &NetArgs,
+    (net, sim): (&NetArgs, &crate::sim::args::SimArgs),
     processes: bool,
     mavlink: Option<&str>,
     setpoint_hz: f64,
@@ -206,6 +217,10 @@ fn run(
 ) -> Result<i32, (i32, String)> {
     let file = plans::load_scenario(path).map_err(|e| (2, e))?;
     let network = network(&file, net).map_err(|e| (2, e))?;
+    let sim = sim.config(&file).map_err(|e| (2, e))?;
+    if processes {
+        sim.faults.processes_ok().map_err(|e| (2, e))?;
+    }
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
     let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
@@ -215,6 +230,7 @@ fn run(
         setpoint_hz,
         verbose: !quiet,
         processes,
+        sim,
         ..RunOptions::default()
     };
     let result = runner::run(ground, &opts).map_err(|e| (5, e))?;
@@ -224,6 +240,8 @@ fn run(
         if processes { "processes" } else { "threads" },
         m.clone(),
     );
+    let mut f = f;
+    f.world = (!opts.sim.is_ideal()).then(|| opts.sim.summary());
     let json = serde_json::to_string(&f).map_err(|e| (5, e.to_string()))?;
     // The plan beside the flight, as `ground plan` writes it; every file or none.
     let mut files = result

@@ -11,7 +11,10 @@
 //! ground station the same way in both modes. `--processes`
 //! runs the real `onboard` binary per drone instead ([`process`]), the same
 //! network between them as a UDP relay ([`relay`]). `sitl compare` flies
-//! our method against the basic MILP and two online baselines ([`compare`]).
+//! our method against the basic MILP and two online baselines ([`compare`]). [`sim`] is the
+//! simulated world beyond the ideal point mass (a PX4-like multicopter,
+//! wind, estimate noise, faults); `sitl sweep` ([`sweep`]) flies one plan
+//! in many seeded worlds and reports a success rate.
 
 pub mod autopilot;
 pub mod cli;
@@ -28,4 +31,6 @@ pub mod process;
 pub mod relay;
 pub mod report;
 pub mod runner;
+pub mod sim;
+pub mod sweep;
 pub mod trajectory;

@@ -42,6 +42,8 @@ pub struct RunOptions {
     pub tick_s: f64,
     /// Autopilot settings (its `rate_hz` must be 1 / `tick_s`).
     pub autopilot: AutopilotParams,
+    /// The simulated world: vehicle model, wind, estimate noise, faults.
+    pub sim: crate::sim::SimConfig,
     /// Setpoint rate, Hz.
     pub setpoint_hz: f64,
     /// Recording rate of the flown states, Hz.
@@ -65,6 +67,7 @@ impl Default for RunOptions {
             network: NetworkConfig::default(),
             tick_s: 0.005,
             autopilot: AutopilotParams::default(),
+            sim: crate::sim::SimConfig::default(),
             setpoint_hz: 20.0,
             record_hz: 50.0,
             uplink_timeout_s: 10.0,
@@ -215,6 +218,8 @@ fn key_of(r: &NodeReport) -> ReportKey {
         r.launch_at.map(f64::to_bits),
         r.negotiation.committed_at.is_some(),
         r.negotiation.all_committed,
+        // Tenths of a second of pause: the run's end moves with it.
+        (r.paused_s * 10.0) as u64,
     )
 }
 
@@ -226,7 +231,7 @@ pub type DroneHandle = (
 );
 
 /// Key of the report fields whose change is worth sending.
-pub type ReportKey = (String, u16, Option<u64>, bool, bool);
+pub type ReportKey = (String, u16, Option<u64>, bool, bool, u64);
 
 /// One drone's real onboard node.
 pub struct DroneInstance(Box<OnboardAdapter>);
@@ -340,7 +345,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         })?);
     }
     let mut autopilots: Vec<Autopilot> = (0..k_count)
-        .map(|k| Autopilot::new((k + 1) as u8, ap_params))
+        .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
         .collect();
     let mut ap_to_node: Vec<Vec<u8>> = vec![Vec::new(); k_count];
     let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
@@ -379,6 +384,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 "the run exceeded {MAX_RUN_S} s of simulated time (longest agreed trajectory: {longest:.1} s)"
             ));
         }
+        crate::sim::faults::silence_radios(&opts.sim.faults, launch_s, now, &mut link.net);
         // 1. Ground station: what it heard last tick; uplink, resend,
         // launch; then the network delivers.
         let at = (now, now_us);
@@ -546,7 +552,14 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             }
         }
         if let Some(e) = g.gs.end_time() {
-            if next > e + 1e-9 {
+            // Paused flight clocks (holds, the monitor's rule) arrive later.
+            let paused = reports
+                .iter()
+                .filter_map(|r| r.as_ref().map(|r| r.paused_s))
+                .fold(0.0, f64::max);
+            // (The reports say it to 0.1 s: that much more.)
+            let late = if paused > 0.0 { paused + 0.1 } else { 0.0 };
+            if next > e + late + 1e-9 {
                 break;
             }
         }

@@ -698,7 +698,12 @@ impl GroundStation {
         let started = |s: Option<DroneState>| {
             matches!(
                 s,
-                Some(DroneState::Flying | DroneState::Finished | DroneState::Holding)
+                Some(
+                    DroneState::Flying
+                        | DroneState::Finished
+                        | DroneState::Holding
+                        | DroneState::Deviating { .. }
+                )
             )
         };
         if now > l.first_s + LAUNCH_TIMEOUT_S {

@@ -84,6 +84,8 @@ pub(crate) fn online_flight(
         format: 1,
         scenario: sc.name.clone(),
         mode: format!("online:{method}"),
+        // The baselines fly the ideal autopilot.
+        world: None,
         outcome: "flown".into(),
         message: format!(
             "{method}: {:.2} s flown by {} drones, online controller at the setpoint rate (no plan, no negotiation)",
