@@ -364,21 +364,53 @@ fn is_eof(e: &mavlink::error::MessageReadError) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use onboard::mavlink_out::{
+        AutopilotFrame, CompanionStatus, MavlinkEncoder, PositionTargetNed, MAVLINK_MAX_FRAME,
+        MAV_COMP_ID_ONBOARD_COMPUTER,
+    };
+    use onboard::setpoint::Setpoint;
 
-    fn frames(msgs: &[MavMessage]) -> Vec<u8> {
-        let mut out = Vec::new();
-        let mut seq = 0;
-        for m in msgs {
-            mav::encode(&mut out, 3, mav::ONBOARD_COMPID, &mut seq, m);
+    /// What drone `sysid`'s onboard node sends: its own MAVLink encoder.
+    struct Node(MavlinkEncoder);
+
+    impl Node {
+        fn new(sysid: u8) -> Node {
+            Node(MavlinkEncoder::new(sysid))
         }
-        out
+
+        fn setpoint(&mut self, p: [f64; 3], v: [f64; 3]) -> Vec<u8> {
+            let sp = Setpoint {
+                t: 0.0,
+                position: p,
+                velocity: v,
+                acceleration: [0.0; 3],
+            };
+            let frame = AutopilotFrame {
+                origin_enu: [0.0; 3],
+                yaw: 0.0,
+            };
+            let mut buf = [0u8; MAVLINK_MAX_FRAME];
+            let n = self
+                .0
+                .setpoint(&PositionTargetNed::from_setpoint(&sp, &frame, 0), &mut buf);
+            buf[..n].to_vec()
+        }
+
+        fn heartbeat(&mut self) -> Vec<u8> {
+            let mut buf = [0u8; MAVLINK_MAX_FRAME];
+            let n = self.0.heartbeat(CompanionStatus::Active, &mut buf);
+            buf[..n].to_vec()
+        }
     }
 
     #[test]
     fn parses_bytes_in_any_chunking_and_ignores_garbage() {
-        let sp = mav::setpoint(0, 3, [1.0, 2.0, 3.0], [0.0, 3.5, 0.0], [0.0; 3]);
+        let mut node = Node::new(3);
         let mut bytes = vec![0xFD, 0x07, 0x00, 0x55];
-        bytes.extend(frames(&[mav::onboard_heartbeat(), sp.clone(), sp]));
+        bytes.extend(node.heartbeat());
+        for _ in 0..2 {
+            bytes.extend(node.setpoint([1.0, 2.0, 3.0], [0.0, 3.5, 0.0]));
+        }
         for chunk in [1, 3, 7, 64] {
             let mut ap = Autopilot::new(3, AutopilotParams::default());
             for c in bytes.chunks(chunk) {
@@ -392,12 +424,19 @@ mod tests {
     #[test]
     fn other_target_or_frame_is_ignored() {
         let mut ap = Autopilot::new(3, AutopilotParams::default());
-        let other = mav::setpoint(0, 4, [0.0; 3], [0.0; 3], [0.0; 3]);
-        let mut body = mav::setpoint(0, 3, [0.0; 3], [0.0; 3], [0.0; 3]);
-        if let MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) = &mut body {
-            d.coordinate_frame = MavFrame::MAV_FRAME_BODY_FRD;
-        }
-        ap.receive(0.0, &frames(&[other, body]));
+        // Drone 4's node addresses drone 4's autopilot.
+        let mut bytes = Node::new(4).setpoint([0.0; 3], [0.0; 3]);
+        // A body-frame setpoint for this drone (not what our node sends).
+        let body = MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            mavlink::dialects::common::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                target_system: 3,
+                target_component: 1,
+                coordinate_frame: MavFrame::MAV_FRAME_BODY_FRD,
+                ..Default::default()
+            },
+        );
+        mav::encode(&mut bytes, 3, MAV_COMP_ID_ONBOARD_COMPUTER, &mut 0, &body);
+        ap.receive(0.0, &bytes);
         assert_eq!((ap.stats.setpoints, ap.stats.ignored), (0, 2));
     }
 
@@ -405,13 +444,11 @@ mod tests {
     fn tracks_a_constant_velocity_setpoint_stream() {
         let mut ap = Autopilot::new(1, AutopilotParams::default());
         ap.spawn(0.0, [0.5, 0.0, 2.0], [0.0, 3.0, 0.0]);
+        let mut node = Node::new(1);
         let mut out = Vec::new();
         for i in 0..200 {
             let t = i as f64 * 0.05;
-            let sp = mav::setpoint(0, 1, [0.0, 3.0 * t, 2.0], [0.0, 3.0, 0.0], [0.0; 3]);
-            let mut b = Vec::new();
-            mav::encode(&mut b, 1, mav::ONBOARD_COMPID, &mut 0, &sp);
-            ap.receive(t, &b);
+            ap.receive(t, &node.setpoint([0.0, 3.0 * t, 2.0], [0.0, 3.0, 0.0]));
             ap.advance(t + 0.05, &mut out);
         }
         let err = ((ap.p[0]).powi(2) + (ap.p[1] - 3.0 * 10.0).powi(2)).sqrt();
@@ -424,8 +461,7 @@ mod tests {
     fn holds_when_the_stream_stops() {
         let mut ap = Autopilot::new(1, AutopilotParams::default());
         ap.spawn(0.0, [0.0; 3], [0.0, 1.0, 0.0]);
-        let sp = frames(&[mav::setpoint(0, 1, [0.0; 3], [0.0, 1.0, 0.0], [0.0; 3])]);
-        ap.receive(0.0, &sp);
+        ap.receive(0.0, &Node::new(1).setpoint([0.0; 3], [0.0, 1.0, 0.0]));
         let mut out = Vec::new();
         ap.advance(5.0, &mut out);
         assert_eq!(ap.stats.failsafes, 1);
