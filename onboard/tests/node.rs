@@ -697,7 +697,7 @@ fn report_file_round_trips_a_launched_node() {
     for (k, d) in w.drones.iter().enumerate() {
         let node = &*d.node;
         let link = d.link.stats();
-        let r = NodeReportFile::new(node, link, swarm0, Some(2.5));
+        let r = NodeReportFile::new(node, link, swarm0, Some(2.5), Instant::from_micros(w.now));
         let text = r.to_json();
         assert_eq!(NodeReportFile::from_json(&text).unwrap(), r, "drone {k}");
 

@@ -7,14 +7,12 @@
 
 use std::time::Instant as WallClock;
 
-use mavlink::MavlinkReader;
+use onboard::host::{AutopilotListener, AutopilotReport};
 use onboard::mavlink_out::{MavlinkEncoder, MAVLINK_MAX_FRAME};
 use onboard::node::{AutopilotOutput, Link, QpPlanner};
 use onboard::qp::Settings;
 use onboard::{Duration, Instant, NodeConfig as OnboardConfig, OnboardNode, Output as NodeOutput};
 use protocol::{DroneState, Message, Timestamp, MAX_FRAME_LEN};
-
-use crate::autopilot::ByteQueue;
 
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output, QpReport};
 use crate::trajectory::Trajectory;
@@ -35,7 +33,7 @@ pub struct OnboardAdapter {
     neg_frames: u64,
     lands: u64,
     /// The autopilot's bytes, parsed by the `mavlink` crate as a companion would.
-    from_autopilot: MavlinkReader<ByteQueue>,
+    from_autopilot: AutopilotListener,
 }
 
 fn error_text(code: u16) -> String {
@@ -81,7 +79,7 @@ impl OnboardAdapter {
             neg_bytes: 0,
             neg_frames: 0,
             lands: 0,
-            from_autopilot: MavlinkReader::new(ByteQueue::default()),
+            from_autopilot: AutopilotListener::default(),
         })
     }
 
@@ -169,28 +167,11 @@ impl OnboardAdapter {
 
     /// LOCAL_POSITION_NED and HEARTBEAT from the autopilot go to the node's monitor.
     fn hear_autopilot(&mut self, at: Instant, bytes: &[u8]) {
-        use mavlink::dialects::common::MavMessage;
-        self.from_autopilot.get_mut().extend(bytes);
-        loop {
-            match self
-                .from_autopilot
-                .read_message::<MavMessage>(mavlink::MavlinkVersion::V2)
-            {
-                Ok((_, MavMessage::LOCAL_POSITION_NED(d))) => {
-                    self.node
-                        .on_autopilot_position(at, [d.x, d.y, d.z], [d.vx, d.vy, d.vz])
-                }
-                Ok((_, MavMessage::HEARTBEAT(_))) => self.node.on_autopilot_heartbeat(at),
-                Ok(_) => {}
-                Err(mavlink::error::MessageReadError::Io(e))
-                    if e.kind() == std::io::ErrorKind::UnexpectedEof =>
-                {
-                    break
-                }
-                // A bad candidate: the reader resumes after it.
-                Err(_) => {}
-            }
-        }
+        let node = &mut self.node;
+        self.from_autopilot.feed(bytes, |r| match r {
+            AutopilotReport::Position { ned, v_ned } => node.on_autopilot_position(at, ned, v_ned),
+            AutopilotReport::Heartbeat => node.on_autopilot_heartbeat(at),
+        });
     }
 
     fn update_report(&mut self, now: f64, before: DroneState) {

@@ -235,6 +235,10 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
 
     let mut ap_params = opts.autopilot;
     ap_params.rate_hz = 1.0 / opts.tick_s;
+    // Where each onboard process sends its MAVLink from (learnt from its
+    // first frame): the simulated autopilot answers there.
+    let mut node_ap: Vec<Option<SocketAddr>> = vec![None; k_count];
+    let mut flight_end: Option<f64> = None;
     let mut autopilots: Vec<Autopilot> = (0..k_count)
         .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
         .collect();
@@ -285,8 +289,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         // Autopilots: MAVLink bytes in, physics on the wall clock.
         for (k, d) in drones.iter().enumerate() {
-            while let Ok((n, _)) = d.autopilot.recv_from(&mut buf) {
+            while let Ok((n, from)) = d.autopilot.recv_from(&mut buf) {
                 autopilots[k].receive(now, &buf[..n]);
+                node_ap[k] = Some(from);
             }
         }
         if now >= next_report_read {
@@ -320,22 +325,34 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 }
                 let mut back = Vec::new();
                 autopilots[k].advance(next, &mut back);
+                // Its position reports and heartbeats go back to the node,
+                // which feeds its in-flight monitor with them.
+                if let (Some(to), false) = (node_ap[k], back.is_empty()) {
+                    let _ = drones[k].autopilot.send_to(&back, to);
+                }
                 runs[k].record(&autopilots[k], record_s);
             }
             sim = next;
         }
-        if let (Some(l), None) = (g.gs.launch(), g.gs.end_time()) {
-            let durations: Vec<f64> = reports
+        // The flight ends when the longest agreed trajectory does, later by
+        // the longest pause (holds, the monitor's rule) a drone reports.
+        if let (Some(l), None) = (g.gs.launch(), g.gs.outcome()) {
+            let ends: Vec<f64> = reports
                 .iter()
                 .filter_map(|r| {
                     let r = r.as_ref()?;
                     r.start_swarm_us?;
-                    Some(r.intervals.as_ref()?.iter().sum::<f64>())
+                    let paused = r.paused_s.unwrap_or(0.0);
+                    let late = if paused > 0.0 { paused + 0.1 } else { 0.0 };
+                    Some(r.intervals.as_ref()?.iter().sum::<f64>() + late)
                 })
                 .collect();
-            if durations.len() == k_count {
-                g.gs.end_at(l.start_s + durations.iter().copied().fold(0.0, f64::max));
+            if ends.len() == k_count {
+                flight_end = Some(l.start_s + ends.iter().copied().fold(0.0, f64::max));
             }
+        }
+        if flight_end.is_some_and(|e| now > e) {
+            break;
         }
         if let Some(e) = g.gs.end_time() {
             if now > e {
@@ -414,6 +431,7 @@ mod tests {
             interval_codes: Some(vec![1.5f32.to_bits(), 2.25f32.to_bits()]),
             vector_crc: Some(0xDEAD_BEEF),
             start_swarm_us: Some(7_500_000),
+            paused_s: Some(0.0),
         }
     }
 

@@ -996,3 +996,45 @@ fn sixteen_in_a_grid_keep_c_d_agreed_and_flown() {
     let (_, _, dropped) = grid_keeps_c_d("sixteen-grid", 16);
     assert!(dropped.iter().all(|&(n, v)| n > 0 && v == 0), "{dropped:?}");
 }
+
+/// The in-flight monitor in the real `onboard` binary: the simulated
+/// autopilot's LOCAL_POSITION_NED goes back to each process, so when drone
+/// 1's autopilot stalls for 2 s mid-corridor the swarm holds with it (the
+/// drone behind it is not flown into), and the run waits for the pause.
+#[test]
+fn processes_mode_monitor_holds_the_swarm_for_a_stalled_drone() {
+    if let Err(e) = sitl::process::onboard_exe() {
+        skip_or_fail(&format!("processes_mode_monitor: {e}"));
+        return;
+    }
+    let (code, out) = sitl_run(
+        "processes-stall",
+        &["--processes", "--model", "px4", "--stall", "1:6:2"],
+    );
+    assert_eq!(code, 0, "flown");
+    let f = flight(&out);
+    let m = &f["metrics"];
+    assert_eq!(m["collisions"], 0);
+    let c_d = f["formation"]["min_separation"].as_f64().unwrap();
+    let closest = m["min_inter_drone_m"].as_f64().unwrap();
+    assert!(closest >= c_d, "closest pair {closest:.3} m < c_d {c_d}");
+    // The stalled drone's pause made every trajectory end later than its
+    // intervals add up to, and the run waited for it.
+    let flown_until = f["drones"][0]["flown"]["t"]
+        .as_array()
+        .unwrap()
+        .last()
+        .unwrap()
+        .as_f64()
+        .unwrap();
+    let intervals: f64 = f["drones"][0]["intervals"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .sum();
+    assert!(
+        flown_until > intervals + 2.0,
+        "flown {flown_until:.1} s, trajectory {intervals:.1} s: the pause was not waited for"
+    );
+}

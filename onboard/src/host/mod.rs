@@ -10,7 +10,9 @@ mod keys;
 mod report;
 mod udp;
 
-pub use autopilot::{AutopilotEndpoint, AutopilotSpec, EndpointError};
+pub use autopilot::{
+    AutopilotEndpoint, AutopilotListener, AutopilotReport, AutopilotSpec, EndpointError,
+};
 pub use keys::{load_key, parse_key, KeyError};
 pub use report::NodeReportFile;
 pub use udp::UdpTransport;
@@ -90,11 +92,14 @@ pub struct HostNode {
     link: Link,
     udp: UdpTransport,
     autopilot: AutopilotEndpoint,
+    listener: AutopilotListener,
     mavlink: MavlinkEncoder,
     origin: StdInstant,
     report: Option<std::path::PathBuf>,
     swarm_clock_at_zero: u64,
     qp_ms: Option<f64>,
+    /// The paused time the report file last said.
+    reported_pause: f64,
 }
 
 impl HostNode {
@@ -114,11 +119,13 @@ impl HostNode {
             link: Link::new(cfg.node.sysid, cfg.key),
             udp,
             autopilot,
+            listener: AutopilotListener::default(),
             mavlink: MavlinkEncoder::new(cfg.node.sysid),
             origin,
             report: cfg.report,
             swarm_clock_at_zero: cfg.node.swarm_clock_at_zero,
             qp_ms: None,
+            reported_pause: 0.0,
         })
     }
 
@@ -134,6 +141,7 @@ impl HostNode {
             self.link.stats(),
             self.swarm_clock_at_zero,
             self.qp_ms,
+            self.now(),
         )
     }
 
@@ -167,8 +175,11 @@ impl HostNode {
         let mut deadline = self.now();
         while !stop() {
             let now = self.now();
+            // The autopilot's reports are read between radio frames: wait
+            // at most 20 ms for the radio so that they feed the in-flight
+            // monitor promptly.
             let wait = StdDuration::from_micros(deadline.saturating_since(now).micros())
-                .min(StdDuration::from_millis(100));
+                .min(StdDuration::from_millis(20));
             if let Some((n, from)) = self.udp.recv(wait, &mut buf).map_err(HostError::Io)? {
                 self.link.set_time(Timestamp::now());
                 let udp = &mut self.udp;
@@ -183,6 +194,25 @@ impl HostNode {
                 });
             }
             let now = self.now();
+            let mut abuf = [0u8; 512];
+            loop {
+                match self.autopilot.recv(&mut abuf) {
+                    Ok(0) => break,
+                    Ok(n) => {
+                        let node = &mut self.node;
+                        self.listener.feed(&abuf[..n], |r| match r {
+                            AutopilotReport::Position { ned, v_ned } => {
+                                node.on_autopilot_position(now, ned, v_ned)
+                            }
+                            AutopilotReport::Heartbeat => node.on_autopilot_heartbeat(now),
+                        });
+                    }
+                    Err(e) => {
+                        log(&format!("autopilot read failed: {e}"));
+                        break;
+                    }
+                }
+            }
             if inbox.is_empty() && now < deadline {
                 continue;
             }
@@ -221,7 +251,11 @@ impl HostNode {
             if solving && self.node.state() != DroneState::Planning {
                 self.qp_ms = Some(poll_start.elapsed().as_secs_f64() * 1e3);
             }
-            if changed {
+            // A pause grows without a state change (a ramp back to speed):
+            // the file follows it to 0.1 s.
+            let paused = self.node.paused_for(now);
+            if changed || (paused - self.reported_pause).abs() >= 0.1 {
+                self.reported_pause = paused;
                 if let Err(e) = self.write_report() {
                     log(&format!("report write failed: {e}"));
                 }

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::node::{LinkStats, Node, TrajectorySolver};
+use crate::time::Instant;
 
 /// What a node holds, as written to its `--report` file.
 ///
@@ -84,17 +85,24 @@ pub struct NodeReportFile {
     /// signing epoch.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start_swarm_us: Option<u64>,
+    /// Once launched: flight-clock seconds lost so far to holds (the
+    /// ground's, or the in-flight monitor's) and their ramps; the
+    /// trajectory ends that much later than its intervals add up to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paused_s: Option<f64>,
 }
 
 impl NodeReportFile {
     /// The report of `node`: `link` is its radio's counters,
     /// `swarm_clock_at_zero` the swarm clock at the node's `Instant::ZERO`
-    /// (µs), `qp_ms` the measured solve time if the host measured one.
+    /// (µs), `qp_ms` the measured solve time if the host measured one,
+    /// `now` the node's time.
     pub fn new<S: TrajectorySolver>(
         node: &Node<S>,
         link: LinkStats,
         swarm_clock_at_zero: u64,
         qp_ms: Option<f64>,
+        now: Instant,
     ) -> Self {
         let stats = node.stats();
         let solve = stats.solve;
@@ -125,6 +133,7 @@ impl NodeReportFile {
             start_swarm_us: node
                 .trajectory_start()
                 .map(|t0| swarm_clock_at_zero.saturating_add(t0.micros())),
+            paused_s: node.trajectory_start().map(|_| node.paused_for(now)),
         }
     }
 
@@ -190,6 +199,7 @@ mod tests {
             interval_codes: None,
             vector_crc: None,
             start_swarm_us: None,
+            paused_s: None,
         }
     }
 
