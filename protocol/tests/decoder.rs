@@ -224,9 +224,9 @@ fn typed_rejections() {
         first_event(&raw(hb.id(), hb.crc_extra(), &trailing, None)),
         Err(DecodeError::BadPayload { msg_id: hb.id() })
     );
-    // Invalid enum variant (DroneState 9).
+    // Invalid enum variant (DroneState has tags 0..=9).
     let mut variant = good.to_vec();
-    variant[1] = 9;
+    variant[1] = 10;
     assert_eq!(
         first_event(&raw(hb.id(), hb.crc_extra(), &variant, None)),
         Err(DecodeError::BadPayload { msg_id: hb.id() })
