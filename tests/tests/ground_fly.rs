@@ -248,3 +248,129 @@ fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
     assert!(vectors.windows(2).all(|v| v[0] == v[1]), "{vectors:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ctrl-C aborts: against drones that never answer, SIGINT makes `ground
+/// fly` send Abort and exit 10 naming it; bad arguments exit 2 first.
+#[test]
+fn ground_fly_aborts_on_ctrl_c_and_refuses_bad_links() {
+    let Some(ground) = exe("ground") else {
+        skip_or_fail("ground_fly: build the `ground` binary first");
+        return;
+    };
+    let scenario = root().join("scenarios/paper-corridor.toml");
+    let dir = std::env::temp_dir().join(format!("ground-fly-abort-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // A plan to fly, once.
+    let planned = Command::new(&ground)
+        .args(["plan", scenario.to_str().unwrap(), "--out"])
+        .arg(dir.join("plan"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(planned.success());
+    let plan = dir.join("plan/plan.json");
+    let fly = |links: &[String], extra: &[&str]| {
+        let mut c = Command::new(&ground);
+        c.args(["fly", scenario.to_str().unwrap(), "--plan"])
+            .arg(&plan)
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        for l in links {
+            c.args(["--link", l]);
+        }
+        c
+    };
+    // Drones that hear but never answer.
+    let deaf: Vec<UdpSocket> = (0..4)
+        .map(|_| {
+            let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+            s.set_nonblocking(true).unwrap();
+            s
+        })
+        .collect();
+    let silent: Vec<String> = deaf
+        .iter()
+        .map(|s| format!("udp:{}", s.local_addr().unwrap()))
+        .collect();
+    let report = dir.join("fly.json");
+    let mut child = fly(
+        &silent,
+        &["--unsigned", "--report", report.to_str().unwrap()],
+    )
+    .spawn()
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "Ctrl-C did not end it"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut log = String::new();
+    use std::io::Read as _;
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut log)
+        .unwrap();
+    assert_eq!(status.code(), Some(10), "{log}");
+    assert!(log.contains("Ctrl-C"), "{log}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["outcome"], "aborted");
+    // Every drone was sent the Abort (after its uplink frames).
+    for (k, s) in deaf.iter().enumerate() {
+        let mut dec = protocol::Decoder::new();
+        let mut buf = [0u8; 2048];
+        let mut abort = false;
+        while let Ok(n) = s.recv(&mut buf) {
+            for ev in dec.feed(&buf[..n]) {
+                if let Ok(f) = ev {
+                    abort |= matches!(
+                        f.message,
+                        protocol::Message::Command(c) if c.action == protocol::CommandAction::Abort
+                    );
+                }
+            }
+        }
+        assert!(abort, "drone {k} was not sent the Abort");
+    }
+    assert!(r["drones"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|d| d["last_heard_s"].is_null()));
+
+    // Bad input: three links for four drones, a bad link, no key: exit 2.
+    for (links, extra, want) in [
+        (
+            silent[..3].to_vec(),
+            vec!["--unsigned"],
+            "3 --link udp addresses for 4 drones",
+        ),
+        (
+            vec!["tcp:1.2.3.4:5".into()],
+            vec!["--unsigned"],
+            "expected udp:HOST:PORT",
+        ),
+        (silent.clone(), vec![], "--key"),
+    ] {
+        let out = fly(&links, &extra).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{links:?}: {err}");
+        assert!(err.contains(want), "{links:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
