@@ -336,13 +336,11 @@ fn ground_fly_aborts_on_ctrl_c_and_refuses_bad_links() {
         let mut buf = [0u8; 2048];
         let mut abort = false;
         while let Ok(n) = s.recv(&mut buf) {
-            for ev in dec.feed(&buf[..n]) {
-                if let Ok(f) = ev {
-                    abort |= matches!(
-                        f.message,
-                        protocol::Message::Command(c) if c.action == protocol::CommandAction::Abort
-                    );
-                }
+            for f in dec.feed(&buf[..n]).flatten() {
+                abort |= matches!(
+                    f.message,
+                    protocol::Message::Command(c) if c.action == protocol::CommandAction::Abort
+                );
             }
         }
         assert!(abort, "drone {k} was not sent the Abort");
