@@ -10,6 +10,9 @@
 //! Layers, bottom up:
 //! - [`crc`], [`frame`], [`sign`]: checksums, frame layout and [`Encoder`],
 //!   MAVLink 2 signing and the replay guard;
+//! - [`capacity`]: the build's capacity profile (how many drones and
+//!   waypoints every buffer holds) and what the wire can carry;
+//! - [`bits`]: the drone and message bit sets;
 //! - [`messages`]: the catalogue, with stable ids and compile-time maximum sizes;
 //! - [`decode`]: the streaming [`Decoder`];
 //! - [`plan`], [`uplink`]: the per-drone plan, its chunked uplink
@@ -67,6 +70,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod bits;
+pub mod capacity;
 pub mod crc;
 pub mod decode;
 pub mod frame;
@@ -76,24 +81,25 @@ pub mod plan;
 pub mod sign;
 pub mod uplink;
 
-/// Most waypoints N of a plan.
-pub const MAX_WAYPOINTS: usize = 64;
-/// Most drones M of a formation.
-pub const MAX_DRONES: usize = 16;
+/// Most waypoints N of a plan in this build ([`capacity::BUILD`]).
+pub const MAX_WAYPOINTS: usize = capacity::BUILD.waypoints;
+/// Most drones M of a formation in this build ([`capacity::BUILD`]).
+pub const MAX_DRONES: usize = capacity::BUILD.drones;
 /// Longest frame on the wire: 10 header + 255 payload + 2 CRC + 13 signature.
 pub const MAX_FRAME_LEN: usize = 280;
 /// Longest payload of a MAVLink 2 frame.
 pub const MAX_PAYLOAD_LEN: usize = 255;
 
-// Counts and indices travel as u8.
-const _: () = assert!(MAX_WAYPOINTS <= u8::MAX as usize);
-const _: () = assert!(MAX_DRONES <= u8::MAX as usize);
+// This build's buffers hold nothing the wire cannot describe.
+const _: () = assert!(capacity::WIRE.covers(capacity::BUILD));
 
+pub use bits::{DroneMask, MessageMask};
+pub use capacity::Capacity;
 pub use decode::{DecodeError, Decoder, Frame, Frames, SignatureInfo};
 pub use frame::{EncodeError, Encoder};
 pub use messages::{
-    AckStatus, Command, CommandAction, Commit, DroneMask, DroneState, Heartbeat, Message,
-    MessageId, PlanAck, PlanChunk, PlanHeader, Proposal, ProposalAck, Refusal, PROTOCOL_VERSION,
+    AckStatus, Command, CommandAction, Commit, DroneState, Heartbeat, Message, MessageId, PlanAck,
+    PlanChunk, PlanHeader, Proposal, ProposalAck, Refusal, PROTOCOL_VERSION,
 };
 pub use negotiation::{split_proposal, ProposalMeta};
 pub use plan::{DronePlan, PlanError, QpParams};

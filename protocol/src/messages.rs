@@ -13,12 +13,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::crc::Crc16;
 use crate::plan::{PlanError, QpParams};
-use crate::{MAX_DRONES, MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
+use crate::{MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
 
 /// Version of this protocol. First byte of every payload, and folded into
 /// every CRC_EXTRA. Bump it whenever any message layout changes (the golden
 /// byte tests fail when a layout changes, as a reminder).
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 
 /// First message id of the private range this protocol occupies
 /// (`0x535700..=0x5357FF`; 0x53 0x57 is ASCII "SW"). Every range allocated in
@@ -29,72 +29,26 @@ pub const MSG_ID_LAST: u32 = MSG_ID_BASE + 0xFF;
 
 /// `f32` words per plan chunk.
 pub const WORDS_PER_CHUNK: usize = 60;
-/// Interval codes per proposal part.
-pub const PROPOSAL_PART_LEN: usize = 44;
-/// Longest interval vector Δt (one interval between consecutive waypoints).
+/// Interval codes per proposal part (the most that fit a frame with the
+/// largest [`DroneMask`]; a const assert below checks it).
+pub const PROPOSAL_PART_LEN: usize = 39;
+/// Longest interval vector Δt in this build (one interval between
+/// consecutive waypoints).
 pub const MAX_INTERVALS: usize = MAX_WAYPOINTS - 1;
+/// Longest interval vector Δt the wire carries.
+pub const WIRE_MAX_INTERVALS: usize = WIRE.waypoints - 1;
 
-/// A set of drone indices (bit k = drone k).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash, Serialize, Deserialize, MaxSize)]
-pub struct DroneMask(pub u16);
+pub use crate::bits::DroneMask;
+use crate::bits::MessageMask;
+use crate::capacity::WIRE;
 
-const _: () = assert!(MAX_DRONES <= 16, "DroneMask holds at most 16 drones");
-
-impl DroneMask {
-    /// No drone.
-    pub const EMPTY: DroneMask = DroneMask(0);
-    /// Every possible drone index.
-    pub const ALL: DroneMask = DroneMask(u16::MAX);
-
-    /// Drones `0..n` (`n` is clamped to [`MAX_DRONES`]).
-    pub const fn first(n: usize) -> DroneMask {
-        if n >= 16 {
-            DroneMask(u16::MAX)
-        } else {
-            DroneMask((1u16 << n) - 1)
-        }
-    }
-
-    /// Whether drone `index` is in the set (false for indices ≥ 16).
-    pub const fn contains(self, index: u8) -> bool {
-        index < 16 && self.0 & (1 << index) != 0
-    }
-
-    /// The set with drone `index` added (unchanged for indices ≥ 16).
-    #[must_use]
-    pub const fn with(self, index: u8) -> DroneMask {
-        if index < 16 {
-            DroneMask(self.0 | (1 << index))
-        } else {
-            self
-        }
-    }
-
-    /// The set with drone `index` removed.
-    #[must_use]
-    pub const fn without(self, index: u8) -> DroneMask {
-        if index < 16 {
-            DroneMask(self.0 & !(1 << index))
-        } else {
-            self
-        }
-    }
-
-    /// Whether every drone of `other` is in `self`.
-    pub const fn includes(self, other: DroneMask) -> bool {
-        self.0 & other.0 == other.0
-    }
-
-    /// Number of drones in the set.
-    pub const fn len(self) -> u32 {
-        self.0.count_ones()
-    }
-
-    /// Whether the set is empty.
-    pub const fn is_empty(self) -> bool {
-        self.0 == 0
-    }
-}
+// Drone indices travel as u8, with 255 reserved for "none".
+const _: () = assert!(WIRE.drones <= Heartbeat::NO_INDEX as usize);
+const _: () = assert!(DroneMask::CAPACITY >= WIRE.drones);
+// Waypoint counts, interval counts and offsets travel as u16, chunk indices too.
+const _: () = assert!(WIRE.waypoints <= u16::MAX as usize);
+const _: () = assert!(crate::bits::WIRE_MAX_UPLINK_MESSAGES <= u16::MAX as usize);
+const _: () = assert!(MessageMask::CAPACITY >= crate::bits::WIRE_MAX_UPLINK_MESSAGES);
 
 // ---------------------------------------------------------------------------
 // Status and safety
@@ -204,7 +158,7 @@ pub struct PlanHeader {
     /// Number of drones M.
     pub n_drones: u8,
     /// Number of waypoints N.
-    pub n_waypoints: u8,
+    pub n_waypoints: u16,
     /// Nominal time step t_s, s.
     pub dt: f32,
     /// QP and negotiation parameters.
@@ -226,7 +180,7 @@ pub struct PlanChunk {
     /// Plan this chunk belongs to.
     pub plan_id: u32,
     /// Chunk number, from 0.
-    pub index: u8,
+    pub index: u16,
     /// The words.
     pub words: Vec<f32, WORDS_PER_CHUNK>,
 }
@@ -253,14 +207,36 @@ pub enum Refusal {
     /// The drone has finished its flight and hovers away from the new
     /// plan's start (more than `docs/protocol.md`'s tolerance).
     StartAway,
+    /// The plan has more drones or waypoints than the drone's build holds;
+    /// the fields are that capacity (`protocol::capacity::BUILD`).
+    Capacity {
+        /// Most drones the drone's build holds.
+        drones: u8,
+        /// Most waypoints the drone's build holds.
+        waypoints: u16,
+    },
+}
+
+impl Refusal {
+    /// The refusal that names this build's capacity.
+    pub const BUILD_CAPACITY: Refusal = Refusal::Capacity {
+        drones: crate::MAX_DRONES as u8,
+        waypoints: crate::MAX_WAYPOINTS as u16,
+    };
 }
 
 impl core::fmt::Display for Refusal {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
-            Refusal::Airborne => "flying another plan (no trajectory switch in flight)",
-            Refusal::StartAway => "hovering away from the new plan's start",
-        })
+        match self {
+            Refusal::Airborne => {
+                f.write_str("flying another plan (no trajectory switch in flight)")
+            }
+            Refusal::StartAway => f.write_str("hovering away from the new plan's start"),
+            Refusal::Capacity { drones, waypoints } => write!(
+                f,
+                "plan exceeds the drone's capacity of {drones} drones × {waypoints} waypoints"
+            ),
+        }
     }
 }
 
@@ -272,10 +248,10 @@ pub struct PlanAck {
     /// Progress.
     pub status: AckStatus,
     /// Bit k set = uplink message k missing (bit 0 the header, bit 1 + i
-    /// chunk i); 0 unless `status` is `Incomplete`. A drone that has not
+    /// chunk i); empty unless `status` is `Incomplete`. A drone that has not
     /// seen a plan's header acknowledges the plan it holds instead, and the
     /// sender then resends everything.
-    pub missing: u32,
+    pub missing: MessageMask,
 }
 
 // ---------------------------------------------------------------------------
@@ -296,10 +272,10 @@ pub struct Proposal {
     pub round: u16,
     /// Sender's drone index.
     pub sender: u8,
-    /// Length of the whole vector (≤ [`MAX_INTERVALS`]).
-    pub n_intervals: u8,
+    /// Length of the whole vector (≤ [`WIRE_MAX_INTERVALS`]).
+    pub n_intervals: u16,
     /// Index of the first interval in this part.
-    pub offset: u8,
+    pub offset: u16,
     /// CRC-32 of the whole vector ([`crate::negotiation::vector_crc`]).
     pub vector_crc: u32,
     /// Drones whose latest vector the sender knows to equal its own.
@@ -335,7 +311,7 @@ pub struct Commit {
     /// Index of the committing drone.
     pub sender: u8,
     /// Length of the adopted vector.
-    pub n_intervals: u8,
+    pub n_intervals: u16,
     /// Digest of the adopted vector.
     pub vector_crc: u32,
 }
@@ -469,6 +445,10 @@ const _: () = {
     }
 };
 
+// PROPOSAL_PART_LEN is the most codes that fit: one more (a varint u32 is
+// at most 5 bytes) would overflow the frame.
+const _: () = assert!(MessageId::Proposal.max_payload_len() + 5 > MAX_PAYLOAD_LEN);
+
 /// Why a payload could not be turned into a [`Message`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PayloadError {
@@ -593,17 +573,5 @@ mod tests {
                 crc_extra(id.id(), PROTOCOL_VERSION + 1)
             );
         }
-    }
-
-    #[test]
-    fn drone_mask_operations() {
-        let m = DroneMask::EMPTY.with(0).with(15).with(16);
-        assert!(m.contains(0) && m.contains(15) && !m.contains(1) && !m.contains(16));
-        assert_eq!(m.len(), 2);
-        assert_eq!(m.without(0), DroneMask(0x8000));
-        assert_eq!(DroneMask::first(3), DroneMask(0b111));
-        assert_eq!(DroneMask::first(16), DroneMask::ALL);
-        assert!(DroneMask::first(4).includes(DroneMask::first(2)));
-        assert!(!DroneMask::first(2).includes(DroneMask::first(4)));
     }
 }

@@ -10,16 +10,17 @@
 use heapless::Vec;
 
 use crate::crc::Crc32;
-use crate::messages::{DroneMask, Proposal, MAX_INTERVALS, PROPOSAL_PART_LEN};
+use crate::messages::{DroneMask, Proposal, MAX_INTERVALS, PROPOSAL_PART_LEN, WIRE_MAX_INTERVALS};
 use crate::MAX_DRONES;
 
-/// Most parts one proposal needs (2 for 63 intervals).
+/// Most parts one proposal needs in this build (2 for 63 intervals, 14
+/// for 511).
 pub const MAX_PROPOSAL_PARTS: usize = MAX_INTERVALS.div_ceil(PROPOSAL_PART_LEN);
-const _: () = assert!(
-    MAX_PROPOSAL_PARTS <= 8,
-    "received parts are tracked in a u8"
-);
-const _: () = assert!(MAX_INTERVALS <= u8::MAX as usize);
+/// Most parts of the longest vector the wire carries.
+pub const WIRE_MAX_PROPOSAL_PARTS: usize = WIRE_MAX_INTERVALS.div_ceil(PROPOSAL_PART_LEN);
+// Lengths and offsets travel as u16.
+const _: () = assert!(WIRE_MAX_INTERVALS <= u16::MAX as usize);
+const _: () = assert!(MAX_INTERVALS <= WIRE_MAX_INTERVALS);
 
 /// CRC-32 of an interval vector: its codes as little-endian `u32`s, in order.
 pub fn vector_crc(intervals: &[u32]) -> u32 {
@@ -123,8 +124,8 @@ impl ProposalParts<'_> {
             plan_id: self.meta.plan_id,
             round: self.meta.round,
             sender: self.meta.sender,
-            n_intervals: self.intervals.len() as u8,
-            offset: offset as u8,
+            n_intervals: self.intervals.len() as u16,
+            offset: offset as u16,
             vector_crc: self.crc,
             agreed: self.meta.agreed,
             stable_rounds: self.meta.stable_rounds,

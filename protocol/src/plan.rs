@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::capacity::{Capacity, BUILD};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
 
 /// Parameters of the onboard trajectory QP and of the time reallocation.
@@ -64,7 +65,7 @@ pub struct DronePlan {
     /// Number of drones M, `1..=MAX_DRONES`.
     pub n_drones: u8,
     /// Number of waypoints N, `2..=MAX_WAYPOINTS`.
-    pub n_waypoints: u8,
+    pub n_waypoints: u16,
     /// Nominal time step t_s between waypoints, s. Must be > 0.
     pub dt: f32,
     /// Onboard QP and negotiation parameters.
@@ -129,6 +130,7 @@ impl DronePlan {
             self.n_waypoints,
             self.n_drones,
             self.drone_index,
+            BUILD,
         )
     }
 
@@ -171,19 +173,22 @@ impl Default for DronePlan {
     }
 }
 
+/// Checks the counts against `capacity` (the build's for a plan in memory,
+/// the wire's for a header just received).
 pub(crate) fn check_dimensions(
     plan_id: u32,
-    n_waypoints: u8,
+    n_waypoints: u16,
     n_drones: u8,
     drone_index: u8,
+    capacity: Capacity,
 ) -> Result<(), PlanError> {
     if plan_id == 0 {
         return Err(PlanError::ZeroPlanId);
     }
-    if !(2..=MAX_WAYPOINTS).contains(&usize::from(n_waypoints)) {
+    if !(2..=capacity.waypoints).contains(&usize::from(n_waypoints)) {
         return Err(PlanError::WaypointCount);
     }
-    if !(1..=MAX_DRONES).contains(&usize::from(n_drones)) {
+    if !(1..=capacity.drones).contains(&usize::from(n_drones)) {
         return Err(PlanError::DroneCount);
     }
     if drone_index >= n_drones {
@@ -275,9 +280,12 @@ pub enum PlanField {
 pub enum PlanError {
     /// Plan id 0 is reserved for "no plan".
     ZeroPlanId,
-    /// `n_waypoints` not in `2..=MAX_WAYPOINTS`.
+    /// `n_waypoints` not in `2..=MAX_WAYPOINTS` (a plan in memory) or
+    /// `2..=WIRE.waypoints` (a header; a larger plan that the wire can
+    /// carry is refused with `Refusal::Capacity` instead).
     WaypointCount,
-    /// `n_drones` not in `1..=MAX_DRONES`.
+    /// `n_drones` not in `1..=MAX_DRONES` (a plan in memory) or
+    /// `1..=WIRE.drones` (a header).
     DroneCount,
     /// `drone_index >= n_drones`.
     DroneIndex,
@@ -431,6 +439,10 @@ mod tests {
 
     #[test]
     fn max_plan_word_count() {
-        assert_eq!(MAX_PLAN_WORDS, 7 * 64 + 4 * 16);
+        assert_eq!(
+            MAX_PLAN_WORDS,
+            WORDS_PER_WAYPOINT * BUILD.waypoints + WORDS_PER_DRONE * BUILD.drones
+        );
+        assert_eq!(word_count(64, 16), 7 * 64 + 4 * 16);
     }
 }

@@ -12,31 +12,35 @@
 use heapless::Vec;
 use serde::Serialize;
 
-use crate::messages::{AckStatus, Message, PlanAck, PlanChunk, PlanHeader, WORDS_PER_CHUNK};
-use crate::plan::{word_count, DronePlan, PlanError, MAX_PLAN_WORDS};
+use crate::bits::{MessageMask, WIRE_MAX_UPLINK_MESSAGES};
+use crate::capacity::{BUILD, WIRE};
+use crate::messages::{
+    AckStatus, Message, PlanAck, PlanChunk, PlanHeader, Refusal, WORDS_PER_CHUNK,
+};
+use crate::plan::{check_dimensions, word_count, DronePlan, PlanError, MAX_PLAN_WORDS};
 use crate::MAX_PAYLOAD_LEN;
 
-/// Most chunks a plan needs (11 for 64 waypoints and 16 drones).
+/// Most chunks a plan of this build needs (9 for 64 waypoints and 16
+/// drones, 60 for 512 and 64).
 pub const MAX_CHUNKS: usize = MAX_PLAN_WORDS.div_ceil(WORDS_PER_CHUNK);
-/// Most messages of one uplink: the header and every chunk.
+/// Most messages of one uplink in this build: the header and every chunk.
 pub const MAX_UPLINK_MESSAGES: usize = 1 + MAX_CHUNKS;
 const _: () = assert!(
-    MAX_UPLINK_MESSAGES <= 32,
-    "the acknowledgement bitmap is a u32"
+    MAX_UPLINK_MESSAGES <= WIRE_MAX_UPLINK_MESSAGES,
+    "the acknowledgement bitmap holds every message"
 );
-const _: () = assert!(MAX_CHUNKS <= u8::MAX as usize, "chunk indices are u8");
+const _: () = assert!(
+    WIRE_MAX_UPLINK_MESSAGES <= u16::MAX as usize,
+    "chunk indices are u16"
+);
 
 /// Number of chunks of a plan with `n_waypoints` waypoints and `n_drones` drones.
 pub const fn chunk_count(n_waypoints: usize, n_drones: usize) -> usize {
     word_count(n_waypoints, n_drones).div_ceil(WORDS_PER_CHUNK)
 }
 
-const fn all_bits(messages: usize) -> u32 {
-    if messages >= 32 {
-        u32::MAX
-    } else {
-        (1u32 << messages) - 1
-    }
+const fn all_bits(messages: usize) -> MessageMask {
+    MessageMask::first(messages)
 }
 
 // ---------------------------------------------------------------------------
@@ -108,7 +112,7 @@ impl<'a> PlanUplink<'a> {
         Some(PlanChunk {
             target: self.target,
             plan_id: self.plan.plan_id,
-            index: index as u8,
+            index: index as u16,
             words,
         })
     }
@@ -129,8 +133,10 @@ impl<'a> PlanUplink<'a> {
         let all = all_bits(self.message_count());
         let bits = match ack {
             Some(a) if a.plan_id == self.plan_id() => match a.status {
-                AckStatus::Incomplete => a.missing & all,
-                AckStatus::Complete | AckStatus::Rejected(_) | AckStatus::Refused(_) => 0,
+                AckStatus::Incomplete => a.missing.and(all),
+                AckStatus::Complete | AckStatus::Rejected(_) | AckStatus::Refused(_) => {
+                    MessageMask::EMPTY
+                }
             },
             _ => all,
         };
@@ -145,29 +151,26 @@ impl<'a> PlanUplink<'a> {
 
 /// A set of uplink message indices; iterates in increasing order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct MessageSet(pub u32);
+pub struct MessageSet(pub MessageMask);
 
 impl MessageSet {
     /// Whether the set is empty.
     pub fn is_empty(&self) -> bool {
-        self.0 == 0
+        self.0.is_empty()
     }
 
     /// Whether message `index` is in the set.
     pub fn contains(&self, index: usize) -> bool {
-        index < 32 && self.0 & (1 << index) != 0
+        u8::try_from(index).is_ok_and(|i| self.0.contains(i))
     }
 }
 
 impl Iterator for MessageSet {
     type Item = usize;
     fn next(&mut self) -> Option<usize> {
-        if self.0 == 0 {
-            return None;
-        }
-        let i = self.0.trailing_zeros() as usize;
-        self.0 &= self.0 - 1;
-        Some(i)
+        let i = self.0.lowest()?;
+        self.0 = self.0.without(i);
+        Some(usize::from(i))
     }
 }
 
@@ -186,6 +189,9 @@ pub enum AssemblyState {
     Complete,
     /// The plan was refused; it stays refused until a header with a larger id.
     Rejected(PlanError),
+    /// The plan is larger than this build holds ([`Refusal::Capacity`]); it
+    /// stays refused until a header with a larger id.
+    OverCapacity,
 }
 
 /// What one message did to the assembler.
@@ -230,6 +236,9 @@ pub enum UplinkError {
     /// The plan is refused (at its header for impossible dimensions, or on
     /// completion for invalid values). It is never handed out.
     Rejected(PlanError),
+    /// The header announces a plan that the wire can carry but this build
+    /// cannot hold; the acknowledgement names the capacity.
+    OverCapacity(Refusal),
 }
 
 impl core::fmt::Display for UplinkError {
@@ -238,6 +247,7 @@ impl core::fmt::Display for UplinkError {
             UplinkError::Conflict => f.write_str("conflicting copy of a plan message"),
             UplinkError::BadChunk => f.write_str("chunk index or length does not fit the plan"),
             UplinkError::Rejected(e) => write!(f, "plan rejected: {e}"),
+            UplinkError::OverCapacity(r) => write!(f, "plan refused: {r}"),
         }
     }
 }
@@ -251,7 +261,7 @@ pub struct PlanAssembler {
     state: AssemblyState,
     header: Option<PlanHeader>,
     /// Bit k: uplink message k received.
-    have: u32,
+    have: MessageMask,
     plan: DronePlan,
 }
 
@@ -262,7 +272,7 @@ impl PlanAssembler {
             own_sysid,
             state: AssemblyState::Empty,
             header: None,
-            have: 0,
+            have: MessageMask::EMPTY,
             plan: DronePlan::zeroed(),
         }
     }
@@ -295,13 +305,13 @@ impl PlanAssembler {
     }
 
     /// Bitmap of missing uplink messages (see [`PlanAck::missing`]).
-    pub fn missing(&self) -> u32 {
+    pub fn missing(&self) -> MessageMask {
         match (self.state, self.header) {
             (AssemblyState::Assembling, Some(h)) => {
                 all_bits(1 + chunk_count(usize::from(h.n_waypoints), usize::from(h.n_drones)))
-                    & !self.have
+                    .minus(self.have)
             }
-            _ => 0,
+            _ => MessageMask::EMPTY,
         }
     }
 
@@ -313,6 +323,7 @@ impl PlanAssembler {
             AssemblyState::Assembling => AckStatus::Incomplete,
             AssemblyState::Complete => AckStatus::Complete,
             AssemblyState::Rejected(e) => AckStatus::Rejected(e),
+            AssemblyState::OverCapacity => AckStatus::Refused(Refusal::BUILD_CAPACITY),
         };
         Some(PlanAck {
             plan_id,
@@ -357,7 +368,16 @@ impl PlanAssembler {
         // A newer plan: start over.
         self.plan = DronePlan::zeroed();
         self.header = Some(*h);
-        self.have = 1;
+        self.have = MessageMask::EMPTY.with(0);
+        if let Err(e) = check_dimensions(h.plan_id, h.n_waypoints, h.n_drones, h.drone_index, WIRE)
+        {
+            self.state = AssemblyState::Rejected(e);
+            return Err(UplinkError::Rejected(e));
+        }
+        if !BUILD.fits(usize::from(h.n_drones), usize::from(h.n_waypoints)) {
+            self.state = AssemblyState::OverCapacity;
+            return Err(UplinkError::OverCapacity(Refusal::BUILD_CAPACITY));
+        }
         let p = &mut self.plan;
         p.plan_id = h.plan_id;
         p.drone_index = h.drone_index;
@@ -388,7 +408,7 @@ impl PlanAssembler {
         if c.plan_id > header.plan_id {
             return Ok(Progress::Ignored(Ignored::NoHeader));
         }
-        if let AssemblyState::Rejected(_) = self.state {
+        if let AssemblyState::Rejected(_) | AssemblyState::OverCapacity = self.state {
             return Ok(Progress::Ignored(Ignored::RejectedPlan));
         }
         let total = word_count(self.plan.waypoints(), self.plan.drones());
@@ -397,8 +417,9 @@ impl PlanAssembler {
         if first >= total || c.words.len() != (total - first).min(WORDS_PER_CHUNK) {
             return Err(UplinkError::BadChunk);
         }
-        let bit = 1u32 << (index + 1);
-        if self.have & bit != 0 {
+        // Fits: index < chunk count < WIRE_MAX_UPLINK_MESSAGES ≤ 256.
+        let message = (index + 1) as u8;
+        if self.have.contains(message) {
             let same = c
                 .words
                 .iter()
@@ -415,8 +436,8 @@ impl PlanAssembler {
                 *slot = *v;
             }
         }
-        self.have |= bit;
-        if self.missing() != 0 {
+        self.have = self.have.with(message);
+        if !self.missing().is_empty() {
             return Ok(Progress::Stored);
         }
         match self.finish(&header) {

@@ -36,7 +36,11 @@ fn payload_bytes(m: &Message) -> Vec<u8> {
 /// of every other type.
 fn corpus() -> (Vec<Message>, DronePlan, DronePlan) {
     let plan_a = sample_plan(PLAN_ID, 3, 40, 6);
-    let plan_b = sample_plan(PLAN_ID + 1, 2, MAX_WAYPOINTS, MAX_DRONES);
+    // The embedded profile's largest plan, whatever the build's profile,
+    // so that the mix of frame types (and the acceptance rate below) is
+    // the same in both.
+    let small = protocol::capacity::EMBEDDED;
+    let plan_b = sample_plan(PLAN_ID + 1, 2, small.waypoints, small.drones);
     let mut msgs: Vec<Message> = sample_messages().to_vec();
     for plan in [&plan_a, &plan_b] {
         let up = PlanUplink::new(plan, ME).unwrap();
@@ -50,7 +54,7 @@ fn corpus() -> (Vec<Message>, DronePlan, DronePlan) {
             plan_id: PLAN_ID,
             round: 1,
             sender,
-            agreed: DroneMask(1),
+            agreed: DroneMask::from_u64(1),
             stable_rounds: 0,
         };
         msgs.extend(split_proposal(meta, &codes).unwrap().map(Message::Proposal));

@@ -14,7 +14,7 @@ fn meta(round: u16, sender: u8) -> ProposalMeta {
         plan_id: 7,
         round,
         sender,
-        agreed: DroneMask(0b101),
+        agreed: DroneMask::from_u64(0b101),
         stable_rounds: 3,
     }
 }
@@ -41,7 +41,7 @@ proptest! {
         for p in &parts {
             prop_assert_eq!(p.check_shape(codes.len()), Ok(()));
             prop_assert_eq!(usize::from(p.offset), back.len());
-            prop_assert_eq!((p.round, p.agreed, p.stable_rounds), (4, DroneMask(0b101), 3));
+            prop_assert_eq!((p.round, p.agreed, p.stable_rounds), (4, DroneMask::from_u64(0b101), 3));
             prop_assert_eq!(p.vector_crc, vector_crc(&codes));
             back.extend_from_slice(&p.intervals);
         }
@@ -50,13 +50,17 @@ proptest! {
 }
 
 #[test]
-fn full_vector_takes_two_parts_that_fit_a_frame() {
+fn full_vector_takes_the_most_parts_that_fit_a_frame() {
     let codes: Vec<u32> = (0..MAX_INTERVALS as u32)
         .map(|i| (0.4f32 + i as f32).to_bits())
         .collect();
-    let parts = split_proposal(meta(1, 0), &codes).unwrap();
-    assert_eq!(parts.num_parts(), 2);
-    assert_eq!(MAX_PROPOSAL_PARTS, 2);
+    // The widest mask and sender: every part must still fit a frame.
+    let mut full = meta(1, 0);
+    full.sender = u8::MAX;
+    full.agreed = DroneMask::ALL;
+    let parts = split_proposal(full, &codes).unwrap();
+    assert_eq!(parts.num_parts(), MAX_INTERVALS.div_ceil(PROPOSAL_PART_LEN));
+    assert_eq!(parts.num_parts(), MAX_PROPOSAL_PARTS);
     for p in parts {
         let mut buf = [0u8; MAX_PAYLOAD_LEN];
         assert!(Message::Proposal(p).encode_payload(&mut buf).unwrap() <= MAX_PAYLOAD_LEN);
@@ -78,7 +82,7 @@ fn misshapen_parts_are_refused() {
     p.offset = 3;
     assert_eq!(p.check_shape(50), Err(NegotiationError::BadPart));
     let mut p = parts[1].clone();
-    p.offset = 88;
+    p.offset = 2 * PROPOSAL_PART_LEN as u16;
     assert_eq!(p.check_shape(50), Err(NegotiationError::BadPart));
     let mut p = parts[1].clone();
     p.intervals.pop();

@@ -9,8 +9,8 @@ use protocol::negotiation::NegotiationError;
 use protocol::uplink::{PlanAssembler, UplinkError};
 use protocol::{
     AckStatus, Command, CommandAction, Commit, Decoder, DroneMask, DroneState, EncodeError,
-    Encoder, Heartbeat, Message, PlanAck, PlanChunk, PlanHeader, Proposal, QpParams, SigningKey,
-    Timestamp, MAX_FRAME_LEN,
+    Encoder, Heartbeat, Message, MessageMask, PlanAck, PlanChunk, PlanHeader, Proposal, QpParams,
+    SigningKey, Timestamp, MAX_FRAME_LEN,
 };
 
 /// Encodes `msg` and decodes it again; the one frame's message.
@@ -34,8 +34,8 @@ fn maximal_proposal() -> Proposal {
         plan_id: u32::MAX,
         round: u16::MAX,
         sender: u8::MAX,
-        n_intervals: u8::MAX,
-        offset: u8::MAX,
+        n_intervals: u16::MAX,
+        offset: u16::MAX,
         vector_crc: u32::MAX,
         agreed: DroneMask::ALL,
         stable_rounds: u16::MAX,
@@ -59,7 +59,7 @@ fn params() -> QpParams {
     }
 }
 
-fn header(plan_id: u32, n_waypoints: u8, n_drones: u8, drone_index: u8) -> PlanHeader {
+fn header(plan_id: u32, n_waypoints: u16, n_drones: u8, drone_index: u8) -> PlanHeader {
     PlanHeader {
         target: 1,
         plan_id,
@@ -83,7 +83,7 @@ fn maximal_fields_cross_the_wire_bit_for_bit() {
             plan_id: u32::MAX,
             round: u16::MAX,
             sender: u8::MAX,
-            n_intervals: u8::MAX,
+            n_intervals: u16::MAX,
             vector_crc: u32::MAX,
         }),
         Message::Command(Command {
@@ -103,14 +103,14 @@ fn maximal_fields_cross_the_wire_bit_for_bit() {
         Message::PlanChunk(PlanChunk {
             target: u8::MAX,
             plan_id: u32::MAX,
-            index: u8::MAX,
+            index: u16::MAX,
             words,
         }),
-        Message::PlanHeader(header(u32::MAX, u8::MAX, u8::MAX, u8::MAX)),
+        Message::PlanHeader(header(u32::MAX, u16::MAX, u8::MAX, u8::MAX)),
         Message::PlanAck(PlanAck {
             plan_id: u32::MAX,
             status: AckStatus::Incomplete,
-            missing: u32::MAX,
+            missing: MessageMask::ALL,
         }),
     ];
     for m in &messages {
@@ -120,9 +120,14 @@ fn maximal_fields_cross_the_wire_bit_for_bit() {
 
 #[test]
 fn maximal_proposal_parts_are_refused() {
-    // Every field at its maximum: sender 255, n_intervals 255, offset 255.
+    // Every field at its maximum: sender 255, n_intervals and offset 65535.
     let p = maximal_proposal();
     assert_eq!(p.check_shape(255), Err(NegotiationError::BadLength));
+    assert_eq!(
+        p.check_shape(usize::from(u16::MAX)),
+        Err(NegotiationError::BadLength),
+        "longer than this build negotiates"
+    );
     assert_eq!(
         p.check_shape(protocol::messages::MAX_INTERVALS),
         Err(NegotiationError::BadLength)
@@ -135,7 +140,7 @@ fn maximal_proposal_parts_are_refused() {
     // A plausible length and sender, an offset past it.
     let p = Proposal { sender: 1, ..p };
     assert_eq!(p.check_shape(29), Err(NegotiationError::BadPart));
-    // Offset 0 of a 29-long vector needs 29 values, not 44.
+    // Offset 0 of a 29-long vector needs 29 values, not PROPOSAL_PART_LEN.
     let p = Proposal { offset: 0, ..p };
     assert_eq!(p.check_shape(29), Err(NegotiationError::BadPart));
 }
@@ -143,15 +148,16 @@ fn maximal_proposal_parts_are_refused() {
 #[test]
 fn maximal_plan_dimensions_and_chunk_index_are_refused() {
     let mut a = PlanAssembler::new(1);
-    // N = M = index = 255 and plan id u32::MAX: refused by the dimension check.
+    // N = 65535, M = index = 255 and plan id u32::MAX: past what the wire
+    // describes, refused by the dimension check.
     let r = a.handle(&Message::PlanHeader(header(
         u32::MAX,
-        u8::MAX,
+        u16::MAX,
         u8::MAX,
         u8::MAX,
     )));
     assert!(matches!(r, Err(UplinkError::Rejected(_))), "{r:?}");
-    // A plausible plan, then a chunk index of 255 (word 255 × WORDS_PER_CHUNK).
+    // A plausible plan, then a chunk index of 65535 (word 65535 × WORDS_PER_CHUNK).
     let mut a = PlanAssembler::new(1);
     a.handle(&Message::PlanHeader(header(5, 4, 1, 0))).unwrap();
     let missing = a.missing();
@@ -160,7 +166,7 @@ fn maximal_plan_dimensions_and_chunk_index_are_refused() {
     let chunk = PlanChunk {
         target: 1,
         plan_id: 5,
-        index: u8::MAX,
+        index: u16::MAX,
         words,
     };
     assert_eq!(

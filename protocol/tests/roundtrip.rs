@@ -78,7 +78,10 @@ fn ack_status() -> impl Strategy<Value = AckStatus> {
         Just(AckStatus::Complete),
         err.prop_map(AckStatus::Rejected),
         Just(AckStatus::Refused(Refusal::Airborne)),
-        Just(AckStatus::Refused(Refusal::StartAway))
+        Just(AckStatus::Refused(Refusal::StartAway)),
+        (any::<u8>(), any::<u16>()).prop_map(|(drones, waypoints)| AckStatus::Refused(
+            Refusal::Capacity { drones, waypoints }
+        ))
     ]
 }
 
@@ -96,6 +99,17 @@ fn params() -> impl Strategy<Value = QpParams> {
         stretch_factor: f[9],
         max_rounds,
     })
+}
+
+/// Any set of drone indices, from empty to all 256 bits.
+fn drone_mask() -> impl Strategy<Value = DroneMask> {
+    vec(any::<u8>(), 0..=12).prop_map(|ks| ks.into_iter().fold(DroneMask::EMPTY, |m, k| m.with(k)))
+}
+
+/// Any set of uplink message indices the mask holds.
+fn message_mask() -> impl Strategy<Value = MessageMask> {
+    vec(0..MessageMask::CAPACITY as u8, 0..=12)
+        .prop_map(|ks| ks.into_iter().fold(MessageMask::EMPTY, |m, k| m.with(k)))
 }
 
 fn message() -> impl Strategy<Value = Message> {
@@ -118,44 +132,45 @@ fn message() -> impl Strategy<Value = Message> {
             ),
         (
             any::<u32>(),
-            any::<u16>(),
+            drone_mask(),
             any::<u16>(),
             action(),
             any::<u64>()
         )
-            .prop_map(|(plan_id, t, seq, action, start_at)| {
+            .prop_map(|(plan_id, targets, seq, action, start_at)| {
                 Message::Command(Command {
                     plan_id,
-                    targets: DroneMask(t),
+                    targets,
                     seq,
                     action,
                     start_at,
                 })
             }),
         (
-            any::<[u8; 5]>(),
+            any::<[u8; 3]>(),
+            any::<u16>(),
             any::<u32>(),
             params(),
             vec(any_f32(), 5),
             any::<u32>()
         )
-            .prop_map(|(b, plan_id, params, f, content_crc)| Message::PlanHeader(
-                PlanHeader {
+            .prop_map(|(b, n_waypoints, plan_id, params, f, content_crc)| {
+                Message::PlanHeader(PlanHeader {
                     target: b[0],
                     plan_id,
                     drone_index: b[1],
                     n_drones: b[2],
-                    n_waypoints: b[3],
+                    n_waypoints,
                     dt: f[0],
                     params,
                     start: [f[1], f[2], f[3]],
                     content_crc,
-                }
-            )),
+                })
+            }),
         (
             any::<u8>(),
             any::<u32>(),
-            any::<u8>(),
+            any::<u16>(),
             vec(any_f32(), 0..=WORDS_PER_CHUNK)
         )
             .prop_map(|(target, plan_id, index, w)| Message::PlanChunk(PlanChunk {
@@ -164,7 +179,7 @@ fn message() -> impl Strategy<Value = Message> {
                 index,
                 words: HVec::from_slice(&w).unwrap()
             })),
-        (any::<u32>(), ack_status(), any::<u32>()).prop_map(|(plan_id, status, missing)| {
+        (any::<u32>(), ack_status(), message_mask()).prop_map(|(plan_id, status, missing)| {
             Message::PlanAck(PlanAck {
                 plan_id,
                 status,
@@ -174,9 +189,9 @@ fn message() -> impl Strategy<Value = Message> {
         (
             any::<u32>(),
             any::<u16>(),
-            any::<[u8; 3]>(),
+            (any::<u8>(), any::<u16>(), any::<u16>()),
             any::<u32>(),
-            any::<u16>(),
+            drone_mask(),
             any::<u16>(),
             vec(any::<u32>(), 0..=PROPOSAL_PART_LEN)
         )
@@ -185,11 +200,11 @@ fn message() -> impl Strategy<Value = Message> {
                     Message::Proposal(Proposal {
                         plan_id,
                         round,
-                        sender: b[0],
-                        n_intervals: b[1],
-                        offset: b[2],
+                        sender: b.0,
+                        n_intervals: b.1,
+                        offset: b.2,
                         vector_crc,
-                        agreed: DroneMask(agreed),
+                        agreed,
                         stable_rounds,
                         intervals: HVec::from_slice(&v).unwrap(),
                     })
@@ -215,7 +230,7 @@ fn message() -> impl Strategy<Value = Message> {
             any::<u32>(),
             any::<u16>(),
             any::<u8>(),
-            any::<u8>(),
+            any::<u16>(),
             any::<u32>()
         )
             .prop_map(

@@ -45,7 +45,7 @@ fn full_size_plan_round_trips_through_frames() {
         PlanAck {
             plan_id: 42,
             status: AckStatus::Complete,
-            missing: 0
+            missing: MessageMask::EMPTY
         }
     );
     assert!(up.is_acknowledged(&ack));
@@ -83,7 +83,7 @@ fn lossy_link_converges_resending_only_missing() {
             }
             if let Some(a) = ack.filter(|a| a.plan_id == plan.plan_id) {
                 // Only missing messages are resent.
-                assert!(burst.iter().all(|&i| a.missing & (1 << i) != 0));
+                assert!(burst.iter().all(|&i| a.missing.contains(i as u8)));
             }
             sent_total += burst.len();
             // Shuffle, duplicate some, drop 30 %.
@@ -112,13 +112,17 @@ fn ack_reports_exactly_the_missing_chunks() {
     let up = PlanUplink::new(&plan, ME).unwrap();
     let mut rx = PlanAssembler::new(ME);
     assert_eq!(rx.ack(), None);
-    for i in [0, 1, 2, 5, 9] {
+    let received = [0, 1, 2, 5, up.message_count() - 1];
+    for i in received {
         rx.handle(&up.message(i).unwrap()).unwrap();
     }
     let ack = rx.ack().unwrap();
     assert_eq!(ack.status, AckStatus::Incomplete);
     let missing: Vec<usize> = up.to_send(Some(&ack)).collect();
-    assert_eq!(missing, vec![3, 4, 6, 7, 8]);
+    let expected: Vec<usize> = (0..up.message_count())
+        .filter(|i| !received.contains(i))
+        .collect();
+    assert_eq!(missing, expected);
     assert_eq!(rx.plan(), None);
 }
 
@@ -235,18 +239,17 @@ fn malformed_chunks_are_refused() {
     let Some(Message::PlanChunk(mut c)) = up.message(1) else {
         panic!()
     };
-    c.index = up.message_count() as u8; // past the end
+    c.index = up.message_count() as u16; // past the end
     assert_eq!(rx.handle_chunk(&c), Err(UplinkError::BadChunk));
     let Some(Message::PlanChunk(mut c)) = up.message(1) else {
         panic!()
     };
     c.words.pop();
     assert_eq!(rx.handle_chunk(&c), Err(UplinkError::BadChunk));
-    assert_eq!(rx.missing(), all(up.message_count()) & !1);
-}
-
-fn all(n: usize) -> u32 {
-    (1 << n) - 1
+    assert_eq!(
+        rx.missing(),
+        MessageMask::first(up.message_count()).without(0)
+    );
 }
 
 /// Sends `plan` without the sender's validation, as a faulty or hostile
@@ -279,7 +282,7 @@ fn push_unchecked(plan: &DronePlan) -> (Result<Progress, UplinkError>, PlanAssem
         last = rx.handle_chunk(&PlanChunk {
             target: ME,
             plan_id: plan.plan_id,
-            index: index as u8,
+            index: index as u16,
             words,
         });
     }
@@ -325,8 +328,12 @@ fn invalid_plans_are_reported_and_never_handed_out() {
         ),
         (|p| p.drone_index = 5, PlanError::DroneIndex),
         (|p| p.n_waypoints = 1, PlanError::WaypointCount),
-        (|p| p.n_waypoints = 65, PlanError::WaypointCount),
-        (|p| p.n_drones = 17, PlanError::DroneCount),
+        // More than the wire describes (a larger plan that the wire can
+        // carry is refused with the capacity instead: see below).
+        (
+            |p| p.n_waypoints = capacity::WIRE.waypoints as u16 + 1,
+            PlanError::WaypointCount,
+        ),
         (|p| p.n_drones = 0, PlanError::DroneCount),
     ];
     for (i, (spoil, expected)) in cases.iter().enumerate() {
@@ -402,12 +409,83 @@ fn zero_plan_id_and_reset() {
     assert_eq!(rx.plan(), Some(&low));
 }
 
+/// A header the wire can carry but this build cannot hold is refused at
+/// once, and the acknowledgement names the build's capacity; the plan's
+/// chunks are then ignored.
+#[test]
+fn plans_over_the_build_capacity_are_refused_with_the_capacity() {
+    let capacity = Refusal::Capacity {
+        drones: MAX_DRONES as u8,
+        waypoints: MAX_WAYPOINTS as u16,
+    };
+    let fits = sample_plan(3, 1, 30, 5);
+    let base = PlanUplink::new(&fits, ME).unwrap().header();
+    let over = [
+        PlanHeader {
+            n_waypoints: MAX_WAYPOINTS as u16 + 1,
+            ..base
+        },
+        PlanHeader {
+            n_drones: MAX_DRONES as u8 + 1,
+            ..base
+        },
+        PlanHeader {
+            n_waypoints: capacity::WIRE.waypoints as u16,
+            n_drones: capacity::WIRE.drones as u8,
+            ..base
+        },
+    ];
+    for (i, h) in over.iter().enumerate() {
+        let mut rx = PlanAssembler::new(ME);
+        let h = match over_the_air(&Message::PlanHeader(*h)) {
+            Message::PlanHeader(h) => h,
+            m => panic!("{m:?}"),
+        };
+        assert_eq!(
+            rx.handle_header(&h),
+            Err(UplinkError::OverCapacity(capacity)),
+            "case {i}"
+        );
+        let ack = rx.ack().unwrap();
+        assert_eq!(ack.status, AckStatus::Refused(capacity), "case {i}");
+        assert_eq!(ack.plan_id, h.plan_id);
+        assert!(ack.missing.is_empty());
+        assert_eq!(Refusal::BUILD_CAPACITY, capacity);
+        // Its chunks change nothing; the plan is never handed out.
+        let Some(Message::PlanChunk(c)) = PlanUplink::new(&fits, ME).unwrap().message(1) else {
+            panic!()
+        };
+        assert_eq!(
+            rx.handle_chunk(&c),
+            Ok(Progress::Ignored(Ignored::RejectedPlan))
+        );
+        assert_eq!(rx.plan(), None);
+        // The sender stops on the refusal.
+        assert!(PlanUplink::new(&fits, ME)
+            .unwrap()
+            .to_send(Some(&ack))
+            .is_empty());
+    }
+    let text = capacity.to_string();
+    assert!(
+        text.contains(&MAX_DRONES.to_string()) && text.contains(&MAX_WAYPOINTS.to_string()),
+        "{text}"
+    );
+}
+
 #[test]
 fn capacities() {
-    assert_eq!(MAX_PLAN_WORDS, 7 * 64 + 4 * 16);
-    assert_eq!(MAX_CHUNKS, 9);
+    assert_eq!(
+        MAX_PLAN_WORDS,
+        7 * capacity::BUILD.waypoints + 4 * capacity::BUILD.drones
+    );
+    assert_eq!(MAX_CHUNKS, chunk_count(MAX_WAYPOINTS, MAX_DRONES));
     assert_eq!(chunk_count(64, 16), 9);
+    assert_eq!(chunk_count(512, 64), 64);
     assert_eq!(chunk_count(2, 1), 1);
-    // The assembler lives in fixed storage of a known size.
-    assert!(std::mem::size_of::<PlanAssembler>() < 3 * 1024);
+    // Uplink bytes grow linearly with the waypoints: 7 words each.
+    assert_eq!(plan::word_count(2 * 100, 4) - plan::word_count(100, 4), 700);
+    // The assembler lives in fixed storage: the plan and ~100 B more.
+    let extra = std::mem::size_of::<PlanAssembler>() - std::mem::size_of::<DronePlan>();
+    assert!(extra < 256, "assembler is {extra} B besides the plan");
 }

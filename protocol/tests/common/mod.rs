@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use heapless::Vec;
-use protocol::messages::{MAX_INTERVALS, PROPOSAL_PART_LEN, WORDS_PER_CHUNK};
+use protocol::messages::{PROPOSAL_PART_LEN, WORDS_PER_CHUNK};
 use protocol::*;
 
 /// xorshift64*: tiny, seeded, good enough to drive fuzz-style tests.
@@ -57,7 +57,7 @@ pub fn sample_plan(plan_id: u32, drone_index: u8, n: usize, m: usize) -> DronePl
     let mut p = DronePlan::zeroed();
     p.plan_id = plan_id;
     p.drone_index = drone_index;
-    p.n_waypoints = n as u8;
+    p.n_waypoints = n as u16;
     p.n_drones = m as u8;
     p.dt = 0.4;
     p.params = params();
@@ -98,7 +98,8 @@ pub fn sample_messages() -> [Message; 8] {
         }),
         Message::Command(Command {
             plan_id: 7,
-            targets: DroneMask(0b1011),
+            // Drones 0, 1, 3 and 40: a mask wider than v3's u16.
+            targets: DroneMask::from_u64(0b1011 | 1 << 40),
             seq: 9,
             action: CommandAction::Hold,
             start_at: 0,
@@ -108,7 +109,7 @@ pub fn sample_messages() -> [Message; 8] {
             plan_id: 7,
             drone_index: 2,
             n_drones: 4,
-            n_waypoints: 60,
+            n_waypoints: 300,
             dt: 0.4,
             params: params(),
             start: [-2.0, 2.0, 2.0],
@@ -123,16 +124,16 @@ pub fn sample_messages() -> [Message; 8] {
         Message::PlanAck(PlanAck {
             plan_id: 7,
             status: AckStatus::Incomplete,
-            missing: 0b1010_0001,
+            missing: MessageMask::from_u64(0b1010_0001 | 1 << 45),
         }),
         Message::Proposal(Proposal {
             plan_id: 7,
             round: 5,
             sender: 1,
-            n_intervals: 59,
-            offset: 0,
+            n_intervals: 299,
+            offset: 156,
             vector_crc: 0x0102_0304,
-            agreed: DroneMask(0b0011),
+            agreed: DroneMask::from_u64(0b0011),
             stable_rounds: 2,
             intervals,
         }),
@@ -147,7 +148,7 @@ pub fn sample_messages() -> [Message; 8] {
             plan_id: 7,
             round: 20,
             sender: 0,
-            n_intervals: 59,
+            n_intervals: 299,
             vector_crc: 0x0A0B_0C0D,
         }),
     ]
@@ -184,7 +185,7 @@ pub fn worst_case_messages() -> [Message; 8] {
             plan_id: u32::MAX,
             drone_index: u8::MAX,
             n_drones: u8::MAX,
-            n_waypoints: u8::MAX,
+            n_waypoints: u16::MAX,
             dt: 1.0,
             params: p,
             start: [1.0; 3],
@@ -193,20 +194,23 @@ pub fn worst_case_messages() -> [Message; 8] {
         Message::PlanChunk(PlanChunk {
             target: u8::MAX,
             plan_id: u32::MAX,
-            index: u8::MAX,
+            index: u16::MAX,
             words,
         }),
         Message::PlanAck(PlanAck {
             plan_id: u32::MAX,
-            status: AckStatus::Rejected(PlanError::OutOfRange(plan::PlanField::Segments)),
-            missing: u32::MAX,
+            status: AckStatus::Refused(Refusal::Capacity {
+                drones: u8::MAX,
+                waypoints: u16::MAX,
+            }),
+            missing: MessageMask::ALL,
         }),
         Message::Proposal(Proposal {
             plan_id: u32::MAX,
             round: u16::MAX,
             sender: u8::MAX,
-            n_intervals: MAX_INTERVALS as u8,
-            offset: u8::MAX,
+            n_intervals: u16::MAX,
+            offset: u16::MAX,
             vector_crc: u32::MAX,
             agreed: DroneMask::ALL,
             stable_rounds: u16::MAX,
@@ -223,7 +227,7 @@ pub fn worst_case_messages() -> [Message; 8] {
             plan_id: u32::MAX,
             round: u16::MAX,
             sender: u8::MAX,
-            n_intervals: u8::MAX,
+            n_intervals: u16::MAX,
             vector_crc: u32::MAX,
         }),
     ]

@@ -1,0 +1,85 @@
+//! Capacity profiles: how many drones and waypoints one build holds.
+//!
+//! Every fixed buffer of the protocol and of the onboard core is sized from
+//! [`BUILD`], picked at build time by a cargo feature the way smoltcp sizes
+//! its interfaces (`iface-max-addr-count-*`): the default is the
+//! microcontroller's [`EMBEDDED`] profile; `capacity-host` (enabled by
+//! onboard's `std` feature, hence by the ground station and SITL) selects
+//! [`HOST`]. The wire format is the same in every profile and carries up to
+//! [`WIRE`], so a drone of any profile can decode any plan header and answer
+//! a plan too large for it with its capacity (`Refusal::Capacity`).
+
+/// How many drones and waypoints a plan may have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Capacity {
+    /// Most drones M of a formation.
+    pub drones: usize,
+    /// Most waypoints N of a plan.
+    pub waypoints: usize,
+}
+
+impl Capacity {
+    /// Whether a plan of `drones` drones and `waypoints` waypoints fits.
+    pub const fn fits(self, drones: usize, waypoints: usize) -> bool {
+        drones <= self.drones && waypoints <= self.waypoints
+    }
+
+    /// Whether every plan that fits `other` fits `self`.
+    pub const fn covers(self, other: Capacity) -> bool {
+        self.fits(other.drones, other.waypoints)
+    }
+}
+
+impl core::fmt::Display for Capacity {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} drones × {} waypoints", self.drones, self.waypoints)
+    }
+}
+
+/// The microcontroller profile (STM32F405 class: the node fits 64 KiB).
+pub const EMBEDDED: Capacity = Capacity {
+    drones: 16,
+    waypoints: 64,
+};
+
+/// The companion-computer and laptop profile (the `onboard` binary, the
+/// ground station, SITL). The onboard node is ~0.5 MB at this size.
+pub const HOST: Capacity = Capacity {
+    drones: 64,
+    waypoints: 512,
+};
+
+/// What the wire format can describe: 255 drones (the MAVLink system id
+/// range; drone index 255 means "no index") and 1024 waypoints.
+pub const WIRE: Capacity = Capacity {
+    drones: 255,
+    waypoints: 1024,
+};
+
+/// This build's profile.
+#[cfg(not(feature = "capacity-host"))]
+pub const BUILD: Capacity = EMBEDDED;
+/// This build's profile.
+#[cfg(feature = "capacity-host")]
+pub const BUILD: Capacity = HOST;
+
+/// Whether this build is the microcontroller profile (budgets that hold
+/// only there, such as the node's 64 KiB, are asserted when it is).
+pub const BUILD_IS_EMBEDDED: bool = !cfg!(feature = "capacity-host");
+
+/// Name of this build's profile, for logs and reports.
+pub const BUILD_NAME: &str = if cfg!(feature = "capacity-host") {
+    "host"
+} else {
+    "embedded"
+};
+
+// Every profile is something the wire can carry, and the host covers the
+// microcontroller (a plan made for `embedded` flies on either).
+const _: () = assert!(WIRE.covers(HOST) && WIRE.covers(EMBEDDED) && HOST.covers(EMBEDDED));
+// A plan needs two waypoints and one drone.
+const _: () = assert!(EMBEDDED.waypoints >= 2 && EMBEDDED.drones >= 1);
+// Wire fields: drone indices and counts are u8 (index 255 = none), waypoint
+// counts and interval offsets u16.
+const _: () = assert!(WIRE.drones <= u8::MAX as usize);
+const _: () = assert!(WIRE.waypoints <= u16::MAX as usize);
