@@ -316,7 +316,7 @@ pub struct CommitReport {
     /// Negotiation round of the decision.
     pub round: u16,
     /// Number of intervals.
-    pub n_intervals: u8,
+    pub n_intervals: u16,
     /// CRC-32 of the vector's codes (the same on every drone that agrees).
     pub vector_crc: u32,
 }

@@ -16,6 +16,7 @@ macro_rules! say {
 
 use ground::milp::MilpOptions;
 use ground::pipeline::{plan_file, write_outputs, PlanError};
+use ground::uplink::Target;
 
 #[derive(Parser)]
 #[command(
@@ -54,6 +55,10 @@ enum Command {
         /// the scenario's `[formation] method`).
         #[arg(long, value_enum)]
         formation: Option<FormationArg>,
+        /// Which drones the plan is for: their capacity (embedded 16 drones
+        /// × 64 waypoints, host 64 × 512) must hold it, or exit 2.
+        #[arg(long, value_enum, default_value_t = Target::Host)]
+        target: Target,
     },
     /// Fly real drones: plan (or take --plan), uplink, wait for every
     /// confirmation and the negotiation, launch, watch, and abort on Ctrl-C.
@@ -94,6 +99,11 @@ enum Command {
         /// Seconds the drones have to confirm their plans.
         #[arg(long, default_value_t = 10.0)]
         uplink_timeout_s: f64,
+        /// Which drones fly: their capacity (embedded 16 drones × 64
+        /// waypoints, host 64 × 512) must hold the plan, or exit 2 before
+        /// anything is uplinked.
+        #[arg(long, value_enum, default_value_t = Target::Host)]
+        target: Target,
     },
     /// Time the formation stage (assignment, schedule, separation check)
     /// for 8 to 64 drones in four layouts; a Markdown table.
@@ -144,9 +154,11 @@ fn main() -> ExitCode {
             solver_log,
             sides,
             formation,
+            target,
         } => run_plan(
             &scenario,
             &out,
+            target,
             MilpOptions {
                 basic,
                 write_model,
@@ -168,8 +180,10 @@ fn main() -> ExitCode {
             report,
             plan_ids,
             uplink_timeout_s,
+            target,
         } => {
             return run_fly(FlyArgs {
+                target,
                 scenario,
                 plan,
                 links,
@@ -237,6 +251,7 @@ impl FormationArg {
 fn run_plan(
     scenario: &std::path::Path,
     out: &std::path::Path,
+    target: Target,
     options: MilpOptions,
     formation: Option<ground::formation::Method>,
 ) -> Result<(), PlanError> {
@@ -244,6 +259,7 @@ fn run_plan(
     if let Some(method) = formation {
         loaded.formation.method = method;
     }
+    ground::pipeline::check_target(&loaded, target)?;
     let planned = ground::pipeline::plan(loaded, &options)?;
     say!("{}", planned.summary());
     if planned.report.status == ground::milp::MilpStatus::TimeLimit {
@@ -393,6 +409,7 @@ struct FlyArgs {
     report: Option<PathBuf>,
     plan_ids: Option<PathBuf>,
     uplink_timeout_s: f64,
+    target: Target,
 }
 
 /// `ground fly`: exit 0 once every drone reported its flight finished.
@@ -417,6 +434,9 @@ fn run_fly(a: FlyArgs) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(2, e.to_string()),
     };
+    if let Err(e) = ground::pipeline::check_target(&scenario, a.target) {
+        return fail(e.exit_code(), e.to_string());
+    }
     let key = match &a.key {
         Some(p) => match onboard::host::load_key(p) {
             Ok(k) => Some(k),

@@ -50,13 +50,15 @@ pub enum PlanError {
     /// No safe formation fits the corridor (exit 3), or the formation
     /// stage failed otherwise (exit 6).
     Formation(FormationError),
+    /// The scenario is larger than the `--target` drones hold (exit 2).
+    Capacity(crate::uplink::UplinkError),
 }
 
 impl PlanError {
     /// Process exit code for this failure.
     pub fn exit_code(&self) -> i32 {
         match self {
-            PlanError::Scenario(_) => 2,
+            PlanError::Scenario(_) | PlanError::Capacity(_) => 2,
             PlanError::Milp(_) => 3,
             PlanError::Verify(_) => 4,
             PlanError::Output(_) => 5,
@@ -74,11 +76,20 @@ impl fmt::Display for PlanError {
             PlanError::Verify(e) => write!(f, "{e}"),
             PlanError::Output(e) => write!(f, "{e}"),
             PlanError::Formation(e) => write!(f, "formation: {e}"),
+            PlanError::Capacity(e) => write!(f, "{e}"),
         }
     }
 }
 
 impl std::error::Error for PlanError {}
+
+/// Checks that the scenario's plan fits `target`'s drones: what `ground
+/// plan` and `ground fly` do before solving anything.
+pub fn check_target(scenario: &Scenario, target: crate::uplink::Target) -> Result<(), PlanError> {
+    target
+        .check(scenario.drones.slots.len(), scenario.horizon.steps)
+        .map_err(PlanError::Capacity)
+}
 
 /// Runs the planning steps for a loaded scenario.
 pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanError> {

@@ -14,10 +14,12 @@ use serde::Deserialize;
 use crate::formation::{FormationSettings, GaParams};
 use crate::geometry::Rect;
 
-/// Largest number of waypoints a plan may have: the onboard core's capacity.
-pub const MAX_WAYPOINTS: usize = 64;
-/// Largest formation the onboard core can hold.
-pub const MAX_DRONES: usize = 16;
+/// Largest number of waypoints a plan may have: the host capacity profile
+/// ([`protocol::capacity::HOST`]), the largest target. `--target embedded`
+/// checks the smaller one ([`crate::uplink::Target::check`]).
+pub const MAX_WAYPOINTS: usize = protocol::capacity::HOST.waypoints;
+/// Largest formation a plan may have (the host profile's).
+pub const MAX_DRONES: usize = protocol::capacity::HOST.drones;
 
 /// A scenario as read from its file, validated.
 #[derive(Debug, Clone, Deserialize)]
@@ -337,7 +339,7 @@ impl Scenario {
             return Err(v.err(
                 "horizon.steps",
                 &h.steps.to_string(),
-                &format!("must be between 2 and {MAX_WAYPOINTS} (the onboard plan capacity)"),
+                &format!("must be between 2 and {MAX_WAYPOINTS} (the host plan capacity)"),
             ));
         }
         v.positive("horizon.dt", h.dt)?;
@@ -355,7 +357,7 @@ impl Scenario {
             return Err(v.err(
                 "drones.slots",
                 &format!("[{} slots]", d.slots.len()),
-                &format!("needs between 1 and {MAX_DRONES} slots"),
+                &format!("needs between 1 and {MAX_DRONES} slots (the host plan capacity)"),
             ));
         }
         for (k, s) in d.slots.iter().enumerate() {

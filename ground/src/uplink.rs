@@ -3,23 +3,71 @@
 
 use std::fmt;
 
-use protocol::{DronePlan, QpParams, MAX_DRONES, MAX_WAYPOINTS};
+use protocol::capacity::{self, Capacity};
+use protocol::{DronePlan, QpParams};
 
 use crate::formation::FormationPlan;
 use crate::milp::LeaderTrajectory;
 use crate::scenario::Scenario;
 
+/// Which drones a plan is made for (`--target`): the capacity profile it
+/// must fit ([`protocol::capacity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Target {
+    /// Microcontroller drones (16 drones × 64 waypoints).
+    Embedded,
+    /// Companion computers running the `onboard` binary, and SITL
+    /// (64 drones × 512 waypoints; also this ground station's own limit).
+    #[default]
+    Host,
+}
+
+impl Target {
+    /// The capacity a plan for this target must fit.
+    pub const fn capacity(self) -> Capacity {
+        match self {
+            Target::Embedded => capacity::EMBEDDED,
+            Target::Host => capacity::HOST,
+        }
+    }
+
+    /// The name on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Target::Embedded => "embedded",
+            Target::Host => "host",
+        }
+    }
+
+    /// Checks that a plan of `drones` drones and `waypoints` waypoints fits
+    /// this target, before anything is planned or uplinked.
+    pub fn check(self, drones: usize, waypoints: usize) -> Result<(), UplinkError> {
+        if self.capacity().fits(drones, waypoints) {
+            Ok(())
+        } else {
+            Err(UplinkError::Capacity {
+                target: self,
+                drones,
+                waypoints,
+            })
+        }
+    }
+}
+
+// The ground holds every plan it can make for either target.
+const _: () = assert!(capacity::BUILD.covers(capacity::HOST));
+
 /// Why the plan cannot be put on the wire.
 #[derive(Debug, Clone, PartialEq)]
 pub enum UplinkError {
-    /// More waypoints or drones than the onboard capacity.
+    /// More waypoints or drones than the target's capacity.
     Capacity {
-        /// What overflowed.
-        what: &'static str,
-        /// The count.
-        count: usize,
-        /// The capacity.
-        max: usize,
+        /// The target whose capacity is exceeded.
+        target: Target,
+        /// The plan's drones.
+        drones: usize,
+        /// The plan's waypoints.
+        waypoints: usize,
     },
     /// The parts of the plan do not fit together (a hand-edited plan.json).
     Inconsistent {
@@ -38,8 +86,20 @@ pub enum UplinkError {
 impl fmt::Display for UplinkError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            UplinkError::Capacity { what, count, max } => {
-                write!(f, "{count} {what} exceed the onboard capacity of {max}")
+            UplinkError::Capacity {
+                target,
+                drones,
+                waypoints,
+            } => {
+                let c = target.capacity();
+                write!(
+                    f,
+                    "the plan has {drones} drones × {waypoints} waypoints; the {} target holds \
+                     at most {} drones × {} waypoints (--target)",
+                    target.name(),
+                    c.drones,
+                    c.waypoints
+                )
             }
             UplinkError::Inconsistent { what } => write!(f, "the plan is inconsistent: {what}"),
             UplinkError::Invalid { drone, reason } => {
@@ -125,20 +185,9 @@ pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePl
             k_count,
         ));
     }
-    if n > MAX_WAYPOINTS {
-        return Err(UplinkError::Capacity {
-            what: "waypoints",
-            count: n,
-            max: MAX_WAYPOINTS,
-        });
-    }
-    if k_count > MAX_DRONES {
-        return Err(UplinkError::Capacity {
-            what: "drones",
-            count: k_count,
-            max: MAX_DRONES,
-        });
-    }
+    // The largest target; `ground plan/fly --target` checks the chosen one
+    // before planning.
+    Target::Host.check(k_count, n)?;
     let params = QpParams {
         v_max: scenario.limits.v_max as f32,
         a_max: scenario.limits.a_max as f32,
@@ -162,7 +211,7 @@ pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePl
         plan.plan_id = PROVISIONAL_PLAN_ID;
         plan.drone_index = k as u8;
         plan.n_drones = k_count as u8;
-        plan.n_waypoints = n as u8;
+        plan.n_waypoints = n as u16;
         plan.dt = src.dt as f32;
         plan.params = params;
         plan.start = f3(src.starts[k]);

@@ -305,3 +305,60 @@ fn plan_with_sides_writes_the_papers_encoding_with_the_same_optimum() {
         sides["leader"]["arrival_step"]
     );
 }
+
+/// A plan too big for `--target embedded` is refused before anything is
+/// solved or uplinked, exit 2, naming the plan's and the target's numbers;
+/// the host target (the default) is the scenario check's limit.
+#[test]
+fn plans_too_big_for_the_target_exit_2_naming_both_numbers() {
+    let embedded = protocol::capacity::EMBEDDED;
+    let steps = embedded.waypoints + 6;
+    let text = reference_text().replace("steps = 60", &format!("steps = {steps}"));
+    let dir = scratch("target");
+    let file = dir.join("long.toml");
+    std::fs::write(&file, &text).unwrap();
+    let out = dir.join("out");
+    let file = file.to_str().unwrap();
+    let plan = ground(&[
+        "plan",
+        file,
+        "--out",
+        out.to_str().unwrap(),
+        "--target",
+        "embedded",
+    ]);
+    let fly = ground(&[
+        "fly",
+        file,
+        "--link",
+        "udp:127.0.0.1:9",
+        "--unsigned",
+        "--target",
+        "embedded",
+    ]);
+    for (what, o) in [("plan", &plan), ("fly", &fly)] {
+        let err = stderr(o);
+        assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+        for needle in [
+            format!("{steps} waypoints"),
+            "4 drones".to_string(),
+            format!(
+                "{} drones × {} waypoints",
+                embedded.drones, embedded.waypoints
+            ),
+            "embedded".to_string(),
+        ] {
+            assert!(
+                err.contains(&needle),
+                "{what}: {needle:?} missing from {err}"
+            );
+        }
+    }
+    assert!(!out.exists(), "nothing written");
+    let host = protocol::capacity::HOST;
+    assert_rejected(
+        "over_host",
+        &reference_text().replace("steps = 60", &format!("steps = {}", host.waypoints + 1)),
+        &["horizon.steps", &host.waypoints.to_string()],
+    );
+}

@@ -10,10 +10,12 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-/// Largest number of leader waypoints a plan may have.
-pub const MAX_WAYPOINTS: usize = 64;
-/// Largest number of drones in a formation.
-pub const MAX_DRONES: usize = 16;
+/// Largest number of leader waypoints a plan may have, and largest number
+/// of drones in a formation: this build's capacity profile, defined once in
+/// [`protocol::capacity`] (16 × 64 by default, 64 × 512 with `std`, which
+/// enables `protocol/capacity-host`). Every buffer of the core is sized from
+/// them.
+pub use protocol::{MAX_DRONES, MAX_WAYPOINTS};
 
 pub mod frenet;
 pub mod geometry;

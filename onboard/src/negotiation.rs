@@ -62,12 +62,13 @@ use protocol::{DroneMask, Message};
 use crate::time::{earliest, Duration, Instant};
 use crate::timeline::{
     encode_interval, propose, valid_code, Intervals, Limits, StretchMode, Timeline, TimelineError,
-    Waypoints, MAX_INTERVALS,
+    Waypoints,
 };
 use crate::MAX_DRONES;
 
-/// Parts a vector is sent in (2 for 63 intervals).
-pub const MAX_PARTS: usize = MAX_INTERVALS.div_ceil(PROPOSAL_PART_LEN);
+/// Parts a vector is sent in (2 for 63 intervals, 14 for 511): the
+/// protocol's count for this build.
+pub use protocol::negotiation::MAX_PROPOSAL_PARTS as MAX_PARTS;
 /// Rounds allowed when the plan says 0.
 pub const DEFAULT_MAX_ROUNDS: u16 = 32;
 /// Default first round of the uniform fallback: rounds 0–5 use the
@@ -79,7 +80,10 @@ pub const DEFAULT_UNIFORM_FROM_ROUND: u16 = 6;
 /// [`NegotiationStats::rejected_absurd`]); a drone whose own trajectory would
 /// need one fails with [`TimelineError::TooLong`] instead of proposing it.
 pub const MAX_INTERVAL_STRETCH: f64 = 10.0;
-const _: () = assert!(MAX_DRONES <= 16, "masks are u16");
+const _: () = assert!(
+    MAX_DRONES <= DroneMask::CAPACITY,
+    "a mask holds every drone"
+);
 
 /// Timing and strategy of the negotiation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -184,7 +188,7 @@ impl Failure {
             if m.is_empty() {
                 0xFF
             } else {
-                m.0.trailing_zeros() as u8
+                m.lowest().unwrap_or(0xFF)
             }
         };
         match *self {
@@ -195,14 +199,34 @@ impl Failure {
     }
 }
 
+/// A drone set printed as its indices, `{0, 3, 17}`.
+struct Drones(DroneMask);
+
+impl fmt::Display for Drones {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("{")?;
+        for (i, k) in self.0.iter().enumerate() {
+            if i > 0 {
+                f.write_str(", ")?;
+            }
+            write!(f, "{k}")?;
+        }
+        f.write_str("}")
+    }
+}
+
 impl fmt::Display for Failure {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Failure::Stalled { missing } => {
-                write!(f, "negotiation stalled, missing drones {:#06x}", missing.0)
+                write!(
+                    f,
+                    "negotiation stalled, missing drones {}",
+                    Drones(*missing)
+                )
             }
             Failure::CommitMissing { missing } => {
-                write!(f, "commit missing from drones {:#06x}", missing.0)
+                write!(f, "commit missing from drones {}", Drones(*missing))
             }
             Failure::RoundsExceeded => f.write_str("no agreement within max_rounds"),
             Failure::Disagreement { peer } => write!(f, "drone {peer} committed another vector"),
@@ -428,8 +452,8 @@ impl Negotiator {
         }
         let have = self.known[..self.parts()]
             .iter()
-            .fold(self.all(), |m, k| DroneMask(m.0 & k.0));
-        DroneMask(self.all().0 & !have.0)
+            .fold(self.all(), |m, k| m.and(*k));
+        self.all().minus(have)
     }
 
     /// Fails the negotiation from outside (e.g. a neighbour's error heartbeat).
@@ -584,12 +608,12 @@ impl Negotiator {
         self.neighbours = self.neighbours.with(p.sender);
         let part = offset / PROPOSAL_PART_LEN;
         let all = self.all();
-        let theirs = DroneMask(p.agreed.0 & all.0);
+        let theirs = p.agreed.and(all);
         let lagging = !theirs.includes(all) || p.stable_rounds == 0;
         match self.phase {
             Phase::Running if p.round == self.round => {
                 let grew = self.acc.merge_max(offset, &p.intervals);
-                let known = DroneMask(self.known[part].0 | theirs.0);
+                let known = self.known[part].or(theirs);
                 if known != self.known[part] {
                     self.known[part] = known;
                     self.last_progress = now;
@@ -671,7 +695,7 @@ impl Negotiator {
             }
             Phase::Committed => {
                 if now.saturating_since(self.last_progress) > self.cfg.stall_timeout {
-                    let missing = DroneMask(self.all().0 & !self.committed().0);
+                    let missing = self.all().minus(self.committed());
                     self.fail(Failure::CommitMissing { missing });
                     return None;
                 }
@@ -752,7 +776,7 @@ impl Negotiator {
     /// Sends the commits that became known since the last call, or every
     /// known commit when `all` (the periodic retransmission).
     fn relay_commits(&mut self, all: bool, out: &mut impl FnMut(&Message)) {
-        let n = self.timeline.intervals.len() as u8;
+        let n = self.timeline.intervals.len() as u16;
         let me = self.setup.own_index;
         let mut known = self.commit_seen;
         if matches!(self.phase, Phase::Committed | Phase::Agreed) {
@@ -761,7 +785,7 @@ impl Negotiator {
         let send = if all {
             known
         } else {
-            DroneMask(known.0 & self.commit_fresh.0)
+            known.and(self.commit_fresh)
         };
         self.commit_fresh = DroneMask::EMPTY;
         for k in 0..self.setup.n_drones {

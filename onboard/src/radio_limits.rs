@@ -76,8 +76,8 @@ fn maximal_proposal() -> Proposal {
     let codes = [u32::MAX; protocol::messages::MAX_INTERVALS];
     let full = split_proposal(meta, &codes).unwrap().next().unwrap();
     Proposal {
-        n_intervals: u8::MAX,
-        offset: u8::MAX,
+        n_intervals: u16::MAX,
+        offset: u16::MAX,
         vector_crc: u32::MAX,
         ..full
     }
@@ -92,14 +92,14 @@ fn negotiation_refuses_maximal_fields_and_ignores_round_u16_max() {
         Message::Proposal(maximal_proposal()),
         Message::Proposal(Proposal {
             sender: 1,
-            n_intervals: (N_WAYPOINTS - 1) as u8,
+            n_intervals: (N_WAYPOINTS - 1) as u16,
             ..maximal_proposal()
         }),
         Message::Commit(Commit {
             plan_id: 7,
             round: u16::MAX,
             sender: u8::MAX,
-            n_intervals: u8::MAX,
+            n_intervals: u16::MAX,
             vector_crc: u32::MAX,
         }),
     ];
@@ -161,7 +161,7 @@ fn feed(n: &mut Node<QpPlanner>, t: u64, msgs: &[Message]) -> Vec<DroneState> {
     states
 }
 
-fn header(plan_id: u32, n_waypoints: u8, n_drones: u8, drone_index: u8) -> PlanHeader {
+fn header(plan_id: u32, n_waypoints: u16, n_drones: u8, drone_index: u8) -> PlanHeader {
     PlanHeader {
         target: 1,
         plan_id,
@@ -190,8 +190,8 @@ fn header(plan_id: u32, n_waypoints: u8, n_drones: u8, drone_index: u8) -> PlanH
 #[test]
 fn node_refuses_maximal_plan_fields_and_commands() {
     let mut n = node();
-    // Plan id u32::MAX with N = M = index = 255: refused, never adopted.
-    let h = Message::PlanHeader(header(u32::MAX, u8::MAX, u8::MAX, u8::MAX));
+    // Plan id u32::MAX with N = 65535, M = index = 255: refused, never adopted.
+    let h = Message::PlanHeader(header(u32::MAX, u16::MAX, u8::MAX, u8::MAX));
     feed(&mut n, 0, &[h]);
     assert_eq!(n.plan_id(), 0, "not adopted");
     assert!(n.timeline().is_none());
@@ -200,14 +200,14 @@ fn node_refuses_maximal_plan_fields_and_commands() {
         DroneState::Planning | DroneState::Negotiating | DroneState::Ready
     ));
 
-    // A plausible header, then chunk 255: refused, counted, nothing stored.
+    // A plausible header, then chunk 65535: refused, counted, nothing stored.
     let mut n = node();
     feed(&mut n, 0, &[Message::PlanHeader(header(5, 4, 1, 0))]);
     let before = (n.state(), n.reception().status(), n.reception().stats());
     let mut c = PlanChunk {
         target: 1,
         plan_id: 5,
-        index: u8::MAX,
+        index: u16::MAX,
         words: Default::default(),
     };
     c.words.push(1.0).unwrap();
@@ -252,4 +252,47 @@ fn node_refuses_maximal_plan_fields_and_commands() {
     assert_eq!(n.state(), state);
     assert_eq!(n.trajectory_start(), None);
     assert_eq!(n.stats().messages_in, msgs_in + 4);
+}
+
+/// A plan the wire carries but this build cannot hold is answered with a
+/// PLAN_ACK that refuses it and names the build's capacity, and is never
+/// adopted.
+#[test]
+fn node_answers_a_plan_over_its_capacity_with_its_capacity() {
+    let capacity = protocol::messages::Refusal::Capacity {
+        drones: crate::MAX_DRONES as u8,
+        waypoints: crate::MAX_WAYPOINTS as u16,
+    };
+    for (n_waypoints, n_drones) in [
+        (crate::MAX_WAYPOINTS as u16 + 1, 4),
+        (10, crate::MAX_DRONES as u8 + 1),
+    ] {
+        let mut n = node();
+        let h = over_the_radio(
+            250,
+            &Message::PlanHeader(header(7, n_waypoints, n_drones, 0)),
+        );
+        let mut acks = Vec::new();
+        for t in [0u64, 1_000_000] {
+            let inbox = if t == 0 {
+                std::vec![h.clone()]
+            } else {
+                Vec::new()
+            };
+            n.poll(Instant::from_micros(t), inbox.iter(), &mut |o| {
+                if let crate::Output::Radio {
+                    message: Message::PlanAck(a),
+                    ..
+                } = o
+                {
+                    acks.push(*a);
+                }
+            });
+        }
+        let ack = acks.first().expect("a PLAN_ACK is sent");
+        assert_eq!(ack.plan_id, 7);
+        assert_eq!(ack.status, protocol::messages::AckStatus::Refused(capacity));
+        assert_eq!(n.plan_id(), 0, "not adopted");
+        assert!(n.timeline().is_none());
+    }
 }

@@ -25,7 +25,7 @@
 
 use protocol::messages::{AckStatus, PlanAck, Refusal};
 use protocol::uplink::{AssemblyState, Ignored, Progress, UplinkError};
-use protocol::{DronePlan, Message, PlanAssembler, PlanError};
+use protocol::{DronePlan, Message, MessageMask, PlanAssembler, PlanError};
 
 use crate::time::{Duration, Instant};
 
@@ -86,7 +86,7 @@ pub enum ReceptionStatus {
         /// Its id.
         plan_id: u32,
         /// Missing uplink messages (bit 0 header, bit 1 + i chunk i).
-        missing: u32,
+        missing: MessageMask,
     },
     /// The plan is complete and valid.
     Complete {
@@ -99,6 +99,11 @@ pub enum ReceptionStatus {
         plan_id: u32,
         /// Why.
         error: PlanError,
+    },
+    /// The plan is larger than this build holds; the ack names the capacity.
+    OverCapacity {
+        /// Its id.
+        plan_id: u32,
     },
 }
 
@@ -221,6 +226,7 @@ impl Reception {
             },
             AssemblyState::Complete => ReceptionStatus::Complete { plan_id },
             AssemblyState::Rejected(error) => ReceptionStatus::Rejected { plan_id, error },
+            AssemblyState::OverCapacity => ReceptionStatus::OverCapacity { plan_id },
         }
     }
 
@@ -240,14 +246,14 @@ impl Reception {
             return Some(PlanAck {
                 plan_id,
                 status: AckStatus::Refused(refusal),
-                missing: 0,
+                missing: MessageMask::EMPTY,
             });
         }
         match self.status() {
             ReceptionStatus::Rejected { plan_id, error } => Some(PlanAck {
                 plan_id,
                 status: AckStatus::Rejected(error),
-                missing: 0,
+                missing: MessageMask::EMPTY,
             }),
             _ => self.assembler.ack(),
         }
@@ -340,7 +346,9 @@ impl Reception {
                 self.stats.duplicates = self.stats.duplicates.saturating_add(1);
                 match self.assembler.state() {
                     // The ground resends: it has not seen our ack.
-                    AssemblyState::Complete | AssemblyState::Rejected(_) => self.ack_now(now),
+                    AssemblyState::Complete
+                    | AssemblyState::Rejected(_)
+                    | AssemblyState::OverCapacity => self.ack_now(now),
                     _ => self.ack_later(now),
                 }
                 ReceptionEvent::Nothing
@@ -348,6 +356,13 @@ impl Reception {
             Err(UplinkError::Rejected(error)) => {
                 self.ack_now(now);
                 ReceptionEvent::Rejected { plan_id, error }
+            }
+            // Too large for this build: answered at once with the capacity
+            // (the ground reports which drone refused and why).
+            Err(UplinkError::OverCapacity(refusal)) => {
+                self.own_reject = None;
+                self.ack_now(now);
+                ReceptionEvent::Refused { plan_id, refusal }
             }
             Err(UplinkError::Conflict | UplinkError::BadChunk) => {
                 self.stats.refused = self.stats.refused.saturating_add(1);

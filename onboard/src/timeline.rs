@@ -21,10 +21,11 @@
 
 use core::fmt;
 
-use crate::MAX_WAYPOINTS;
+/// Most intervals of a trajectory (N − 1 for this build's most waypoints):
+/// the protocol's, so a vector always fits a proposal.
+pub use protocol::messages::MAX_INTERVALS;
 
-/// Most intervals of a trajectory.
-pub const MAX_INTERVALS: usize = MAX_WAYPOINTS - 1;
+use crate::MAX_WAYPOINTS;
 
 /// Relative safety margin put on the uniform stretch, so that rounding
 /// (f32 codes, f64 arithmetic) cannot leave a stretched interval a hair short.

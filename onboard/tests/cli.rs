@@ -40,6 +40,9 @@ fn bad_arguments_and_keys_fail_with_a_message() {
     let short = short.to_str().unwrap();
     let missing = dir.join("missing.key");
     let missing = missing.to_str().unwrap();
+    // The first index past this build's capacity.
+    let too_far = onboard::MAX_DRONES.to_string();
+    let too_far = too_far.as_str();
     let cases: &[(&[&str], &str)] = &[
         (&["--listen", "127.0.0.1:0", "--unsigned"], "--index"),
         (&["--index", "0", "--listen", "127.0.0.1:0"], "--key"),
@@ -80,7 +83,7 @@ fn bad_arguments_and_keys_fail_with_a_message() {
             "setpoint rate",
         ),
         (
-            &["--index", "20", "--listen", "127.0.0.1:0", "--unsigned"],
+            &["--index", too_far, "--listen", "127.0.0.1:0", "--unsigned"],
             "--index must be below",
         ),
         (

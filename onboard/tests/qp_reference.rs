@@ -348,7 +348,7 @@ fn protocol_plan_builds_and_solves() {
     use protocol::plan::DronePlan;
     let sc = Scenario::reference();
     let mut plan = DronePlan {
-        n_waypoints: sc.leader_p.len() as u8,
+        n_waypoints: sc.leader_p.len() as u16,
         n_drones: sc.n_drones() as u8,
         drone_index: 2,
         dt: sc.dt as f32,

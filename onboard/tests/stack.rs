@@ -22,7 +22,14 @@ use protocol::{Command, CommandAction, DroneMask, DroneState, Message, PlanUplin
 const STACK_BUDGET_BYTES: usize = 256 * 1024;
 const ENV: &str = "ONBOARD_STACK_PROBE_BYTES";
 
-/// One drone, 64 waypoints (the maximum), from plan to setpoints.
+/// Waypoints of the probed plan: the embedded maximum (64) in every
+/// profile. The buffers live in the node (boxed here), so the stack does
+/// not grow with the profile; and the synthetic reference shape stretched
+/// to the host's 512 waypoints fails the timeline setup (`TimelineError`,
+/// node error 0x0900), which long-horizon work (#12 items 3–4) addresses.
+const PROBE_WAYPOINTS: usize = protocol::capacity::EMBEDDED.waypoints;
+
+/// One drone, [`PROBE_WAYPOINTS`] waypoints, from plan to setpoints.
 fn workload(node: &mut Node<QpPlanner>, uplink: &[Message]) -> DroneState {
     let mut t = 0u64;
     let launch = Message::Command(Command {
@@ -55,7 +62,7 @@ fn workload(node: &mut Node<QpPlanner>, uplink: &[Message]) -> DroneState {
 
 fn inputs() -> (Box<Node<QpPlanner>>, Vec<Message>) {
     let mut shape = Shape::REFERENCE;
-    shape.n = onboard::MAX_WAYPOINTS;
+    shape.n = PROBE_WAYPOINTS;
     let sc = Scenario::with_shape(shape, &[[0.0, 0.0]], 1.0);
     let plan = common::plan_for(&sc, 0, 11);
     let up = PlanUplink::new(&plan, 1).unwrap();
@@ -80,7 +87,7 @@ fn stack_probe_child() {
     if std::env::var(QP_ONLY).is_ok() {
         // Attribution: the QP build and solve alone.
         let mut shape = Shape::REFERENCE;
-        shape.n = onboard::MAX_WAYPOINTS;
+        shape.n = PROBE_WAYPOINTS;
         let sc = Scenario::with_shape(shape, &[[0.0, 0.0]], 1.0);
         // Everything large is boxed on the main thread: only the solve's
         // own frames land on the probed stack.

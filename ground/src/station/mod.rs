@@ -634,7 +634,7 @@ impl GroundStation {
         }
         // Drones that committed different vectors must not launch (the
         // drones detect it too; this is the ground's own check).
-        let digests: Vec<(usize, u8, u32)> = (0..self.commits.len())
+        let digests: Vec<(usize, u16, u32)> = (0..self.commits.len())
             .filter_map(|k| self.commits[k].map(|c| (k, c.n_intervals, c.vector_crc)))
             .collect();
         if let Some(&(_, n0, c0)) = digests.first() {

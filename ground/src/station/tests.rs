@@ -182,7 +182,7 @@ fn uplinks_through_loss_and_duplicate_acks_then_launches_in_copies() {
     let dup = Message::PlanAck(PlanAck {
         plan_id: id,
         status: AckStatus::Complete,
-        missing: 0,
+        missing: protocol::MessageMask::EMPTY,
     });
     let mut out = Vec::new();
     gs.poll(2.01, [(0, &dup), (0, &dup)], &mut out);
@@ -258,12 +258,12 @@ fn a_refused_or_rejected_plan_ends_the_mission_with_the_reason() {
     let refuse = Message::PlanAck(PlanAck {
         plan_id: id,
         status: AckStatus::Refused(Refusal::Airborne),
-        missing: 0,
+        missing: protocol::MessageMask::EMPTY,
     });
     let reject = Message::PlanAck(PlanAck {
         plan_id: id,
         status: AckStatus::Rejected(PlanError::DroneIndex),
-        missing: 0,
+        missing: protocol::MessageMask::EMPTY,
     });
     let mut out = Vec::new();
     gs.poll(0.0, [], &mut out);
@@ -289,7 +289,7 @@ fn negotiation_failure_launch_timeout_and_finish() {
         Message::PlanAck(PlanAck {
             plan_id: id,
             status: AckStatus::Complete,
-            missing: 0,
+            missing: protocol::MessageMask::EMPTY,
         })
     };
     // A drone's onboard error after the uplink: Hold to everyone.
@@ -431,7 +431,7 @@ fn a_replan_before_launch_supersedes_whatever_its_content() {
     let old = Message::PlanAck(PlanAck {
         plan_id: a,
         status: AckStatus::Complete,
-        missing: 0,
+        missing: protocol::MessageMask::EMPTY,
     });
     gs.poll(0.6, [(0, &old), (1, &old)], &mut out);
     assert!(!gs.uplink().all_confirmed());
@@ -439,7 +439,7 @@ fn a_replan_before_launch_supersedes_whatever_its_content() {
     let c = Message::PlanAck(PlanAck {
         plan_id: b,
         status: AckStatus::Complete,
-        missing: 0,
+        missing: protocol::MessageMask::EMPTY,
     });
     let r: Vec<Message> = (0..n).map(|k| heartbeat(k, b, DroneState::Ready)).collect();
     gs.poll(0.7, [(0, &c), (1, &c), (0, &r[0]), (1, &r[1])], &mut out);
@@ -448,4 +448,15 @@ fn a_replan_before_launch_supersedes_whatever_its_content() {
     // Plans for another swarm size are refused.
     let mut gs = GroundStation::new(plans(n), PlanIds::after(0), cfg()).expect("valid");
     assert!(matches!(gs.replan(plans(3)), Err(ReplanError::Invalid(_))));
+}
+
+/// A drone's capacity NACK reaches the operator with both numbers.
+#[test]
+fn a_capacity_refusal_names_the_drones_capacity() {
+    let why = refusal_reason(AckStatus::Refused(Refusal::Capacity {
+        drones: 16,
+        waypoints: 64,
+    }));
+    assert!(why.contains("16 drones × 64 waypoints"), "{why}");
+    assert!(why.starts_with("refused the plan"), "{why}");
 }

@@ -307,19 +307,30 @@ pub struct Node<S: TrajectorySolver> {
     stats: NodeStats,
 }
 
-/// Memory the node needs besides the QP solver, at the maximum capacities
-/// (64 waypoints, 16 drones): the QP input's storage, which the negotiation
-/// reuses once the QP is solved (6 416 B on thumbv7em), plan reception
-/// (2 880 B) and the node's own state (~400 B). Checked at compile time on
-/// 32-bit targets such as thumbv7em, and by a test on the host.
-pub const NODE_OWN_BUDGET_BYTES: usize = 16 * 1024;
+/// Memory the node needs besides the QP solver, at the maximum capacities:
+/// the QP input's storage, which the negotiation reuses once the QP is
+/// solved, plan reception and the node's own state. Embedded profile (64
+/// waypoints, 16 drones): 16 KiB (QP input 6 416 B on thumbv7em, reception
+/// 2 880 B, own state ~400 B), checked at compile time on 32-bit targets
+/// such as thumbv7em and by a test on the host. Host profile (512 × 64):
+/// 128 KiB, checked by the test.
+pub const NODE_OWN_BUDGET_BYTES: usize = if protocol::capacity::BUILD_IS_EMBEDDED {
+    16 * 1024
+} else {
+    128 * 1024
+};
 
-/// Memory budget of the whole node with the onboard QP: the target
-/// of 64 KiB. On the host it is 63 184 B: the QP solver 53 472 B, its
-/// input 6 424 B (f32 data, shared with the negotiation), reception and the
-/// node's own state ~3.3 KB. A test checks `size_of::<OnboardNode>()`
-/// against it.
-pub const NODE_BUDGET_BYTES: usize = 64 * 1024;
+/// Memory budget of the whole node with the onboard QP. Embedded profile:
+/// the target of 64 KiB (on the host it is ~63.5 KB: the QP solver
+/// 53 472 B, its input 6 424 B (f32 data, shared with the negotiation),
+/// reception and the node's own state ~3.5 KB). Host profile: 1 MiB, for a
+/// companion computer with megabytes (`docs/protocol.md` has the measured
+/// sizes). A test checks `size_of::<OnboardNode>()` against it.
+pub const NODE_BUDGET_BYTES: usize = if protocol::capacity::BUILD_IS_EMBEDDED {
+    64 * 1024
+} else {
+    1024 * 1024
+};
 
 #[cfg(target_pointer_width = "32")]
 const _: () = assert!(
@@ -960,7 +971,9 @@ mod tests {
         let size = core::mem::size_of::<OnboardNode>();
         let qp = core::mem::size_of::<QpPlanner>();
         std::println!(
-            "Node {size} B: QpPlanner {qp} B, QpInput {} B (shared with Negotiator {} B), Reception {} B",
+            "Node ({} profile, {}) {size} B: QpPlanner {qp} B, QpInput {} B (shared with Negotiator {} B), Reception {} B",
+            protocol::capacity::BUILD_NAME,
+            protocol::capacity::BUILD,
             core::mem::size_of::<crate::qp::QpInput>(),
             core::mem::size_of::<Negotiator>(),
             core::mem::size_of::<Reception>(),

@@ -53,13 +53,20 @@ pub use solver::{QpSolver, Solution, Status};
 /// the banded factor (6 KB, the reciprocal diagonal kept in the band) make
 /// it up; the last solution is 2 KB. Only the solution has to outlive a
 /// solve: the rest may share storage with state of later phases.
-pub const QP_SOLVER_BUDGET_BYTES: usize = 53 * 1024;
+///
+/// Every array is linear in the waypoints (the KKT system is banded), so
+/// the host profile's budget is the embedded one scaled by its waypoints.
+pub const QP_SOLVER_BUDGET_BYTES: usize = 53 * 1024 * WAYPOINT_SCALE;
 /// Memory budget of one [`QpInput`] at the maximum capacities (6 424 B;
 /// the 252 half-planes are 4 KB of it). Targets, strips and half-planes
 /// are stored in f32, the precision they arrive in from the plan; the rows
 /// are formed in f64. The input is only read during a solve, so the caller
 /// may build it in storage it reuses afterwards.
-pub const QP_INPUT_BUDGET_BYTES: usize = 6 * 1024 + 512;
+/// The host profile's budget is scaled as the solver's.
+pub const QP_INPUT_BUDGET_BYTES: usize = (6 * 1024 + 512) * WAYPOINT_SCALE;
+
+/// How many times the embedded profile's waypoints this build holds.
+const WAYPOINT_SCALE: usize = crate::MAX_WAYPOINTS.div_ceil(protocol::capacity::EMBEDDED.waypoints);
 
 #[cfg(test)]
 mod tests {

@@ -205,7 +205,7 @@ pub fn plan_for(sc: &Scenario, k: usize, plan_id: u32) -> DronePlan {
     p.plan_id = plan_id;
     p.drone_index = k as u8;
     p.n_drones = m as u8;
-    p.n_waypoints = n as u8;
+    p.n_waypoints = n as u16;
     p.dt = sc.dt as f32;
     p.params = QpParams {
         v_max: sc.v_max as f32,
