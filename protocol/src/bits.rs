@@ -309,7 +309,10 @@ mod tests {
 
     #[test]
     fn message_mask_holds_the_largest_uplink() {
-        assert!(MessageMask::CAPACITY >= WIRE_MAX_UPLINK_MESSAGES);
-        assert!(DroneMask::CAPACITY >= WIRE.drones);
+        let all = (0..WIRE_MAX_UPLINK_MESSAGES as u8).fold(MessageMask::EMPTY, |m, i| m.with(i));
+        assert_eq!(all, MessageMask::first(WIRE_MAX_UPLINK_MESSAGES));
+        assert_eq!(all.len() as usize, WIRE_MAX_UPLINK_MESSAGES);
+        let drones = (0..WIRE.drones as u8).fold(DroneMask::EMPTY, |m, k| m.with(k));
+        assert_eq!(drones.len() as usize, WIRE.drones);
     }
 }
