@@ -26,7 +26,11 @@ fn full_size_plan_round_trips_through_frames() {
     let plan = sample_plan(42, 15, MAX_WAYPOINTS, MAX_DRONES);
     let up = PlanUplink::new(&plan, ME).unwrap();
     assert_eq!(up.message_count(), MAX_UPLINK_MESSAGES);
-    assert_eq!(MAX_UPLINK_MESSAGES, 10);
+    // 10 for the embedded 64 × 16, 65 for the host 512 × 64.
+    assert_eq!(
+        MAX_UPLINK_MESSAGES,
+        1 + (7 * MAX_WAYPOINTS + 4 * MAX_DRONES).div_ceil(60)
+    );
     let mut rx = PlanAssembler::new(ME);
     for i in 0..up.message_count() {
         let msg = over_the_air(&up.message(i).unwrap());
@@ -488,4 +492,40 @@ fn capacities() {
     // The assembler lives in fixed storage: the plan and ~100 B more.
     let extra = std::mem::size_of::<PlanAssembler>() - std::mem::size_of::<DronePlan>();
     assert!(extra < 256, "assembler is {extra} B besides the plan");
+}
+
+/// Uplink bytes per drone, signed frames as flown, for growing N: linear
+/// in the waypoints (7 words = 28 payload bytes per waypoint plus one frame
+/// overhead per 60 words). `--nocapture` prints the table of
+/// docs/protocol.md §9.
+#[test]
+fn uplink_bytes_grow_linearly_with_the_waypoints() {
+    let m = 16.min(MAX_DRONES);
+    let sizes: Vec<usize> = [16, 32, 64, 128, 256, 512]
+        .into_iter()
+        .filter(|&n| n <= MAX_WAYPOINTS)
+        .collect();
+    let bytes = |n: usize| {
+        let plan = sample_plan(5, 0, n, m);
+        let up = PlanUplink::new(&plan, ME).unwrap();
+        let mut enc = Encoder::with_signing(255, 190, key(), 0);
+        let total: usize = (0..up.message_count())
+            .map(|i| encode(&mut enc, &up.message(i).unwrap(), 1 + i as u64).len())
+            .sum();
+        (up.message_count(), total)
+    };
+    let mut last: Option<(usize, usize)> = None;
+    for n in sizes {
+        let (frames, total) = bytes(n);
+        println!("uplink N = {n:3}, M = {m}: {frames:2} frames, {total:6} B signed");
+        if let Some((n0, b0)) = last {
+            let per_waypoint = (total - b0) as f64 / (n - n0) as f64;
+            // 28 payload bytes, plus a 276-byte frame per 240 payload bytes.
+            assert!(
+                (28.0..=28.0 * 276.0 / 240.0 + 1.0).contains(&per_waypoint),
+                "{per_waypoint} B per waypoint between N = {n0} and {n}"
+            );
+        }
+        last = Some((n, total));
+    }
 }
