@@ -5,7 +5,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use protocol::messages::MessageId;
+use protocol::messages::{AckStatus, MessageId, Refusal};
 use protocol::uplink::PlanAssembler;
 use protocol::Message;
 
@@ -36,6 +36,12 @@ fuzz_target!(|data: &[u8]| {
         }
         if let Some(ack) = plans.ack() {
             assert_eq!(ack.plan_id, plans.plan_id());
+            // A capacity refusal (v4) names this build's capacity and
+            // hands nothing out.
+            if let AckStatus::Refused(r @ Refusal::Capacity { .. }) = ack.status {
+                assert_eq!(r, Refusal::BUILD_CAPACITY);
+                assert!(plans.plan().is_none());
+            }
         }
     }
 });
