@@ -22,7 +22,9 @@ pub use onboard::node::Destination as RadioDestination;
 /// One drone running `onboard::OnboardNode`.
 pub struct OnboardAdapter {
     cfg: NodeConfig,
-    node: OnboardNode,
+    /// Boxed: in the host capacity profile the node is ~0.5 MB, too big
+    /// to move through a drone thread's stack.
+    node: Box<OnboardNode>,
     link: Link,
     mavlink: MavlinkEncoder,
     report: NodeReport,
@@ -62,7 +64,7 @@ impl OnboardAdapter {
         // `clock_base_ticks`: the swarm clock of a Launch's `start_at`.
         oc.swarm_clock_at_zero = cfg.clock_base_ticks * 10;
         let solver = QpPlanner::new(Settings::default()).map_err(|e| format!("{e:?}"))?;
-        let node = OnboardNode::new(oc, solver).map_err(|e| e.to_string())?;
+        let node = Box::new(OnboardNode::new(oc, solver).map_err(|e| e.to_string())?);
         let link = Link::new(cfg.sysid, Some(cfg.key.clone()));
         let mavlink = MavlinkEncoder::new(cfg.sysid);
         Ok(OnboardAdapter {

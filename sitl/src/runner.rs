@@ -228,13 +228,29 @@ pub type DroneHandle = (
 /// Key of the report fields whose change is worth sending.
 pub type ReportKey = (String, u16, Option<u64>, bool, bool);
 
+/// Stack of the thread that builds a drone's node (see [`DroneInstance::new`]).
+const BUILD_STACK_BYTES: usize = 16 << 20;
+
 /// One drone's real onboard node.
 pub struct DroneInstance(Box<OnboardAdapter>);
 
 impl DroneInstance {
     /// A drone in its initial state.
     pub fn new(cfg: NodeConfig) -> Result<DroneInstance, String> {
-        Ok(DroneInstance(Box::new(OnboardAdapter::new(cfg)?)))
+        // In the host capacity profile the node and its QP solver are
+        // ~0.5 MB each while being built by value: build them on a thread
+        // with room for that, whatever the caller's stack (a test thread
+        // has 2 MiB).
+        thread::scope(|s| {
+            thread::Builder::new()
+                .name("drone-build".into())
+                .stack_size(BUILD_STACK_BYTES)
+                .spawn_scoped(s, move || OnboardAdapter::new(cfg).map(Box::new))
+                .map_err(|e| format!("cannot start a thread to build a drone: {e}"))?
+                .join()
+                .map_err(|_| "building a drone panicked".to_string())?
+        })
+        .map(DroneInstance)
     }
 
     /// Answers one harness message; `last` remembers the last report sent.
