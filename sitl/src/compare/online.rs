@@ -12,12 +12,9 @@
 //! [`DroneRun::record`] at 50 Hz. Everything is deterministic for a seed
 //! except the measured compute times.
 
-use std::collections::VecDeque;
-use std::io::Read;
 use std::time::Instant;
 
-use mavlink::dialects::common::MavMessage;
-use mavlink::{MavlinkReader, MavlinkVersion};
+use onboard::host::{AutopilotListener, AutopilotReport};
 
 use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
 use onboard::mavlink_out::{
@@ -77,20 +74,6 @@ pub struct OnlineRun {
     pub wall_s: f64,
 }
 
-/// The bytes an autopilot sent back, for its reader.
-#[derive(Default)]
-struct Bytes(VecDeque<u8>);
-
-impl Read for Bytes {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = buf.len().min(self.0.len());
-        for (i, b) in self.0.drain(..n).enumerate() {
-            buf[i] = b;
-        }
-        Ok(n)
-    }
-}
-
 /// How to fly.
 pub struct FlySettings<'a> {
     /// The network.
@@ -127,9 +110,8 @@ pub fn fly(
     let mut aps: Vec<Autopilot> = (0..k_count)
         .map(|k| Autopilot::new((k + 1) as u8, ap_params))
         .collect();
-    let mut readers: Vec<MavlinkReader<Bytes>> = (0..k_count)
-        .map(|_| MavlinkReader::new(Bytes::default()))
-        .collect();
+    let mut readers: Vec<AutopilotListener> =
+        (0..k_count).map(|_| AutopilotListener::default()).collect();
     let mut runs: Vec<DroneRun> = starts.iter().map(|&s| DroneRun::at(s)).collect();
     let mut states: Vec<State> = starts.iter().map(|&p| State { p, v: v0 }).collect();
     let mut inboxes: Vec<Vec<Vec<u8>>> = vec![Vec::new(); k_count];
@@ -194,20 +176,15 @@ pub fn fly(
             let mut back = Vec::new();
             aps[k].advance(next, &mut back);
             runs[k].record(&aps[k], record_s);
-            readers[k].get_mut().0.extend(back);
-            loop {
-                match readers[k].read_message::<MavMessage>(MavlinkVersion::V2) {
-                    Ok((_, MavMessage::LOCAL_POSITION_NED(d))) => {
-                        states[k] = State {
-                            p: ned_to_enu([d.x, d.y, d.z]),
-                            v: ned_to_enu([d.vx, d.vy, d.vz]),
-                        }
-                    }
-                    Ok(_) => {}
-                    Err(mavlink::error::MessageReadError::Io(_)) => break,
-                    Err(_) => {}
+            let state = &mut states[k];
+            readers[k].feed(&back, |r| {
+                if let AutopilotReport::Position { ned, v_ned } = r {
+                    *state = State {
+                        p: ned_to_enu(ned),
+                        v: ned_to_enu(v_ned),
+                    };
                 }
-            }
+            });
         }
         tick += 1;
         let t = tick as f64 * tick_s;
