@@ -425,7 +425,7 @@ pub fn fly(
     let t0 = Instant::now();
     let mut cfg = opts.station;
     cfg.auto_launch = opts.launch;
-    cfg.swarm_clock_at_zero_us = swarm_clock_now();
+    cfg.swarm_clock_at_zero_us = onboard::host::swarm_clock_now();
     let mut gs = GroundStation::new(plans, ids, cfg)?;
     if let Some(p) = &opts.plan_ids {
         gs.ids().store(p)?;
@@ -520,17 +520,6 @@ pub fn fly(
         Some(o) => (o.exit_code(), o.message()),
         None => (EXIT_RUNTIME, "stopped before the flight finished".into()),
     })
-}
-
-/// The swarm clock now: µs since the MAVLink signing epoch (what the drones'
-/// `start_at` is measured on; GPS or NTP keep it common).
-pub fn swarm_clock_now() -> u64 {
-    let since = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
-    u64::try_from(since.as_micros())
-        .unwrap_or(u64::MAX)
-        .saturating_sub(protocol::sign::SIGNING_EPOCH_UNIX_SECS * 1_000_000)
 }
 
 /// Ctrl-C raises the returned flag (the first press; a second one exits).

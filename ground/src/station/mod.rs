@@ -307,8 +307,19 @@ impl GroundStation {
         let id = ids.issue().map_err(|e| e.to_string())?;
         let plans = stamped(plans, id)?;
         let uplink = GroundUplink::new(&plans)?;
+        Ok(GroundStation::fresh(cfg, ids, plans, id, uplink))
+    }
+
+    /// A station at the start of the uplink of `plans` (stamped with `id`).
+    fn fresh(
+        cfg: StationConfig,
+        ids: PlanIds,
+        plans: Vec<DronePlan>,
+        id: u32,
+        uplink: GroundUplink,
+    ) -> GroundStation {
         let n = plans.len();
-        Ok(GroundStation {
+        GroundStation {
             cfg,
             ids,
             plans,
@@ -330,7 +341,7 @@ impl GroundStation {
             next_heartbeat: 0.0,
             end_at: None,
             events: Vec::new(),
-        })
+        }
     }
 
     /// Replaces the plan before the launch (or after the flight): the new
@@ -351,30 +362,12 @@ impl GroundStation {
         let id = ids.issue().map_err(|_| ReplanError::Exhausted)?;
         let plans = stamped(plans, id).map_err(ReplanError::Invalid)?;
         let uplink = GroundUplink::new(&plans).map_err(ReplanError::Invalid)?;
-        let n = plans.len();
-        *self = GroundStation {
-            cfg: self.cfg,
-            ids,
-            plans,
-            plan_id: id,
-            uplink,
-            uplink_from: None,
-            states: vec![None; n],
-            commits: vec![None; n],
-            last_heard: self.last_heard.clone(),
-            silent: vec![false; n],
-            outcome: None,
-            launch: None,
-            launch_requested: false,
-            launch_copies: 0,
-            ready_reported: false,
-            finished: false,
-            cmd_seq: self.cmd_seq,
-            pending: None,
-            next_heartbeat: self.next_heartbeat,
-            end_at: None,
-            events: Vec::new(),
-        };
+        // What the drones' links and the command sequence are carries over.
+        let mut next = GroundStation::fresh(self.cfg, ids, plans, id, uplink);
+        next.last_heard = std::mem::take(&mut self.last_heard);
+        next.cmd_seq = self.cmd_seq;
+        next.next_heartbeat = self.next_heartbeat;
+        *self = next;
         Ok(id)
     }
 
