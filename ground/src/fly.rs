@@ -393,7 +393,11 @@ fn event_line(gs: &GroundStation, ev: &Event) -> Option<(&'static str, String)> 
             format!("drone {drone} {}", refusal_reason(*status)),
         ),
         Event::DroneError { drone, code } => {
-            ("error", format!("drone {drone} reports error 0x{code:04x}"))
+            let what = onboard::node::error_code::describe(*code);
+            (
+                "error",
+                format!("drone {drone} reports error 0x{code:04x}: {what}"),
+            )
         }
         Event::AllReady => (
             "negotiation",

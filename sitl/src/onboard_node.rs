@@ -39,20 +39,7 @@ pub struct OnboardAdapter {
 }
 
 fn error_text(code: u16) -> String {
-    use onboard::node::error_code as e;
-    let (what, low) = (code & 0xFF00, code & 0x00FF);
-    let s = match what {
-        e::STALLED => format!("negotiation stalled: nothing from drone {low}"),
-        e::COMMIT_MISSING => format!("commit of drone {low} missing"),
-        e::DISAGREEMENT => format!("drone {low} committed another vector"),
-        e::PEER_FAILED => format!("drone {low} reported an error while negotiating"),
-        e::ROUNDS_EXCEEDED => "no agreement within max_rounds".into(),
-        e::QP_FAILED => format!("QP failed (detail {low})"),
-        e::PLAN_REJECTED => format!("plan rejected (kind {low})"),
-        e::ABORTED => "aborted by the ground".into(),
-        e::TIMELINE => "waypoints and t_s do not form a timeline".into(),
-        _ => "unknown".into(),
-    };
+    let s = onboard::node::error_code::describe(code);
     format!("onboard error 0x{code:04x}: {s}; holding at the start")
 }
 

@@ -616,7 +616,10 @@ impl GroundStation {
             .filter_map(|k| match self.states[k] {
                 Some(DroneState::Error { code }) => Some((
                     k,
-                    format!("onboard error 0x{code:04x}; holding at the start"),
+                    format!(
+                        "onboard error 0x{code:04x}: {}; holding at the start",
+                        onboard::node::error_code::describe(code)
+                    ),
                 )),
                 _ => None,
             })

@@ -67,8 +67,70 @@ pub mod error_code {
     pub const PLAN_REJECTED: u16 = 0x0700;
     /// Aborted by the ground.
     pub const ABORTED: u16 = 0x0800;
-    /// The waypoints and t_s do not form a timeline.
+    /// The waypoints and t_s do not form a timeline; low byte =
+    /// [`timeline_detail`] of the cause (5: the limits need an interval
+    /// longer than peers accept).
     pub const TIMELINE: u16 = 0x0900;
+
+    use crate::timeline::TimelineError;
+
+    /// The low byte of [`TIMELINE`] for `e`.
+    pub const fn timeline_detail(e: TimelineError) -> u16 {
+        match e {
+            TimelineError::Length => 1,
+            TimelineError::BadCode => 2,
+            TimelineError::Mismatch => 3,
+            TimelineError::NotFinite => 4,
+            TimelineError::TooLong => 5,
+        }
+    }
+
+    /// A code in words, for logs and the ground's console:
+    /// `describe(0x0104)` reads "negotiation stalled: nothing from drone 4".
+    pub const fn describe(code: u16) -> Description {
+        Description(code)
+    }
+
+    /// See [`describe`].
+    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+    pub struct Description(pub u16);
+
+    impl core::fmt::Display for Description {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            let (what, low) = (self.0 & 0xFF00, self.0 & 0x00FF);
+            match what {
+                STALLED => write!(f, "negotiation stalled: nothing from drone {low}"),
+                COMMIT_MISSING => write!(f, "commit of drone {low} missing"),
+                DISAGREEMENT => write!(f, "drone {low} committed another vector"),
+                PEER_FAILED => write!(f, "drone {low} reported an error while negotiating"),
+                ROUNDS_EXCEEDED => f.write_str("no agreement within max_rounds"),
+                QP_FAILED => match low {
+                    1 => f.write_str("QP failed: the plan does not build a QP"),
+                    2 => f.write_str("QP failed: solver setup"),
+                    3 => f.write_str("QP failed: its solution is not a trajectory"),
+                    0x10..=0x1F => write!(f, "QP failed: solver status {}", low - 0x10),
+                    _ => write!(f, "QP failed (detail {low})"),
+                },
+                PLAN_REJECTED => write!(f, "plan rejected (kind {low})"),
+                ABORTED => f.write_str("aborted by the ground"),
+                TIMELINE => match low {
+                    1 => f.write_str("timeline: interval count out of range"),
+                    2 => f.write_str("timeline: an interval is not a positive finite f32"),
+                    3 => f.write_str("timeline: waypoint and interval counts do not match"),
+                    4 => f.write_str("timeline: a waypoint is not finite"),
+                    5 => write!(
+                        f,
+                        "timeline: the QP's waypoints need an interval over {} × t_s to meet \
+                         v_max/a_max (the formation change asks more than the limits give; \
+                         give it more distance before the narrowest point, or wider limits)",
+                        crate::negotiation::MAX_INTERVAL_STRETCH
+                    ),
+                    _ => f.write_str("waypoints and t_s do not form a timeline"),
+                },
+                _ => write!(f, "unknown error"),
+            }
+        }
+    }
 }
 
 /// Where a radio message goes.
@@ -640,7 +702,7 @@ impl<S: TrajectorySolver> Node<S> {
             Failure::Disagreement { .. } => error_code::DISAGREEMENT | peer,
             Failure::PeerFailed { .. } => error_code::PEER_FAILED | peer,
             Failure::RoundsExceeded => error_code::ROUNDS_EXCEEDED,
-            Failure::Setup(_) => error_code::TIMELINE,
+            Failure::Setup(e) => error_code::TIMELINE | error_code::timeline_detail(e),
         }
     }
 
@@ -897,6 +959,9 @@ impl<S: TrajectorySolver> Node<S> {
         self.work = Work::Negotiation(negotiator);
         match started {
             Ok(()) => Event::Solved,
+            Err(Failure::Setup(e)) => {
+                Event::SolveFailed(error_code::TIMELINE | error_code::timeline_detail(e))
+            }
             Err(_) => Event::SolveFailed(error_code::TIMELINE),
         }
     }
@@ -1051,6 +1116,22 @@ impl<S: TrajectorySolver> Node<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn error_codes_read_as_their_cause() {
+        use std::string::ToString;
+        let text = |c: u16| error_code::describe(c).to_string();
+        assert_eq!(text(0x0104), "negotiation stalled: nothing from drone 4");
+        assert_eq!(
+            error_code::TIMELINE
+                | error_code::timeline_detail(crate::timeline::TimelineError::TooLong),
+            0x0905
+        );
+        assert!(text(0x0905).contains("10 × t_s"), "{}", text(0x0905));
+        assert!(text(0x0613).contains("solver status 3"), "{}", text(0x0613));
+        assert_eq!(text(0x0800), "aborted by the ground");
+        assert_eq!(text(0xAB00), "unknown error");
+    }
 
     #[test]
     fn whole_node_fits_its_memory_budget() {
