@@ -9,19 +9,24 @@ use onboard::qp::{
 };
 use onboard::MAX_WAYPOINTS;
 
-/// A 3 × 3 grid, 1.5 m apart, squeezed to h = ±0.9 at the tight spot of
-/// the reference corridor: the centre drone has eight neighbours. A weak
-/// tracking weight widens the radius within which lines cannot be proven
-/// inactive, so more than MAX_NEIGHBOURS stay candidates.
+/// A 4 × 4 grid, 1.5 m apart, in a corridor that holds it (no squeeze, so
+/// every QP is feasible: the targets keep every line). An inner drone has
+/// fifteen others in the formation; a weak tracking weight widens the
+/// radius within which lines cannot be proven inactive, so more than
+/// MAX_NEIGHBOURS (4 embedded, 8 host) stay candidates in either profile.
 fn grid() -> Scenario {
-    let shape = Shape::REFERENCE;
+    // The reference corridor without its tight section: d_i,safe = 3 m.
+    let shape = Shape {
+        narrow: Shape::REFERENCE.open,
+        ..Shape::REFERENCE
+    };
     let mut slots = Vec::new();
-    for l in [3.0, 1.5, 0.0] {
-        for h in [-1.5, 0.0, 1.5] {
+    for l in [4.5, 3.0, 1.5, 0.0] {
+        for h in [-2.25, -0.75, 0.75, 2.25] {
             slots.push([h, l]);
         }
     }
-    let mut sc = Scenario::with_shape(shape, &slots, 0.9);
+    let mut sc = Scenario::with_shape(shape, &slots, 2.25);
     sc.weights.track *= 1e-6;
     sc
 }
@@ -33,7 +38,7 @@ fn wide_targets(inp: &QpInput) -> [[f64; 2]; MAX_WAYPOINTS] {
 #[test]
 fn left_out_half_planes_are_counted_and_checked() {
     let sc = grid();
-    let centre = 4;
+    let centre = 5;
     let mut inp = QpInput::empty();
     let rep = build_input(&sc.view(centre), &mut inp).unwrap();
     assert!(rep.truncated > 0, "{rep:?}");
@@ -51,24 +56,26 @@ fn left_out_half_planes_are_counted_and_checked() {
     let n = inp.n_half_planes;
     assert_eq!(ranked.n_half_planes, n);
     assert_eq!(ranked.half_planes[..n], inp.half_planes[..n]);
-    // Far on the wrong side of everything: every left-out line is violated.
-    let mut far = t;
-    for p in far.iter_mut() {
-        *p = [p[0] + 100.0, p[1] + 100.0];
-    }
-    let mut away = t;
-    for p in away.iter_mut() {
-        *p = [p[0] - 100.0, p[1] - 100.0];
-    }
-    let v = violated_dropped(&sc.view(centre), &inp, &far, None, 1e-6).unwrap()
-        + violated_dropped(&sc.view(centre), &inp, &away, None, 1e-6).unwrap();
+    // Far out in four diagonal directions: every line's normal has a
+    // component against at least one of them, so each left-out line is
+    // violated at least once.
+    let shifted = |dx: f64, dy: f64| {
+        let mut p = t;
+        for q in p.iter_mut() {
+            *q = [q[0] + dx, q[1] + dy];
+        }
+        violated_dropped(&sc.view(centre), &inp, &p, None, 1e-6).unwrap()
+    };
+    let v = shifted(100.0, 100.0)
+        + shifted(-100.0, -100.0)
+        + shifted(100.0, -100.0)
+        + shifted(-100.0, 100.0);
     assert!(v >= rep.truncated, "{v} of {}", rep.truncated);
 }
 
-/// The node's outer passes (`QpPlanner`), run by hand. Here the first
-/// solve already meets every left-out line; the passes themselves are
-/// exercised end to end by sixteen-grid (tests/tests/sitl_e2e.rs), where
-/// two drones' first solutions violate 5 and 4.
+/// The node's outer passes (`QpPlanner`), run by hand: every drone ends
+/// with no left-out line violated. The passes are also exercised end to
+/// end by sixteen-grid (tests/tests/sitl_e2e.rs).
 #[test]
 fn every_drone_ends_with_no_violated_left_out_constraint() {
     let sc = grid();
@@ -77,7 +84,8 @@ fn every_drone_ends_with_no_violated_left_out_constraint() {
         let mut inp = QpInput::empty();
         build_input(&view, &mut inp).unwrap();
         let mut solver = QpSolver::new(Settings::default()).unwrap();
-        assert!(solver.solve(&inp).unwrap().is_ok(), "drone {k}");
+        let st = solver.solve(&inp).unwrap();
+        assert!(st.is_ok(), "drone {k}: {st:?}");
         let mut rank = None;
         let mut violated = usize::MAX;
         for _ in 0..=onboard::node::MAX_NEIGHBOUR_PASSES {

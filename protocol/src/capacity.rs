@@ -56,12 +56,29 @@ pub const WIRE: Capacity = Capacity {
     waypoints: 1024,
 };
 
+/// Most inter-drone constraints (other drones' half-planes) the onboard QP
+/// holds at one waypoint in the microcontroller profile. Four covers a
+/// drone in a row or column with a neighbour on either side and one across.
+pub const EMBEDDED_NEIGHBOURS: usize = 4;
+
+/// The same in the host profile: eight covers every lattice neighbour of a
+/// drone inside a grid (sides and diagonals), which swarms of 16–64 drones
+/// squeezed into two or three columns have.
+pub const HOST_NEIGHBOURS: usize = 8;
+
 /// This build's profile.
 #[cfg(not(feature = "capacity-host"))]
 pub const BUILD: Capacity = EMBEDDED;
 /// This build's profile.
 #[cfg(feature = "capacity-host")]
 pub const BUILD: Capacity = HOST;
+
+/// This build's most inter-drone constraints per waypoint.
+pub const BUILD_NEIGHBOURS: usize = if cfg!(feature = "capacity-host") {
+    HOST_NEIGHBOURS
+} else {
+    EMBEDDED_NEIGHBOURS
+};
 
 /// Whether this build is the microcontroller profile (budgets that hold
 /// only there, such as the node's 64 KiB, are asserted when it is).
@@ -79,6 +96,10 @@ pub const BUILD_NAME: &str = if cfg!(feature = "capacity-host") {
 const _: () = assert!(WIRE.covers(HOST) && WIRE.covers(EMBEDDED) && HOST.covers(EMBEDDED));
 // A plan needs two waypoints and one drone.
 const _: () = assert!(EMBEDDED.waypoints >= 2 && EMBEDDED.drones >= 1);
+// A drone has at most drones − 1 neighbours, and the host holds what the
+// microcontroller holds.
+const _: () = assert!(EMBEDDED_NEIGHBOURS < EMBEDDED.drones && HOST_NEIGHBOURS < HOST.drones);
+const _: () = assert!(HOST_NEIGHBOURS >= EMBEDDED_NEIGHBOURS);
 // Wire fields: drone indices and counts are u8 (index 255 = none), waypoint
 // counts and interval offsets u16.
 const _: () = assert!(WIRE.drones <= u8::MAX as usize);

@@ -55,18 +55,26 @@ pub use solver::{QpSolver, Solution, Status};
 /// solve: the rest may share storage with state of later phases.
 ///
 /// Every array is linear in the waypoints (the KKT system is banded), so
-/// the host profile's budget is the embedded one scaled by its waypoints.
-pub const QP_SOLVER_BUDGET_BYTES: usize = 53 * 1024 * WAYPOINT_SCALE;
+/// the host profile's budget is the embedded one scaled by its waypoints,
+/// plus up to six f64 per extra neighbour row (slack, dual and their steps).
+pub const QP_SOLVER_BUDGET_BYTES: usize =
+    53 * 1024 * WAYPOINT_SCALE + EXTRA_NEIGHBOUR_ROWS * 6 * core::mem::size_of::<f64>();
 /// Memory budget of one [`QpInput`] at the maximum capacities (6 424 B;
 /// the 252 half-planes are 4 KB of it). Targets, strips and half-planes
 /// are stored in f32, the precision they arrive in from the plan; the rows
 /// are formed in f64. The input is only read during a solve, so the caller
 /// may build it in storage it reuses afterwards.
-/// The host profile's budget is scaled as the solver's.
-pub const QP_INPUT_BUDGET_BYTES: usize = (6 * 1024 + 512) * WAYPOINT_SCALE;
+/// The host profile's budget is scaled by its waypoints, plus one f32
+/// half-plane (16 B) per extra neighbour row.
+pub const QP_INPUT_BUDGET_BYTES: usize =
+    (6 * 1024 + 512) * WAYPOINT_SCALE + EXTRA_NEIGHBOUR_ROWS * core::mem::size_of::<HalfPlane>();
 
 /// How many times the embedded profile's waypoints this build holds.
 const WAYPOINT_SCALE: usize = crate::MAX_WAYPOINTS.div_ceil(protocol::capacity::EMBEDDED.waypoints);
+
+/// Half-plane rows this build holds beyond the embedded neighbour count.
+const EXTRA_NEIGHBOUR_ROWS: usize =
+    (MAX_NEIGHBOURS - protocol::capacity::EMBEDDED_NEIGHBOURS) * problem::MAX_STAGES;
 
 #[cfg(test)]
 mod tests {

@@ -24,8 +24,9 @@ use core::fmt;
 
 use crate::MAX_WAYPOINTS;
 
-/// Most inter-drone half-planes on one waypoint that the QP keeps.
-pub const MAX_NEIGHBOURS: usize = 4;
+/// Most inter-drone half-planes on one waypoint that the QP keeps (the
+/// capacity profile's: 4 embedded, 8 host).
+pub const MAX_NEIGHBOURS: usize = protocol::capacity::BUILD_NEIGHBOURS;
 /// Free waypoints (the start is fixed).
 pub const MAX_STAGES: usize = MAX_WAYPOINTS - 1;
 /// Position unknowns: (x, y) of each free waypoint.
@@ -61,12 +62,7 @@ pub struct Weights {
 
 impl Default for Weights {
     fn default() -> Self {
-        Self {
-            track: 10.0,
-            smooth: 1.0,
-            speed_slack: 1.0,
-            accel_slack: 100.0,
-        }
+        DEFAULT_WEIGHTS
     }
 }
 
@@ -116,6 +112,14 @@ impl HalfPlane {
     };
 }
 
+/// The weights an empty [`QpInput`] starts with (the paper's seed values).
+const DEFAULT_WEIGHTS: Weights = Weights {
+    track: 10.0,
+    smooth: 1.0,
+    speed_slack: 1.0,
+    accel_slack: 100.0,
+};
+
 /// One drone's trajectory QP in Cartesian data (fixed capacity).
 ///
 /// Fields past `n_waypoints` (and past `n_half_planes`) are ignored.
@@ -157,12 +161,7 @@ impl QpInput {
             dt: 0.0,
             v_max: 0.0,
             a_max: 0.0,
-            weights: Weights {
-                track: 10.0,
-                smooth: 1.0,
-                speed_slack: 1.0,
-                accel_slack: 100.0,
-            },
+            weights: DEFAULT_WEIGHTS,
             start: [0.0; 2],
             target: [[0.0; 2]; MAX_WAYPOINTS],
             altitude: [0.0; MAX_WAYPOINTS],
@@ -170,6 +169,23 @@ impl QpInput {
             half_planes: [HalfPlane::NONE; MAX_HALF_PLANES],
             n_half_planes: 0,
         }
+    }
+
+    /// Resets `self` to [`QpInput::empty`] in place (no temporary of the
+    /// input's size on the stack, which `*self = QpInput::empty()` may
+    /// build: ~85 KB in the host profile).
+    pub fn clear(&mut self) {
+        self.n_waypoints = 0;
+        self.dt = 0.0;
+        self.v_max = 0.0;
+        self.a_max = 0.0;
+        self.weights = DEFAULT_WEIGHTS;
+        self.start = [0.0; 2];
+        self.target.fill([0.0; 2]);
+        self.altitude.fill(0.0);
+        self.lateral.fill(Lateral::NONE);
+        self.half_planes.fill(HalfPlane::NONE);
+        self.n_half_planes = 0;
     }
 
     /// Appends a half-plane; hands it back when the buffer is full.
@@ -721,6 +737,25 @@ pub fn q_and_constant(inp: &QpInput, lay: &Layout, out: &mut [f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clear_is_empty() {
+        let mut inp = std::boxed::Box::new(QpInput::empty());
+        inp.n_waypoints = 9;
+        inp.dt = 0.4;
+        inp.weights.track = 3.0;
+        inp.target[3] = [1.0, 2.0];
+        inp.altitude[MAX_WAYPOINTS - 1] = 5.0;
+        inp.lateral[2].half_width = 1.5;
+        inp.push_half_plane(HalfPlane {
+            waypoint: 4,
+            normal: [0.0, 1.0],
+            offset: 2.0,
+        })
+        .unwrap();
+        inp.clear();
+        assert_eq!(*inp, QpInput::empty());
+    }
 
     /// b − A·x of every Q⁴ block, from the stencil, against the cone's
     /// definition in positions P_w = T_w + d_w (P_0 the start).
