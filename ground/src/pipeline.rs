@@ -112,6 +112,7 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
             min_separation: scenario.drones.min_separation,
             radius: scenario.drones.radius,
             max_longitudinal: scenario.drones.l_max(),
+            v_max: scenario.limits.v_max,
             v_ref: None,
             margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
             method: scenario.formation.method,

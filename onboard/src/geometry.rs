@@ -251,6 +251,61 @@ pub fn shared_progress(segments: &[[f64; 4]], d_i_safe: f64) -> f64 {
     })
 }
 
+/// Share of v_max that the formation change may ask of a drone on top of
+/// the leader's motion: with the progress ramped by [`ramp_progress`] at
+/// [`progress_step_limit`], the drone that moves farthest relative to the
+/// formation centre does so at most this fraction of v_max.
+pub const CHANGE_SPEED_SHARE: f64 = 0.5;
+
+/// Most change of the shared progress between consecutive waypoints `dt`
+/// apart, so that the drone moving farthest along its segment E_k (length
+/// D = ‖G_k,min − S_k‖) moves relative to the formation at no more than
+/// [`CHANGE_SPEED_SHARE`]·`v_max`: CHANGE_SPEED_SHARE·v_max·dt / D.
+/// Infinite when no drone moves (or the inputs are not positive).
+pub fn progress_step_limit(segments: &[[f64; 4]], dt: f64, v_max: f64) -> f64 {
+    let d_max = segments.iter().fold(0.0, |acc, e| {
+        let (dh, dl) = (e[2] - e[0], e[3] - e[1]);
+        let d = libm::sqrt(dh * dh + dl * dl);
+        if d > acc {
+            d
+        } else {
+            acc
+        }
+    });
+    let step = CHANGE_SPEED_SHARE * v_max * dt / d_max;
+    if step > 0.0 && step.is_finite() {
+        step
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Raises the per-waypoint progress `sigma` to the least sequence not below
+/// it that changes by at most `max_step` from one waypoint to the next
+/// (σ̃_w = max_j σ_j − max_step·|w − j|, by a backward and a forward pass):
+/// the formation starts to narrow early enough before a tight stretch, and
+/// widens gradually after it, instead of jumping where the corridor does.
+/// Raising σ never breaks a lateral limit (|h| is convex along E_k and every
+/// G_k,min fits), and one σ per waypoint for all drones keeps the
+/// assignment's separation argument.
+pub fn ramp_progress(sigma: &mut [f64], max_step: f64) {
+    if max_step.is_nan() || max_step <= 0.0 || sigma.len() < 2 {
+        return;
+    }
+    for w in (0..sigma.len() - 1).rev() {
+        let from_next = sigma[w + 1] - max_step;
+        if from_next > sigma[w] {
+            sigma[w] = from_next;
+        }
+    }
+    for w in 1..sigma.len() {
+        let from_prev = sigma[w - 1] - max_step;
+        if from_prev > sigma[w] {
+            sigma[w] = from_prev;
+        }
+    }
+}
+
 /// The point of E_k at parameter `sigma` ∈ [0, 1]: exactly S_k at 0 and
 /// exactly G_k,min at 1.
 pub fn slot_at_progress(slot: [f64; 2], narrowest: [f64; 2], sigma: f64) -> [f64; 2] {
@@ -432,6 +487,47 @@ mod tests {
             assert!(exact <= brute + 1e-12);
             assert!(brute - exact <= distance_3d(a, b) / SAMPLES as f64);
         }
+    }
+
+    #[test]
+    fn ramped_progress_is_the_least_slope_limited_majorant() {
+        let mut rng = Rng(0x5eed_1234_9876_abcd);
+        for _ in 0..200 {
+            let n = 2 + (rng.next() * 40.0) as usize;
+            let raw: Vec<f64> = (0..n)
+                .map(|_| if rng.next() < 0.6 { 0.0 } else { rng.next() })
+                .collect();
+            let step = rng.range(0.01, 0.5);
+            let mut s = raw.clone();
+            ramp_progress(&mut s, step);
+            for w in 0..n {
+                // The closed form, computed independently.
+                let want = (0..n)
+                    .map(|j| raw[j] - step * (w as f64 - j as f64).abs())
+                    .fold(f64::NEG_INFINITY, f64::max);
+                assert!((s[w] - want).abs() < 1e-12, "w {w}: {} vs {want}", s[w]);
+                assert!(s[w] >= raw[w]);
+                if w > 0 {
+                    assert!((s[w] - s[w - 1]).abs() <= step + 1e-12);
+                }
+            }
+        }
+        // Already gentle enough: unchanged.
+        let mut s = [0.0, 0.1, 0.2, 0.2, 0.1];
+        ramp_progress(&mut s, 0.1);
+        assert_eq!(s, [0.0, 0.1, 0.2, 0.2, 0.1]);
+    }
+
+    #[test]
+    fn the_step_limit_bounds_the_farthest_drones_relative_speed() {
+        let segs = [[-2.0, 0.0, -1.0, 0.0], [2.0, 1.0, 1.0, 5.0]];
+        let d = (1.0f64 + 16.0).sqrt();
+        let step = progress_step_limit(&segs, 0.4, 4.0);
+        assert!((step * d / 0.4 - CHANGE_SPEED_SHARE * 4.0).abs() < 1e-12);
+        assert_eq!(
+            progress_step_limit(&[[1.0, 1.0, 1.0, 1.0]], 0.4, 4.0),
+            f64::INFINITY
+        );
     }
 
     #[test]

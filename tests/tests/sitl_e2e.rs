@@ -259,19 +259,18 @@ fn check_safety(f: &Value, what: &str) {
         2.0 * r_u
     );
 
-    // Arrival about the seed's 12 s. Six abreast fold into two columns
-    // with the assignment-based change (issue #13) and stretch more
-    // (13.8 s); their own test bounds them by 14 s.
+    // Arrival about the seed's 12 s. Grids and lines fold into two
+    // columns with the assignment-based change (issue #13) and stretch
+    // more; the progress ramp (docs/method.md, "Progress ramp") spreads the
+    // change over the approach, which measured six-line 12.38 s (13.8 s
+    // without it), eight-grid 12.50 s (15.4), sixteen-grid 16.51 s (25.0)
+    // and thirty-two-grid 16.16 s (no agreement without it).
     let step = f["leader"]["arrival_step"].as_u64().unwrap() as usize;
     let arrival = nums(&f["times"])[step - 1];
-    // Eight and sixteen in a grid fold into two columns of four and of
-    // eight rows and stretch more again (15.4 s, 25.0 s).
-    let latest = if what.starts_with("six-line") {
-        14.0
-    } else if what.starts_with("eight-grid") {
-        16.0
-    } else if what.starts_with("sixteen-grid") {
-        25.5
+    let latest = if what.starts_with("six-line") || what.starts_with("eight-grid") {
+        13.0
+    } else if what.starts_with("sixteen-grid") || what.starts_with("thirty-two-grid") {
+        17.5
     } else {
         13.5
     };
@@ -869,7 +868,7 @@ fn six_line_stretches_only_where_needed_and_agrees_under_loss() {
     let n = &f["negotiation"];
     assert!(n["rounds"].as_u64().unwrap() <= 8, "{}", n["rounds"]);
     let arrival = f["metrics"]["arrival_time_s"].as_f64().unwrap();
-    assert!(arrival < 14.0, "arrival {arrival} s (uniform: 17.28 s)");
+    assert!(arrival < 13.0, "arrival {arrival} s (uniform: 17.28 s)");
     let stretch = nums(&n["stretch"]);
     let dt = f["dt"].as_f64().unwrap();
     let intervals = nums(&f["intervals"]);
@@ -984,17 +983,30 @@ fn grid_keeps_c_d(name: &str, drones: usize) -> (f64, f64, Vec<(u64, u64)>) {
 #[test]
 fn eight_in_two_rows_keep_c_d_agreed_and_flown() {
     let (_, _, dropped) = grid_keeps_c_d("eight-grid", 8);
-    // Seven neighbours, room for four per waypoint: the count is not
-    // silent, and the solutions meet the left-out constraints anyway.
-    assert!(dropped.iter().all(|&(n, v)| n > 0 && v == 0), "{dropped:?}");
+    // Seven neighbours: room for all of them in the host profile (eight
+    // per waypoint), so nothing is left out.
+    assert!(
+        dropped.iter().all(|&(n, v)| n == 0 && v == 0),
+        "{dropped:?}"
+    );
 }
 
 #[test]
 fn sixteen_in_a_grid_keep_c_d_agreed_and_flown() {
-    // Fifteen neighbours, room for four: the first solve violated some
-    // left-out constraints (drones 5 and 6); the outer passes bring them in.
+    // Fifteen neighbours, room for eight: some are left out (counted, not
+    // silent), and the final solutions meet every left-out constraint.
     let (_, _, dropped) = grid_keeps_c_d("sixteen-grid", 16);
-    assert!(dropped.iter().all(|&(n, v)| n > 0 && v == 0), "{dropped:?}");
+    assert!(dropped.iter().any(|&(n, _)| n > 0), "{dropped:?}");
+    assert!(dropped.iter().all(|&(_, v)| v == 0), "{dropped:?}");
+}
+
+#[test]
+fn thirty_two_in_a_grid_keep_c_d_agreed_and_flown() {
+    // Two columns of sixteen at the narrowest point; the progress ramp
+    // starts the change early enough for the limits (docs/method.md).
+    let (_, _, dropped) = grid_keeps_c_d("thirty-two-grid", 32);
+    assert!(dropped.iter().any(|&(n, _)| n > 0), "{dropped:?}");
+    assert!(dropped.iter().all(|&(_, v)| v == 0), "{dropped:?}");
 }
 
 /// The in-flight monitor in the real `onboard` binary: the simulated

@@ -114,6 +114,7 @@ fn run(name: &'static str, k: usize, runs: usize) -> Row {
         min_separation: 1.0,
         radius: 0.16,
         max_longitudinal: l_need.max(l_slots),
+        v_max: 4.0,
         v_ref: None,
         margin_steps: DEFAULT_MARGIN_STEPS,
         method: Method::Assignment,

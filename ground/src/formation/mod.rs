@@ -74,6 +74,9 @@ pub struct FormationInput<'a> {
     pub radius: f64,
     /// l_max (m).
     pub max_longitudinal: f64,
+    /// v_max (m/s): bounds how fast the schedule changes the formation
+    /// (`onboard::geometry::progress_step_limit`); infinite for no bound.
+    pub v_max: f64,
     /// Reference speed of the Frenet map (m/s); `None` = the leader's mean
     /// speed up to arrival ([`Leader::mean_speed`]).
     pub v_ref: Option<f64>,
@@ -424,6 +427,7 @@ impl Stage<'_, '_> {
             slots,
             &narrowest,
             self.input.margin_steps,
+            self.input.v_max,
         )?;
         let positions = schedule::cartesian_slots(self.map, &sched.waypoint_slots);
         let closest = separation::check(&positions, self.input.min_separation)

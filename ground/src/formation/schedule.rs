@@ -19,7 +19,7 @@
 use std::fmt;
 
 use onboard::frenet::FrenetMap;
-use onboard::geometry::{shared_progress, slot_at_progress};
+use onboard::geometry::{progress_step_limit, ramp_progress, shared_progress, slot_at_progress};
 
 use super::problem::TOLERANCE;
 
@@ -156,13 +156,17 @@ pub fn lateral_limits(
 
 /// The schedule of `slots` (S_k) towards `narrowest` (G_k,min) along
 /// `map`'s leader, given one corridor radius per waypoint; checked so that
-/// every G_k,i fits its d_i,safe.
+/// every G_k,i fits its d_i,safe. The progress is ramped
+/// ([`ramp_progress`]) so that no drone moves relative to the formation
+/// faster than [`CHANGE_SPEED_SHARE`](onboard::geometry::CHANGE_SPEED_SHARE)
+/// of `v_max` (infinite: no ramp), exactly as the onboard QP builder does.
 pub fn schedule(
     map: &FrenetMap<'_>,
     corridor_radius: &[f64],
     slots: &[[f64; 2]],
     narrowest: &[[f64; 2]],
     margin_steps: usize,
+    v_max: f64,
 ) -> Result<Schedule, ScheduleError> {
     if slots.len() != narrowest.len() {
         return Err(ScheduleError::SlotCount {
@@ -177,10 +181,16 @@ pub fn schedule(
         .zip(narrowest)
         .map(|(s, g)| [s[0], s[1], g[0], g[1]])
         .collect();
+    let mut progress: Vec<f64> = d_i_safe
+        .iter()
+        .map(|&d| shared_progress(&segments, d))
+        .collect();
+    ramp_progress(
+        &mut progress,
+        progress_step_limit(&segments, map.leader().dt(), v_max),
+    );
     let mut waypoint_slots = Vec::with_capacity(d_i_safe.len());
-    let mut progress = Vec::with_capacity(d_i_safe.len());
-    for (waypoint, &d) in d_i_safe.iter().enumerate() {
-        let sigma = shared_progress(&segments, d);
+    for (waypoint, (&d, &sigma)) in d_i_safe.iter().zip(&progress).enumerate() {
         let row: Vec<[f64; 2]> = slots
             .iter()
             .zip(narrowest)
@@ -199,7 +209,6 @@ pub fn schedule(
             });
         }
         waypoint_slots.push(row);
-        progress.push(sigma);
     }
     Ok(Schedule {
         d_i_safe,

@@ -1,7 +1,7 @@
 //! Behaviour of the formation stage as a whole: search, schedule, plan.
 
 use onboard::frenet::{FrenetMap, Leader};
-use onboard::geometry::distance_2d;
+use onboard::geometry::{distance_2d, slot_at_progress};
 
 use super::check::{check_configuration, CheckError};
 use super::exhaustive::branch_and_bound;
@@ -58,7 +58,7 @@ fn wide_corridor_keeps_the_formation() {
     let (lp, lv) = straight_leader(30, 3.0, 0.4);
     let leader = Leader::new(&lp, &lv, 0.4).unwrap();
     let map = FrenetMap::new(leader, 3.0).unwrap();
-    let sched = schedule(&map, &[3.5; 30], &PAPER_SLOTS, &out.narrowest, 1).unwrap();
+    let sched = schedule(&map, &[3.5; 30], &PAPER_SLOTS, &out.narrowest, 1, 4.0).unwrap();
     assert!(sched
         .waypoint_slots
         .iter()
@@ -297,6 +297,7 @@ fn schedule_narrows_before_the_tight_part_and_widens_after() {
         &PAPER_SLOTS,
         &narrowest,
         DEFAULT_MARGIN_STEPS,
+        f64::INFINITY,
     )
     .unwrap();
     for i in 0..n {
@@ -318,7 +319,7 @@ fn schedule_narrows_before_the_tight_part_and_widens_after() {
     let radius: Vec<f64> = (0..n)
         .map(|i| (0.9 + 0.2 * (i as f64 - 30.0).abs()).min(2.5))
         .collect();
-    let s = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1).unwrap();
+    let s = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, f64::INFINITY).unwrap();
     let widths: Vec<f64> = s
         .waypoint_slots
         .iter()
@@ -345,6 +346,52 @@ fn schedule_narrows_before_the_tight_part_and_widens_after() {
 }
 
 #[test]
+fn a_ramped_schedule_starts_early_and_matches_the_onboard_rule() {
+    // The step corridor of the test above: the raw progress jumps 0 → 1 in
+    // one waypoint. With v_max = 2 m/s the drone moving farthest (1.1 m
+    // here) may move at most 1 m/s relative to the formation, so the change
+    // spreads over several waypoints on either side.
+    let n = 60;
+    let (lp, lv) = straight_leader(n, 2.0, 0.5);
+    let leader = Leader::new(&lp, &lv, 0.5).unwrap();
+    let map = FrenetMap::new(leader, 2.0).unwrap();
+    let radius: Vec<f64> = (0..n)
+        .map(|i| if (30..=35).contains(&i) { 0.9 } else { 5.0 })
+        .collect();
+    let narrowest = [[-0.9, 2.0], [-0.9, 0.0], [0.9, 0.0], [0.9, 2.0]];
+    let raw = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, f64::INFINITY).unwrap();
+    let s = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, 2.0).unwrap();
+    let segments: Vec<[f64; 4]> = PAPER_SLOTS
+        .iter()
+        .zip(&narrowest)
+        .map(|(a, b)| [a[0], a[1], b[0], b[1]])
+        .collect();
+    let step = onboard::geometry::progress_step_limit(&segments, 0.5, 2.0);
+    let d = distance_2d(PAPER_SLOTS[0], narrowest[0]);
+    assert!((step - onboard::geometry::CHANGE_SPEED_SHARE * 2.0 * 0.5 / d).abs() < 1e-12);
+    let mut expect = raw.progress.clone();
+    onboard::geometry::ramp_progress(&mut expect, step);
+    assert_eq!(s.progress, expect, "the onboard rule, value for value");
+    for w in 0..n {
+        assert!(s.progress[w] >= raw.progress[w]);
+        if w > 0 {
+            assert!((s.progress[w] - s.progress[w - 1]).abs() <= step + 1e-12);
+        }
+        // Every drone at the shared progress, inside the limit.
+        for (k, g) in s.waypoint_slots[w].iter().enumerate() {
+            let e = slot_at_progress(PAPER_SLOTS[k], narrowest[k], s.progress[w]);
+            assert!(distance_2d(*g, e) < 1e-12);
+            assert!(g[0].abs() <= s.d_i_safe[w] + 1e-9);
+        }
+    }
+    // The raw schedule jumps; the ramp starts earlier and ends later.
+    let first = |p: &[f64]| p.iter().position(|&x| x > 0.0).unwrap();
+    let last = |p: &[f64]| p.iter().rposition(|&x| x > 0.0).unwrap();
+    assert!(first(&s.progress) + 2 <= first(&raw.progress));
+    assert!(last(&s.progress) >= last(&raw.progress) + 2);
+}
+
+#[test]
 fn schedule_refuses_a_corridor_narrower_than_the_narrowest_formation() {
     let (lp, lv) = straight_leader(10, 2.0, 0.5);
     let leader = Leader::new(&lp, &lv, 0.5).unwrap();
@@ -352,10 +399,18 @@ fn schedule_refuses_a_corridor_narrower_than_the_narrowest_formation() {
     let narrowest = [[-0.9, 2.0], [-0.9, 0.0], [0.9, 0.0], [0.9, 2.0]];
     let mut radius = vec![5.0; 10];
     radius[6] = 0.5;
-    let e = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1).unwrap_err();
+    let e = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, f64::INFINITY).unwrap_err();
     assert!(matches!(e, ScheduleError::OutsideCorridor { d_i_safe, .. } if d_i_safe == 0.5));
     assert_eq!(
-        schedule(&map, &radius[..9], &PAPER_SLOTS, &narrowest, 1).unwrap_err(),
+        schedule(
+            &map,
+            &radius[..9],
+            &PAPER_SLOTS,
+            &narrowest,
+            1,
+            f64::INFINITY
+        )
+        .unwrap_err(),
         ScheduleError::RadiusCount {
             expected: 10,
             got: 9
@@ -363,7 +418,7 @@ fn schedule_refuses_a_corridor_narrower_than_the_narrowest_formation() {
     );
     radius[2] = f64::NAN;
     assert!(matches!(
-        schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1).unwrap_err(),
+        schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, f64::INFINITY).unwrap_err(),
         ScheduleError::BadRadius { waypoint: 2, .. }
     ));
 }
@@ -401,6 +456,7 @@ fn input<'a>(
         min_separation: 1.0,
         radius: 0.16,
         max_longitudinal: 2.0,
+        v_max: f64::INFINITY,
         v_ref: None,
         margin_steps: DEFAULT_MARGIN_STEPS,
         method: Method::Ga,

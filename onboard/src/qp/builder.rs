@@ -28,7 +28,10 @@ use core::fmt;
 use super::check::{self, Candidate};
 use super::problem::{wide, HalfPlane, Lateral, QpInput, Weights, MAX_NEIGHBOURS};
 use crate::frenet::{FrenetError, FrenetMap, Leader, LeaderError};
-use crate::geometry::{closest_points_segment_segment_3d, shared_progress, slot_at_progress};
+use crate::geometry::{
+    closest_points_segment_segment_3d, progress_step_limit, ramp_progress, shared_progress,
+    slot_at_progress,
+};
 use crate::{MAX_DRONES, MAX_WAYPOINTS};
 
 /// Segments closer than this (m) give no separating direction.
@@ -242,8 +245,9 @@ pub fn build_input_ranked(
     let leader = Leader::new(view.leader_p, view.leader_v, view.dt).map_err(BuildError::Leader)?;
     let map = FrenetMap::new(leader, view.v_ref).map_err(BuildError::Frenet)?;
     let k = view.drone_index;
+    let sigma = progress_profile(view);
 
-    *out = QpInput::empty();
+    out.clear();
     out.n_waypoints = n;
     out.dt = view.dt;
     out.v_max = view.v_max;
@@ -253,7 +257,7 @@ pub fn build_input_ranked(
     out.altitude[0] = view.start[2];
     for w in 0..n {
         let t = w as f64 * view.dt;
-        let (g, _) = slot_at(view, k, progress(view, w));
+        let (g, _) = slot_at(view, k, sigma[w]);
         let frame = map.frame(g[1], t);
         let p = frame.point(g[0]);
         out.target[w] = [p[0] as f32, p[1] as f32];
@@ -276,8 +280,17 @@ pub fn build_input_ranked(
     for w in 1..n {
         let mut cand = [(0.0, NO_HALF_PLANE); MAX_DRONES];
         let at = rank.map(|r| r[w]);
-        let cand =
-            neighbour_half_planes(view, &map, out, prune_radius, w, at, &mut report, &mut cand);
+        let cand = neighbour_half_planes(
+            view,
+            &map,
+            out,
+            prune_radius,
+            w,
+            sigma[w],
+            at,
+            &mut report,
+            &mut cand,
+        );
         for (i, (_, h)) in cand.iter().enumerate() {
             if i >= MAX_NEIGHBOURS || out.push_half_plane(*h).is_err() {
                 report.truncated += 1;
@@ -295,8 +308,18 @@ const NO_HALF_PLANE: HalfPlane = HalfPlane {
     offset: 0.0,
 };
 
-fn progress(view: &DronePlanView<'_>, w: usize) -> f64 {
-    shared_progress(view.segments, view.corridor[w])
+/// σ_w of every waypoint: the least shared progress that fits each
+/// waypoint's lateral limit, ramped so the formation changes no faster than
+/// [`progress_step_limit`] allows (the ground's schedule does the same).
+pub fn progress_profile(view: &DronePlanView<'_>) -> [f64; MAX_WAYPOINTS] {
+    let mut sigma = [0.0; MAX_WAYPOINTS];
+    let n = view.corridor.len().min(MAX_WAYPOINTS);
+    for (s, &d) in sigma.iter_mut().zip(&view.corridor[..n]) {
+        *s = shared_progress(view.segments, d);
+    }
+    let step = progress_step_limit(view.segments, view.dt, view.v_max);
+    ramp_progress(&mut sigma[..n], step);
+    sigma
 }
 
 /// Drone d's slot at shared progress σ, and its narrowest-point slot.
@@ -317,6 +340,7 @@ fn neighbour_half_planes<'c>(
     out: &QpInput,
     prune_radius: f64,
     w: usize,
+    sigma: f64,
     at: Option<[f64; 2]>,
     report: &mut BuildReport,
     cand: &'c mut [(f64, HalfPlane); MAX_DRONES],
@@ -326,7 +350,6 @@ fn neighbour_half_planes<'c>(
     let c_d = view.min_separation;
     let t = w as f64 * view.dt;
     let mut n_cand = 0;
-    let sigma = progress(view, w);
     let (gk, gk_min) = slot_at(view, k, sigma);
     let ek = [map.psi(gk[0], gk[1], t), map.psi(gk_min[0], gk_min[1], t)];
     for other in (0..nd).filter(|&d| d != k) {
@@ -407,6 +430,7 @@ pub fn violated_dropped(
     let leader = Leader::new(view.leader_p, view.leader_v, view.dt).map_err(BuildError::Leader)?;
     let map = FrenetMap::new(leader, view.v_ref).map_err(BuildError::Frenet)?;
     let prune_radius = prune_radius(input);
+    let sigma = progress_profile(view);
     let mut report = BuildReport::default();
     let mut violated = 0;
     for w in 1..input.n_waypoints {
@@ -417,6 +441,7 @@ pub fn violated_dropped(
             input,
             prune_radius,
             w,
+            sigma[w],
             rank.map(|r| r[w]),
             &mut report,
             &mut cand,
