@@ -27,6 +27,10 @@ pub use protocol::messages::MAX_INTERVALS;
 
 use crate::MAX_WAYPOINTS;
 
+// Counts are u16 (a u8 wrapped at 256: the host profile's 512 waypoints
+// read as 0 and failed the timeline setup).
+const _: () = assert!(MAX_WAYPOINTS <= u16::MAX as usize);
+
 /// Relative safety margin put on the uniform stretch, so that rounding
 /// (f32 codes, f64 arithmetic) cannot leave a stretched interval a hair short.
 pub const STRETCH_MARGIN: f64 = 1e-5;
@@ -86,7 +90,7 @@ pub fn valid_code(code: u32) -> bool {
 /// An interval vector Δt as codes (fixed capacity).
 #[derive(Clone, Copy, PartialEq, Eq)]
 pub struct Intervals {
-    n: u8,
+    n: u16,
     codes: [u32; MAX_INTERVALS],
 }
 
@@ -115,7 +119,7 @@ impl Intervals {
         }
         let mut codes = [0; MAX_INTERVALS];
         codes[..n].fill(dt.to_bits());
-        Ok(Intervals { n: n as u8, codes })
+        Ok(Intervals { n: n as u16, codes })
     }
 
     /// From codes, each checked to be a positive finite `f32`.
@@ -127,7 +131,7 @@ impl Intervals {
             return Err(TimelineError::BadCode);
         }
         let mut out = Intervals::EMPTY;
-        out.n = codes.len() as u8;
+        out.n = codes.len() as u16;
         out.codes[..codes.len()].copy_from_slice(codes);
         Ok(out)
     }
@@ -206,7 +210,7 @@ impl Intervals {
 /// A drone's waypoints P_0..P_{N−1}, ENU m, in `f64` (fixed capacity).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Waypoints {
-    n: u8,
+    n: u16,
     p: [[f64; 3]; MAX_WAYPOINTS],
 }
 
@@ -226,7 +230,7 @@ impl Waypoints {
             return Err(TimelineError::NotFinite);
         }
         let mut w = Waypoints::EMPTY;
-        w.n = points.len() as u8;
+        w.n = points.len() as u16;
         w.p[..points.len()].copy_from_slice(points);
         Ok(w)
     }
@@ -240,7 +244,7 @@ impl Waypoints {
             return Err(TimelineError::Length);
         }
         let mut w = Waypoints::EMPTY;
-        w.n = n as u8;
+        w.n = n as u16;
         for (i, p) in w.p[..n].iter_mut().enumerate() {
             *p = point(i);
         }

@@ -18,16 +18,20 @@ use onboard::qp::Settings;
 use onboard::Instant;
 use protocol::{Command, CommandAction, DroneMask, DroneState, Message, PlanUplink};
 
-/// Stack the poll path may need in the unoptimised test build on the host.
-const STACK_BUDGET_BYTES: usize = 256 * 1024;
+/// Stack the poll path may need on the host at the build's most waypoints:
+/// 256 KiB optimised (measured 164 KiB at 512 waypoints), 512 KiB
+/// unoptimised (424 KiB). The microcontroller's figure is measured on the
+/// firmware image itself (docs/method.md: 31 KB painted).
+const STACK_BUDGET_BYTES: usize = if cfg!(debug_assertions) {
+    512 * 1024
+} else {
+    256 * 1024
+};
 const ENV: &str = "ONBOARD_STACK_PROBE_BYTES";
 
-/// Waypoints of the probed plan: the embedded maximum (64) in every
-/// profile. The buffers live in the node (boxed here), so the stack does
-/// not grow with the profile; and the synthetic reference shape stretched
-/// to the host's 512 waypoints fails the timeline setup (`TimelineError`,
-/// node error 0x0900), which long-horizon work (#12 items 3–4) addresses.
-const PROBE_WAYPOINTS: usize = protocol::capacity::EMBEDDED.waypoints;
+/// Waypoints of the probed plan: the build's most (64 embedded, 512
+/// host), so the figure covers the largest plan this build accepts.
+const PROBE_WAYPOINTS: usize = onboard::MAX_WAYPOINTS;
 
 /// One drone, [`PROBE_WAYPOINTS`] waypoints, from plan to setpoints.
 fn workload(node: &mut Node<QpPlanner>, uplink: &[Message]) -> DroneState {
