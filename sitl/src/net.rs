@@ -319,6 +319,10 @@ pub struct Network {
     /// (deliver at µs, sequence) → datagram; the sequence keeps equal times in send order.
     queue: BinaryHeap<Reverse<(u64, u64, usize)>>,
     slots: Vec<Option<Datagram>>,
+    /// Indices of the empty entries of `slots` (a free list: finding one
+    /// by scanning made a 64-drone negotiation, ~300 000 datagrams in
+    /// flight, quadratic).
+    free: Vec<usize>,
     seq: u64,
     /// Counters.
     pub stats: NetStats,
@@ -343,6 +347,7 @@ impl Network {
             links,
             queue: BinaryHeap::new(),
             slots: Vec::new(),
+            free: Vec::new(),
             seq: 0,
             stats: NetStats::default(),
         }
@@ -433,7 +438,7 @@ impl Network {
     }
 
     fn push(&mut self, at: u64, d: Datagram) {
-        let slot = match self.slots.iter().position(Option::is_none) {
+        let slot = match self.free.pop() {
             Some(i) => {
                 self.slots[i] = Some(d);
                 i
@@ -456,6 +461,7 @@ impl Network {
             }
             self.queue.pop();
             if let Some(d) = self.slots[slot].take() {
+                self.free.push(slot);
                 self.stats.delivered += 1;
                 out.push(d);
             }
