@@ -91,12 +91,26 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Time every phase in one run; print one JSON line.
+    /// Time every phase in one run; print one JSON line. With `--scale`,
+    /// one JSON line per generated (drones, waypoints) row instead.
     Bench {
-        /// Scenario file.
-        scenario: PathBuf,
+        /// Scenario file (not with --scale).
+        #[arg(required_unless_present = "scale")]
+        scenario: Option<PathBuf>,
         #[command(flatten)]
         net: NetArgs,
+        /// Fly generated wide corridors for every drones × waypoints row.
+        #[arg(long, conflicts_with = "scenario")]
+        scale: bool,
+        /// Rows' drone counts (with --scale).
+        #[arg(long, value_delimiter = ',', default_values_t = crate::scale::DRONES)]
+        drones: Vec<usize>,
+        /// Rows' waypoint counts (with --scale).
+        #[arg(long, value_delimiter = ',', default_values_t = crate::scale::WAYPOINTS)]
+        waypoints: Vec<usize>,
+        /// Also write each row's plan, flight.json and report.html here (with --scale).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Fly one plan N times in seeded simulated worlds; write sweep.json and sweep.html.
     Sweep(crate::sweep::SweepArgs),
@@ -193,7 +207,18 @@ where
             setpoint_hz,
             quiet,
         } => compare(&scenario, &out, &net, setpoint_hz, quiet),
-        Command::Bench { scenario, net } => bench(&scenario, &net),
+        Command::Bench {
+            scenario,
+            net,
+            scale,
+            drones,
+            waypoints,
+            out,
+        } => match (scale, scenario) {
+            (true, _) => bench_scale(&drones, &waypoints, out.as_deref()),
+            (false, Some(scenario)) => bench(&scenario, &net),
+            (false, None) => Err((2, "bench: a scenario file or --scale".into())),
+        },
         Command::Sweep(args) => crate::sweep::run(&args),
     };
     match result {
@@ -391,6 +416,46 @@ fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {
         "5.2 / 1.5",
     );
     s
+}
+
+fn bench_scale(
+    drones: &[usize],
+    waypoints: &[usize],
+    out: Option<&Path>,
+) -> Result<i32, (i32, String)> {
+    let cap = protocol::capacity::HOST;
+    for &d in drones {
+        for &n in waypoints {
+            if !(1..=cap.drones).contains(&d) || !(3..=cap.waypoints).contains(&n) {
+                return Err((
+                    2,
+                    format!("--scale row {d} drones × {n} waypoints: the host profile holds 1..={} drones and 3..={} waypoints", cap.drones, cap.waypoints),
+                ));
+            }
+        }
+    }
+    let mut failed = false;
+    for &n in waypoints {
+        for &d in drones {
+            match crate::scale::run_row(d, n, out) {
+                Ok(row) => {
+                    failed |= row.outcome != "flown";
+                    println!(
+                        "{}",
+                        serde_json::to_string(&row).map_err(|e| (5, e.to_string()))?
+                    );
+                }
+                Err(e) => {
+                    failed = true;
+                    println!(
+                        "{}",
+                        serde_json::json!({"drones": d, "waypoints": n, "error": e})
+                    );
+                }
+            }
+        }
+    }
+    Ok(if failed { 5 } else { 0 })
 }
 
 fn bench(path: &Path, net: &NetArgs) -> Result<i32, (i32, String)> {

@@ -14,7 +14,8 @@
 //! our method against the basic MILP and two online baselines ([`compare`]). [`sim`] is the
 //! simulated world beyond the ideal point mass (a PX4-like multicopter,
 //! wind, estimate noise, faults); `sitl sweep` ([`sweep`]) flies one plan
-//! in many seeded worlds and reports a success rate.
+//! in many seeded worlds and reports a success rate. `sitl bench --scale`
+//! ([`scale`]) times every stage over swarm sizes and horizons.
 
 pub mod autopilot;
 pub mod cli;
@@ -31,6 +32,7 @@ pub mod process;
 pub mod relay;
 pub mod report;
 pub mod runner;
+pub mod scale;
 pub mod sim;
 pub mod sweep;
 pub mod trajectory;
