@@ -191,3 +191,117 @@ fn too_many_drones_for_the_box_exit_3_naming_how_many_fit() {
     );
     assert!(json.is_none());
 }
+
+/// Slots of `layout` for `k` drones, neighbours 1.5 m apart, as TOML.
+fn layout_slots(layout: &str, k: usize) -> String {
+    let s = 1.5;
+    let grid = |cols: usize| -> Vec<[f64; 2]> {
+        let rows = k.div_ceil(cols);
+        (0..k)
+            .map(|i| {
+                let (r, c) = (i / cols, i % cols);
+                [
+                    (c as f64 - (cols - 1) as f64 / 2.0) * s,
+                    (rows - 1 - r) as f64 * s,
+                ]
+            })
+            .collect()
+    };
+    let pts: Vec<[f64; 2]> = match layout {
+        "grid" => grid(4),
+        "two rows" => grid(k / 2),
+        "abreast" => grid(k),
+        // Apex in front, the others alternately left and right, each pair
+        // one step further back and out.
+        "V" => (0..k)
+            .map(|i| {
+                let step = i.div_ceil(2) as f64;
+                let side = if i % 2 == 1 { -1.0 } else { 1.0 };
+                [
+                    side * step * s * 0.75,
+                    (k / 2) as f64 * s * 0.75 - step * s * 0.75,
+                ]
+            })
+            .collect(),
+        _ => unreachable!("{layout}"),
+    };
+    let body: Vec<String> = pts
+        .iter()
+        .map(|p| format!("[{:.3}, {:.3}]", p[0], p[1]))
+        .collect();
+    format!("[{}]", body.join(", "))
+}
+
+/// A bundled scenario's text with the formation replaced.
+fn corridor_with(corridor: &str, slots: &str, l_max: f64) -> String {
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../scenarios/{corridor}.toml")),
+    )
+    .expect("bundled scenario");
+    text.replace(
+        "slots = [[-2.0, 2.0], [-2.0, 0.0], [2.0, 0.0], [2.0, 2.0]]",
+        &format!("slots = {slots}"),
+    )
+    .replace(
+        "max_longitudinal = 2.0",
+        &format!("max_longitudinal = {l_max}"),
+    )
+}
+
+/// Plans every layout × size on every corridor with `ground plan`; checks
+/// each plan with the independent continuous pair check, and that a refusal
+/// is exit 3 with a reason and no plan written. Returns the table rows.
+fn layouts_plan_or_refuse(corridors: &[&str], sizes: &[usize]) -> Vec<String> {
+    let mut rows = Vec::new();
+    for corridor in corridors {
+        for &k in sizes {
+            for layout in ["grid", "two rows", "abreast", "V"] {
+                let text = corridor_with(corridor, &layout_slots(layout, k), k as f64);
+                let name = format!("layout-{corridor}-{k}-{}", layout.replace(' ', "-"));
+                let (code, stderr, json) = plan(&name, &text, &[]);
+                let cell = match code {
+                    0 => {
+                        let f = &json.expect("plan.json")["formation"];
+                        let closest = closest_pair_over_schedule(&f["positions"]);
+                        assert!(
+                            closest >= 1.0 - 1e-9,
+                            "{name}: scheduled pair {closest} m apart, c_d = 1 m"
+                        );
+                        format!("{closest:.3} ({})", f["method"].as_str().unwrap_or("?"))
+                    }
+                    3 => {
+                        assert!(json.is_none(), "{name}: refused but plan.json written");
+                        assert!(stderr.contains("error:"), "{name}: no reason: {stderr}");
+                        let why = stderr.lines().find(|l| l.contains("error:")).unwrap_or("");
+                        format!("refused: {}", why.trim())
+                    }
+                    c => panic!("{name}: exit {c}: {stderr}"),
+                };
+                rows.push(format!("| {corridor} | {k} | {layout} | {cell} |"));
+            }
+        }
+    }
+    for r in &rows {
+        eprintln!("{r}");
+    }
+    rows
+}
+
+/// Issue #13's 32-drone rows on the paper corridor and the straight 3 m
+/// gap: every layout plans, and the schedule keeps c_d.
+#[test]
+fn thirty_two_drones_plan_in_every_layout_through_the_paper_corridor_and_a_gap() {
+    let rows = layouts_plan_or_refuse(&["paper-corridor", "straight-gap"], &[32]);
+    let refused: Vec<&String> = rows.iter().filter(|r| r.contains("refused")).collect();
+    assert!(refused.is_empty(), "{refused:?}");
+}
+
+/// The whole table of docs/method.md (8, 16, 32 drones; the S-bend too,
+/// whose MILP ends at its time budget, so its leader depends on the load).
+/// `cargo test --release -p ground --test formation_cli -- --ignored --nocapture layouts`
+#[test]
+#[ignore = "about 3 minutes: the table of docs/method.md"]
+fn layouts_table() {
+    layouts_plan_or_refuse(&["paper-corridor", "straight-gap", "s-bend"], &[8, 16, 32]);
+}
