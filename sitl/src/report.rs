@@ -58,13 +58,40 @@ impl MapView {
         (ax.min(bx), ay.min(by), (bx - ax).abs(), (by - ay).abs())
     }
     fn path(&self, pts: impl Iterator<Item = [f64; 3]>) -> String {
-        let mut d = String::new();
-        for (i, p) in pts.enumerate() {
-            let (x, y) = self.px(p[0], p[1]);
-            let _ = write!(d, "{}{x:.1},{y:.1}", if i == 0 { "M" } else { " L" });
-        }
-        d
+        polyline(pts.map(|p| self.px(p[0], p[1])))
     }
+}
+
+/// Pixels a drawn vertex may be from the last one kept before it is left
+/// out: the drawing is thinned to what the page can show (a 64-drone,
+/// 100 s flight has 320 000 flown samples), the first and last kept.
+const THIN_PX: f64 = 0.5;
+
+/// An SVG path through pixel points, thinned by [`THIN_PX`].
+fn polyline(pts: impl Iterator<Item = (f64, f64)>) -> String {
+    let mut d = String::new();
+    let mut last: Option<(f64, f64)> = None;
+    let mut pending = None;
+    for (x, y) in pts {
+        match last {
+            Some((lx, ly)) if (x - lx).abs() < THIN_PX && (y - ly).abs() < THIN_PX => {
+                pending = Some((x, y));
+            }
+            _ => {
+                let _ = write!(
+                    d,
+                    "{}{x:.1},{y:.1}",
+                    if last.is_none() { "M" } else { " L" }
+                );
+                last = Some((x, y));
+                pending = None;
+            }
+        }
+    }
+    if let Some((x, y)) = pending {
+        let _ = write!(d, " L{x:.1},{y:.1}");
+    }
+    d
 }
 
 fn map_svg(f: &FlightFile) -> String {
@@ -251,11 +278,7 @@ fn chart(
         esc(title)
     );
     for (k, pts) in all.iter().enumerate() {
-        let mut d = String::new();
-        for (i, &(t, y)) in pts.iter().enumerate() {
-            let (x, yy) = px(t, y);
-            let _ = write!(d, "{}{x:.1},{yy:.1}", if i == 0 { "M" } else { " L" });
-        }
+        let d = polyline(pts.iter().map(|&(t, y)| px(t, y)));
         let _ = write!(
             s,
             r##"<path d="{d}" fill="none" stroke="{}" stroke-width="1.3"/>"##,
@@ -636,5 +659,41 @@ fn y_ticks(s: &mut String, y_max: f64, y_px: impl Fn(f64) -> f64) {
             r##"<text x="46" y="{:.1}" text-anchor="end">{yv:.2}</text>"##,
             y_px(yv) + 4.0
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polylines_keep_the_ends_and_drop_only_sub_pixel_steps() {
+        // 1000 samples along a 10 px line, then a corner and 5 px down.
+        let pts: Vec<(f64, f64)> = (0..=1000)
+            .map(|i| (i as f64 * 0.01, 0.0))
+            .chain((1..=500).map(|i| (10.0, i as f64 * 0.01)))
+            .collect();
+        let d = polyline(pts.iter().copied());
+        let vertices: Vec<(f64, f64)> = d
+            .split(['M', 'L'])
+            .filter(|s| !s.trim().is_empty())
+            .map(|s| {
+                let (x, y) = s.trim().split_once(',').unwrap();
+                (x.parse().unwrap(), y.parse().unwrap())
+            })
+            .collect();
+        assert_eq!(vertices.first(), Some(&(0.0, 0.0)));
+        assert_eq!(vertices.last(), Some(&(10.0, 5.0)));
+        assert!(vertices.len() < 40, "{} vertices", vertices.len());
+        // Every sample lies within THIN_PX of some kept vertex.
+        for p in &pts {
+            let near = vertices.iter().any(|v| {
+                (v.0 - p.0).abs() <= THIN_PX + 0.05 && (v.1 - p.1).abs() <= THIN_PX + 0.05
+            });
+            assert!(near, "{p:?} far from every vertex");
+        }
+        // Steps of a pixel or more are all kept.
+        let coarse: Vec<(f64, f64)> = (0..20).map(|i| (i as f64, 0.0)).collect();
+        assert_eq!(polyline(coarse.into_iter()).matches('L').count(), 19);
     }
 }
