@@ -11,6 +11,44 @@
 //! that waits for the row just computed comes last.
 
 use core::fmt;
+use core::ops::{Add, Div, Mul, Sub};
+
+/// The number type of a factorisation: f64 for the interior-point method,
+/// f32 for the first-order re-solve (the Cortex-M4F's FPU is single
+/// precision). Both run the very same operations in the same order.
+pub trait Scalar:
+    Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// Neither NaN nor infinite.
+    fn finite(self) -> bool;
+}
+
+impl Scalar for f64 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    #[inline]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+impl Scalar for f32 {
+    const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
+    #[inline]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+}
 
 /// Failure of a factorisation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,29 +75,29 @@ impl core::error::Error for BandError {}
 /// half-bandwidth `W − 1`, and after [`factor`](Self::factor) its Cholesky
 /// factor, both in the same `N × W` lower-band array.
 #[derive(Debug, Clone)]
-pub struct BandedCholesky<const N: usize, const W: usize> {
+pub struct BandedCholesky<const N: usize, const W: usize, T: Scalar = f64> {
     n: usize,
     /// `band[i][d]` = M(i, i − d) before, L(i, i − d) after factoring,
     /// except the diagonal `band[i][0]`, which holds 1 / D(i, i) after
     /// factoring (L's unit diagonal is not stored): the solves only ever
     /// divide by it, and a separate reciprocal array would cost 8·N bytes
     /// (N × W, lower band; entries with i − d < 0 unused).
-    band: [[f64; W]; N],
+    band: [[T; W]; N],
 }
 
-impl<const N: usize, const W: usize> Default for BandedCholesky<N, W> {
+impl<const N: usize, const W: usize, T: Scalar> Default for BandedCholesky<N, W, T> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<const N: usize, const W: usize> BandedCholesky<N, W> {
+impl<const N: usize, const W: usize, T: Scalar> BandedCholesky<N, W, T> {
     /// An empty (dimension 0) matrix.
     pub const fn new() -> Self {
         const { assert!(W >= 1, "the band must hold the diagonal") };
         Self {
             n: 0,
-            band: [[0.0; W]; N],
+            band: [[T::ZERO; W]; N],
         }
     }
 
@@ -75,7 +113,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         }
         self.n = n;
         for row in self.band.iter_mut().take(n) {
-            *row = [0.0; W];
+            *row = [T::ZERO; W];
         }
         Ok(())
     }
@@ -87,9 +125,9 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
     /// If `j > i`, `i ≥ dim()` or `i − j ≥ W`: the caller's sparsity
     /// pattern is wrong, a programming error.
     #[inline]
-    pub fn add_lower(&mut self, i: usize, j: usize, v: f64) {
+    pub fn add_lower(&mut self, i: usize, j: usize, v: T) {
         assert!(j <= i && i < self.n && i - j < W, "entry outside the band");
-        self.band[i][i - j] += v;
+        self.band[i][i - j] = self.band[i][i - j] + v;
     }
 
     /// Adds the 2 × 2 block `m` at rows i, i + 1 and columns j, j + 1
@@ -100,21 +138,22 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
     /// If the block reaches outside the lower band or past `dim()`: the
     /// caller's sparsity pattern is wrong, a programming error.
     #[inline]
-    pub fn add_lower_2x2(&mut self, i: usize, j: usize, m: &[[f64; 2]; 2]) {
+    pub fn add_lower_2x2(&mut self, i: usize, j: usize, m: &[[T; 2]; 2]) {
         assert!(
             j <= i && i + 1 < self.n && i + 1 - j < W,
             "block outside the band"
         );
         let d = i - j;
+        let b = &mut self.band;
         if d == 0 {
-            self.band[i][0] += m[0][0];
-            self.band[i + 1][1] += m[1][0];
-            self.band[i + 1][0] += m[1][1];
+            b[i][0] = b[i][0] + m[0][0];
+            b[i + 1][1] = b[i + 1][1] + m[1][0];
+            b[i + 1][0] = b[i + 1][0] + m[1][1];
         } else {
-            self.band[i][d] += m[0][0];
-            self.band[i][d - 1] += m[0][1];
-            self.band[i + 1][d + 1] += m[1][0];
-            self.band[i + 1][d] += m[1][1];
+            b[i][d] = b[i][d] + m[0][0];
+            b[i][d - 1] = b[i][d - 1] + m[0][1];
+            b[i + 1][d + 1] = b[i + 1][d + 1] + m[1][0];
+            b[i + 1][d] = b[i + 1][d] + m[1][1];
         }
     }
 
@@ -124,7 +163,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         for i in 0..self.n {
             let lo = i.saturating_sub(kd);
             // u[d] = L(i, i − d)·D(i − d), the row's terms before scaling.
-            let mut u = [0.0; W];
+            let mut u = [T::ZERO; W];
             let mut row = self.band[i];
             for j in lo..i {
                 // M(i,j) − Σ_k L(i,k)·D(k)·L(j,k), k in [lo, j), nearest k
@@ -132,19 +171,19 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
                 let lj = &self.band[j];
                 let mut t = row[i - j];
                 for k in lo..j {
-                    t -= u[i - k] * lj[j - k];
+                    t = t - u[i - k] * lj[j - k];
                 }
                 u[i - j] = t;
                 row[i - j] = t * lj[0];
             }
             let mut d = row[0];
             for k in lo..i {
-                d -= u[i - k] * row[i - k];
+                d = d - u[i - k] * row[i - k];
             }
-            if !(d > 0.0 && d.is_finite()) {
+            if !(d > T::ZERO && d.finite()) {
                 return Err(BandError::NotPositiveDefinite(i));
             }
-            row[0] = 1.0 / d;
+            row[0] = T::ONE / d;
             self.band[i] = row;
         }
         Ok(())
@@ -154,7 +193,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
     ///
     /// # Panics
     /// If `b.len() < dim()`.
-    pub fn solve_in_place(&self, b: &mut [f64]) {
+    pub fn solve_in_place(&self, b: &mut [T]) {
         let n = self.n;
         let kd = W - 1;
         let b = &mut b[..n];
@@ -163,7 +202,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
             let row = &self.band[i];
             let mut sum = b[i];
             for k in i.saturating_sub(kd)..i {
-                sum -= row[i - k] * b[k];
+                sum = sum - row[i - k] * b[k];
             }
             b[i] = sum;
         }
@@ -171,7 +210,7 @@ impl<const N: usize, const W: usize> BandedCholesky<N, W> {
         for i in (0..n).rev() {
             let mut sum = b[i] * self.band[i][0];
             for k in ((i + 1)..n.min(i + W)).rev() {
-                sum -= self.band[k][k - i] * b[k];
+                sum = sum - self.band[k][k - i] * b[k];
             }
             b[i] = sum;
         }
