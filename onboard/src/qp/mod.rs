@@ -20,6 +20,7 @@
 // that.
 #![allow(clippy::needless_range_loop)]
 
+pub mod admm;
 mod banded;
 pub mod builder;
 pub mod check;
@@ -33,7 +34,8 @@ mod solver;
 #[cfg(feature = "std")]
 pub mod synthetic;
 
-pub use banded::{BandError, BandedCholesky};
+pub use admm::{AdmmSettings, AdmmSettingsError, AdmmSolver};
+pub use banded::{BandError, BandedCholesky, Scalar};
 pub use builder::{
     build_input, build_input_ranked, violated_dropped, BuildError, BuildReport, DronePlanView,
     PlanF64,

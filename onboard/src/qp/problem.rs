@@ -279,6 +279,8 @@ pub enum SetupError {
     NotUnitNormal(&'static str),
     /// The solver settings are invalid.
     Settings(super::SettingsError),
+    /// The first-order re-solve's settings are invalid.
+    AdmmSettings(super::AdmmSettingsError),
 }
 
 impl fmt::Display for SetupError {
@@ -296,6 +298,7 @@ impl fmt::Display for SetupError {
             Self::NotFinite(name) => write!(f, "`{name}` is not finite"),
             Self::NotUnitNormal(name) => write!(f, "`{name}` has a normal that is not unit"),
             Self::Settings(e) => write!(f, "invalid settings: {e}"),
+            Self::AdmmSettings(e) => write!(f, "invalid re-solve settings: {e}"),
         }
     }
 }

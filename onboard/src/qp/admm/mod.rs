@@ -1,0 +1,519 @@
+//! The in-flight re-solve: a first-order method (ADMM, in the OSQP /
+//! COSMO form for conic constraints) on the same [`QpInput`] and the same
+//! conic rows as the interior-point method, in f32 on fixed buffers.
+//!
+//! minimise ½xᵀPx + qᵀx  subject to  A·x + s = b,  s ∈ ℝ₊^m × (Q⁴)^k.
+//!
+//! Each iteration solves (P + σI + AᵀRA)·x̃ = σx − q + Aᵀ(R(b − s) + y)
+//! with a factor kept in the [`Cache`] (R: one penalty per constraint
+//! family, ρ over its largest squared row norm), over-relaxes
+//! (ŝ = α(b − Ax̃) + (1 − α)s), projects s = Π_K(ŝ + R⁻¹y) block by block
+//! and updates y += R(ŝ − s). The factor is reused by every iteration and
+//! every warm re-solve until ρ or the constraint matrix changes; ρ is
+//! rescaled (and refactored) at most `max_rho_updates` times per solve.
+//! y lives in the polar cone: Clarabel's dual is z = −y.
+//!
+//! What a `Solved` status guarantees (`AdmmSettings` has the numbers):
+//! the primal and dual residuals are within `eps_abs + eps_rel·scale`;
+//! every lateral strip and inter-drone half-plane holds (the problem is
+//! solved with them tightened by `hard_margin`, and the stop waits until
+//! they hold untightened); the speed and acceleration cones hold exactly,
+//! because the slacks are set from the waypoints at the end (the cheapest
+//! slack that satisfies each cone, the optimum of that slack given the
+//! waypoints). At the iteration cap the status is `MaxIterations` and the
+//! caller must not fly the result (see [`ResolvePath`](super::ResolvePath)).
+//!
+//! f32 is enough here where it is not for the interior-point method: no
+//! weight tends to 0 or ∞, every quantity stays of the order of the data,
+//! and the tolerances are ~1e-4 relative, 1000 × f32's rounding.
+
+mod cache;
+mod settings;
+
+pub use cache::{Cache, MAX_POSITION_ROWS};
+pub use settings::{AdmmSettings, AdmmSettingsError};
+
+use super::check::{self, Candidate};
+use super::problem::{slack_waypoint, QpInput, SetupError, MAX_SLACKS, MAX_SOC, MAX_VARS};
+use super::solver::{Solution, Status};
+
+/// The iterate (x, s, y) and the scratch of one iteration, in f32.
+#[derive(Clone)]
+pub struct AdmmWorkspace {
+    /// x (n).
+    x: [f32; MAX_VARS],
+    /// The x-system's right side, then x̃ (n).
+    xt: [f32; MAX_VARS],
+    /// Residual scratch: P·x, then the dual residual (n).
+    work: [f32; MAX_VARS],
+    /// s and y of the slack bound rows δ, ε ≥ 1 (one per slack).
+    s_bound: [f32; MAX_SLACKS],
+    y_bound: [f32; MAX_SLACKS],
+    /// s and y of the position rows (lateral strips, half-planes).
+    s_prow: [f32; MAX_POSITION_ROWS],
+    y_prow: [f32; MAX_POSITION_ROWS],
+    /// s and y of the Q⁴ blocks (k × 4).
+    s_soc: [[f32; 4]; MAX_SOC],
+    y_soc: [[f32; 4]; MAX_SOC],
+    /// Whether (x, s, y) is the end of a solve of the loaded layout.
+    has_iterate: bool,
+}
+
+impl Default for AdmmWorkspace {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl AdmmWorkspace {
+    /// A zeroed workspace.
+    pub const fn new() -> Self {
+        Self {
+            x: [0.0; MAX_VARS],
+            xt: [0.0; MAX_VARS],
+            work: [0.0; MAX_VARS],
+            s_bound: [0.0; MAX_SLACKS],
+            y_bound: [0.0; MAX_SLACKS],
+            s_prow: [0.0; MAX_POSITION_ROWS],
+            y_prow: [0.0; MAX_POSITION_ROWS],
+            s_soc: [[0.0; 4]; MAX_SOC],
+            y_soc: [[0.0; 4]; MAX_SOC],
+            has_iterate: false,
+        }
+    }
+}
+
+/// Residuals of one iterate.
+#[derive(Debug, Clone, Copy, Default)]
+struct Residuals {
+    primal: f32,
+    primal_scale: f32,
+    dual: f32,
+    dual_scale: f32,
+    /// Largest a·x − b over the position rows, untightened (m; ≤ 0: all
+    /// hold).
+    hard: f32,
+}
+
+/// The first-order trajectory-QP solver: settings, cache, workspace and
+/// last solution in one fixed-size value. It shares nothing with the
+/// interior-point [`QpSolver`](super::QpSolver) and lives outside the node
+/// (see `ADMM_SOLVER_BUDGET_BYTES`).
+#[derive(Clone)]
+pub struct AdmmSolver {
+    settings: AdmmSettings,
+    cache: Cache,
+    ws: AdmmWorkspace,
+    /// The current penalty ρ (kept across warm re-solves).
+    rho: f32,
+    solution: Solution,
+}
+
+impl AdmmSolver {
+    /// A solver with validated settings.
+    pub fn new(settings: AdmmSettings) -> Result<Self, AdmmSettingsError> {
+        settings.validate()?;
+        let mut s = Self::with_default_settings();
+        s.settings = settings;
+        s.rho = settings.rho;
+        Ok(s)
+    }
+
+    /// A solver with [`AdmmSettings::DEFAULT`], `const` (a static on a
+    /// microcontroller).
+    pub const fn with_default_settings() -> Self {
+        Self {
+            settings: AdmmSettings::DEFAULT,
+            cache: Cache::new(),
+            ws: AdmmWorkspace::new(),
+            rho: AdmmSettings::DEFAULT.rho,
+            solution: Solution::new(),
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &AdmmSettings {
+        &self.settings
+    }
+
+    /// The last solution (`gap_abs`, `gap_rel` are NaN: the method has no
+    /// duality gap of its own; the residuals are its f32 ones).
+    pub fn solution(&self) -> &Solution {
+        &self.solution
+    }
+
+    /// Banded factorisations since the solver was made: a warm re-solve
+    /// with the same constraint matrix and ρ adds none.
+    pub fn factorisations(&self) -> u32 {
+        self.cache.factorisations
+    }
+
+    /// The penalty ρ the next solve starts from.
+    pub fn rho(&self) -> f32 {
+        self.rho
+    }
+
+    /// Solves `input` from x = 0 (the targets), s = 0, y = 0, with the
+    /// settings' initial ρ.
+    pub fn solve(&mut self, input: &QpInput) -> Result<Status, SetupError> {
+        self.setup(input)?;
+        self.rho = self.settings.rho;
+        self.cold_start();
+        Ok(self.iterate(input))
+    }
+
+    /// Re-solves `input` from this solver's own last iterate (x, s, y) and
+    /// ρ when the layout (N, half-planes) is the same, cold otherwise. The
+    /// factor is reused when the constraint matrix is unchanged.
+    pub fn resolve(&mut self, input: &QpInput) -> Result<Status, SetupError> {
+        let prev = self.cache.lay;
+        self.setup(input)?;
+        if !(self.ws.has_iterate && prev == self.cache.lay) {
+            self.rho = self.settings.rho;
+            self.cold_start();
+        }
+        Ok(self.iterate(input))
+    }
+
+    /// Solves `input` from `warm`'s waypoints and slacks (for example the
+    /// pre-flight interior-point solution): s = Π_K(b − Ax), y = 0.
+    pub fn solve_warm(&mut self, input: &QpInput, warm: &Solution) -> Result<Status, SetupError> {
+        self.setup(input)?;
+        if warm.n_waypoints != input.n_waypoints {
+            self.rho = self.settings.rho;
+            self.cold_start();
+        } else {
+            self.primal_start(input, warm);
+        }
+        Ok(self.iterate(input))
+    }
+
+    fn setup(&mut self, input: &QpInput) -> Result<(), SetupError> {
+        self.settings.validate().map_err(SetupError::AdmmSettings)?;
+        let lay = input.validate()?;
+        self.cache.load(input, &lay, self.settings.hard_margin);
+        self.solution = Solution::new();
+        Ok(())
+    }
+
+    fn cold_start(&mut self) {
+        let lay = self.cache.lay;
+        let ws = &mut self.ws;
+        ws.x[..lay.n_var].fill(0.0);
+        ws.s_bound[..lay.n_slack].fill(0.0);
+        ws.y_bound[..lay.n_slack].fill(0.0);
+        let m = self.cache.n_prow();
+        ws.s_prow[..m].fill(0.0);
+        ws.y_prow[..m].fill(0.0);
+        ws.s_soc[..lay.n_slack].fill([0.0; 4]);
+        ws.y_soc[..lay.n_slack].fill([0.0; 4]);
+    }
+
+    fn primal_start(&mut self, inp: &QpInput, warm: &Solution) {
+        self.cold_start();
+        let c = &self.cache;
+        let lay = c.lay;
+        let ws = &mut self.ws;
+        for w in 1..lay.n_waypoints {
+            for k in 0..2 {
+                let d = warm.waypoints[w][k] - f64::from(inp.target[w][k]);
+                ws.x[lay.pos(w, k)] = d as f32;
+            }
+        }
+        for j in 0..lay.n_slack {
+            let (w, speed) = slack_waypoint(&lay, j);
+            let v = if speed {
+                warm.speed_slack[w]
+            } else {
+                warm.accel_slack[w]
+            };
+            ws.x[lay.slack(j)] = v as f32;
+        }
+        for j in 0..lay.n_slack {
+            ws.s_bound[j] = (ws.x[lay.slack(j)] - 1.0).max(0.0);
+            let st = c.stencil(j);
+            let ax = st.a_mul(&ws.x);
+            let b = c.soc_b[j];
+            ws.s_soc[j] = project_soc(core::array::from_fn(|i| b[i] - ax[i]));
+        }
+        for r in 0..c.n_prow() {
+            let col = usize::from(c.prow_col[r]);
+            let [a0, a1] = c.prow_a[r];
+            ws.s_prow[r] = (c.prow_b[r] - (a0 * ws.x[col] + a1 * ws.x[col + 1])).max(0.0);
+        }
+    }
+
+    /// The ADMM loop; fills `self.solution`.
+    fn iterate(&mut self, inp: &QpInput) -> Status {
+        let set = self.settings;
+        let mut status = Status::MaxIterations;
+        let mut updates = 0;
+        let mut iter = 0;
+        let mut res = Residuals::default();
+        if !self.cache.is_factored(self.rho, set.sigma) && !self.cache.factor(self.rho, set.sigma) {
+            return self.finish(inp, Status::NumericalError, 0, &res);
+        }
+        while iter < set.max_iter {
+            iteration(&self.cache, &mut self.ws, set.alpha, set.sigma);
+            iter += 1;
+            if iter % set.check_interval != 0 && iter < set.max_iter {
+                continue;
+            }
+            res = residuals(&self.cache, &mut self.ws, set.hard_margin);
+            if !(res.primal.is_finite() && res.dual.is_finite()) {
+                status = Status::NumericalError;
+                break;
+            }
+            let tol_p = set.eps_abs + set.eps_rel * res.primal_scale;
+            let tol_d = set.eps_abs + set.eps_rel * res.dual_scale;
+            if res.primal <= tol_p && res.dual <= tol_d && res.hard <= 0.0 {
+                status = Status::Solved;
+                break;
+            }
+            if updates < set.max_rho_updates {
+                let p = res.primal / res.primal_scale.max(1e-6);
+                let d = res.dual / res.dual_scale.max(1e-6);
+                let ratio = libm::sqrtf(p / d.max(1e-12));
+                let r = set.rho_update_ratio;
+                if ratio.is_finite() && (ratio > r || ratio * r < 1.0) {
+                    let rho = (self.rho * ratio).clamp(1e-6, 1e6);
+                    updates += 1;
+                    self.rho = rho;
+                    if !self.cache.factor(rho, set.sigma) {
+                        status = Status::NumericalError;
+                        break;
+                    }
+                }
+            }
+        }
+        self.ws.has_iterate = status == Status::Solved;
+        self.finish(inp, status, iter, &res)
+    }
+
+    /// Waypoints from x; each slack the least that meets its bound and its
+    /// cone at those waypoints (computed in f64, so the cones hold as the
+    /// checker evaluates them); the objective from them.
+    fn finish(&mut self, inp: &QpInput, status: Status, iter: u32, res: &Residuals) -> Status {
+        let lay = self.cache.lay;
+        let x = &self.ws.x;
+        let sol = &mut self.solution;
+        sol.status = status;
+        sol.n_waypoints = lay.n_waypoints;
+        sol.iterations = iter;
+        sol.primal_residual = f64::from(res.primal);
+        sol.dual_residual = f64::from(res.dual);
+        sol.gap_abs = f64::NAN;
+        sol.gap_rel = f64::NAN;
+        sol.waypoints[0] = inp.start;
+        for w in 1..lay.n_waypoints {
+            for c in 0..2 {
+                sol.waypoints[w][c] = f64::from(inp.target[w][c]) + f64::from(x[lay.pos(w, c)]);
+            }
+        }
+        polish_slacks(inp, sol);
+        sol.objective = if status.is_ok() {
+            let cand = Candidate {
+                waypoints: &sol.waypoints,
+                speed_slack: &sol.speed_slack,
+                accel_slack: &sol.accel_slack,
+            };
+            check::objective(inp, cand)
+        } else {
+            f64::NAN
+        };
+        status
+    }
+}
+
+/// δ_w = max(1, ‖(ΔP_w, Δz_w)‖/(t_s·v_max)) and ε_w likewise: with
+/// positive slack weights the optimal slacks for given waypoints.
+fn polish_slacks(inp: &QpInput, sol: &mut Solution) {
+    let n = inp.n_waypoints;
+    let p = &sol.waypoints;
+    let z = &inp.altitude;
+    let norm3 = |a: f64, b: f64, c: f64| libm::sqrt(a * a + b * b + c * c);
+    for w in 1..n {
+        let v = norm3(
+            p[w][0] - p[w - 1][0],
+            p[w][1] - p[w - 1][1],
+            z[w] - z[w - 1],
+        ) / inp.dt;
+        sol.speed_slack[w] = (v / inp.v_max).max(1.0);
+    }
+    for w in 1..n - 1 {
+        let a = norm3(
+            p[w + 1][0] - 2.0 * p[w][0] + p[w - 1][0],
+            p[w + 1][1] - 2.0 * p[w][1] + p[w - 1][1],
+            z[w + 1] - 2.0 * z[w] + z[w - 1],
+        ) / (inp.dt * inp.dt);
+        sol.accel_slack[w] = (a / inp.a_max).max(1.0);
+    }
+}
+
+/// The Euclidean projection onto Q⁴ = {(t, u) : ‖u‖ ≤ t}.
+#[inline]
+fn project_soc(v: [f32; 4]) -> [f32; 4] {
+    let n = libm::sqrtf(v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
+    if n <= v[0] {
+        v
+    } else if n <= -v[0] {
+        [0.0; 4]
+    } else {
+        let k = 0.5 * (v[0] + n);
+        let f = k / n;
+        [k, f * v[1], f * v[2], f * v[3]]
+    }
+}
+
+/// One ADMM iteration: the x-system's right side, the cached solve, then
+/// one pass over the rows that relaxes, projects and updates the duals.
+fn iteration(c: &Cache, ws: &mut AdmmWorkspace, alpha: f32, sigma: f32) {
+    let lay = c.lay;
+    let n = lay.n_var;
+    let m = c.n_prow();
+    for i in 0..n {
+        ws.xt[i] = sigma * ws.x[i] - c.q[i];
+    }
+    // Bound rows s = −1 + x_slack: a = −1, b = −1.
+    let rb = c.rho_bound;
+    for j in 0..lay.n_slack {
+        let v = rb * (-1.0 - ws.s_bound[j]) + ws.y_bound[j];
+        ws.xt[lay.n_pos + j] -= v;
+    }
+    let rp = c.rho_prow;
+    for r in 0..m {
+        let v = rp * (c.prow_b[r] - ws.s_prow[r]) + ws.y_prow[r];
+        let col = usize::from(c.prow_col[r]);
+        let [a0, a1] = c.prow_a[r];
+        ws.xt[col] += a0 * v;
+        ws.xt[col + 1] += a1 * v;
+    }
+    for j in 0..lay.n_slack {
+        let st = c.stencil(j);
+        let (b, s, y) = (&c.soc_b[j], &ws.s_soc[j], &ws.y_soc[j]);
+        let v: [f32; 4] = core::array::from_fn(|i| st.rho * (b[i] - s[i]) + y[i]);
+        st.add_at(&v, &mut ws.xt);
+    }
+    c.solve(&mut ws.xt);
+
+    let beta = 1.0 - alpha;
+    let inv_rb = 1.0 / rb;
+    for j in 0..lay.n_slack {
+        let st_ = -1.0 + ws.xt[lay.n_pos + j];
+        let sh = alpha * st_ + beta * ws.s_bound[j];
+        let v = sh + ws.y_bound[j] * inv_rb;
+        let s = v.max(0.0);
+        ws.s_bound[j] = s;
+        ws.y_bound[j] = rb * (v - s);
+    }
+    let inv_rp = 1.0 / rp;
+    for r in 0..m {
+        let col = usize::from(c.prow_col[r]);
+        let [a0, a1] = c.prow_a[r];
+        let st_ = c.prow_b[r] - (a0 * ws.xt[col] + a1 * ws.xt[col + 1]);
+        let sh = alpha * st_ + beta * ws.s_prow[r];
+        let v = sh + ws.y_prow[r] * inv_rp;
+        let s = v.max(0.0);
+        ws.s_prow[r] = s;
+        ws.y_prow[r] = rp * (v - s);
+    }
+    for j in 0..lay.n_slack {
+        let st = c.stencil(j);
+        let ax = st.a_mul(&ws.xt);
+        let b = c.soc_b[j];
+        let inv = 1.0 / st.rho;
+        let (s0, y0) = (ws.s_soc[j], ws.y_soc[j]);
+        let v: [f32; 4] = core::array::from_fn(|i| {
+            let sh = alpha * (b[i] - ax[i]) + beta * s0[i];
+            sh + y0[i] * inv
+        });
+        let s = project_soc(v);
+        ws.s_soc[j] = s;
+        ws.y_soc[j] = core::array::from_fn(|i| st.rho * (v[i] - s[i]));
+    }
+    for i in 0..n {
+        ws.x[i] = alpha * ws.xt[i] + beta * ws.x[i];
+    }
+}
+
+/// Primal residual ‖Ax + s − b‖∞, dual residual ‖Px + q − Aᵀy‖∞ with their
+/// scales, and the hard rows' largest untightened violation.
+fn residuals(c: &Cache, ws: &mut AdmmWorkspace, margin: f32) -> Residuals {
+    let lay = c.lay;
+    let n = lay.n_var;
+    let x = &ws.x;
+    let mut r = Residuals {
+        hard: f32::NEG_INFINITY,
+        ..Residuals::default()
+    };
+    let (mut n_ax, mut n_s, mut n_b) = (0.0f32, 0.0f32, 0.0f32);
+    let mut row = |ax: f32, s: f32, b: f32| {
+        r.primal = r.primal.max((ax + s - b).abs());
+        n_ax = n_ax.max(ax.abs());
+        n_s = n_s.max(s.abs());
+        n_b = n_b.max(b.abs());
+    };
+    // Aᵀy into xt (free until the next iteration).
+    ws.xt[..n].fill(0.0);
+    for j in 0..lay.n_slack {
+        let k = lay.n_pos + j;
+        row(-x[k], ws.s_bound[j], -1.0);
+        ws.xt[k] -= ws.y_bound[j];
+    }
+    let mut hard = f32::NEG_INFINITY;
+    for i in 0..c.n_prow() {
+        let col = usize::from(c.prow_col[i]);
+        let [a0, a1] = c.prow_a[i];
+        let ax = a0 * x[col] + a1 * x[col + 1];
+        row(ax, ws.s_prow[i], c.prow_b[i]);
+        hard = hard.max(ax - c.prow_b[i] - margin);
+        let y = ws.y_prow[i];
+        ws.xt[col] += a0 * y;
+        ws.xt[col + 1] += a1 * y;
+    }
+    for j in 0..lay.n_slack {
+        let st = c.stencil(j);
+        let ax = st.a_mul(x);
+        let (s, b) = (ws.s_soc[j], c.soc_b[j]);
+        for i in 0..4 {
+            row(ax[i], s[i], b[i]);
+        }
+        st.add_at(&ws.y_soc[j], &mut ws.xt);
+    }
+    r.primal_scale = n_ax.max(n_s).max(n_b);
+    r.hard = hard;
+    p_mul(c, x, &mut ws.work);
+    let (mut n_px, mut n_aty, mut n_q, mut dual) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    for i in 0..n {
+        let (px, aty, q) = (ws.work[i], ws.xt[i], c.q[i]);
+        dual = dual.max((px + q - aty).abs());
+        n_px = n_px.max(px.abs());
+        n_aty = n_aty.max(aty.abs());
+        n_q = n_q.max(q.abs());
+    }
+    r.dual = dual;
+    r.dual_scale = n_px.max(n_aty).max(n_q);
+    r
+}
+
+/// out = P·v (positions; P is 2λ_o·I + 2λ_as·Σ aaᵀ over the second
+/// differences, as `problem::p_mul`).
+fn p_mul(c: &Cache, v: &[f32], out: &mut [f32]) {
+    let lay = c.lay;
+    out[..lay.n_var].fill(0.0);
+    for i in 0..lay.n_pos {
+        out[i] = c.two_track * v[i];
+    }
+    let n = lay.n_waypoints;
+    for k in 0..2 {
+        let at = |w: usize| if w == 0 { 0.0 } else { v[lay.pos(w, k)] };
+        for w in 1..n - 1 {
+            let dd = c.two_smooth * (at(w + 1) - 2.0 * at(w) + at(w - 1));
+            out[lay.pos(w + 1, k)] += dd;
+            out[lay.pos(w, k)] -= 2.0 * dd;
+            if w >= 2 {
+                out[lay.pos(w - 1, k)] += dd;
+            }
+        }
+    }
+}
