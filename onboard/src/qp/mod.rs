@@ -29,6 +29,7 @@ mod kkt;
 pub mod problem;
 #[cfg(feature = "std")]
 pub mod reference;
+mod resolve;
 mod settings;
 mod solver;
 #[cfg(feature = "std")]
@@ -44,6 +45,7 @@ pub use kkt::Workspace;
 pub use problem::{
     HalfPlane, Lateral, QpInput, SetupError, Weights, MAX_HALF_PLANES, MAX_NEIGHBOURS, MAX_VARS,
 };
+pub use resolve::{Fallback, ResolveMethod, ResolvePath, Resolved};
 pub use settings::{Settings, SettingsError};
 pub use solver::{QpSolver, Solution, Status};
 
@@ -67,6 +69,18 @@ pub const QP_SOLVER_BUDGET_BYTES: usize = 53 * 1024 * WAYPOINT_SCALE;
 /// The host profile's budget is scaled as the solver's.
 pub const QP_INPUT_BUDGET_BYTES: usize = (6 * 1024 + 512) * WAYPOINT_SCALE;
 
+/// Memory budget of one [`AdmmSolver`] (settings, f32 cache and
+/// workspace, last solution) at the maximum capacities; a test pins
+/// `size_of::<AdmmSolver>()` (24 656 B on the host) below it. It is not part of the node
+/// ([`crate::node::NODE_BUDGET_BYTES`] is unchanged): the in-flight
+/// re-solve keeps its own static beside it (`firmware/`), since its
+/// iterate and factor must outlive each re-solve to warm-start the next.
+/// The f32 rows (position rows 12 B each, 378 of them: 4.5 KB), the
+/// iterate (s and y of 1 003 rows: 8 KB), three n-vectors (3 KB), the
+/// banded factor (3 KB) and the f64 solution (2 KB) make it up.
+/// Scaled with the waypoints like the others.
+pub const ADMM_SOLVER_BUDGET_BYTES: usize = 25 * 1024 * WAYPOINT_SCALE;
+
 /// How many times the embedded profile's waypoints this build holds.
 const WAYPOINT_SCALE: usize = crate::MAX_WAYPOINTS.div_ceil(protocol::capacity::EMBEDDED.waypoints);
 
@@ -86,5 +100,8 @@ mod tests {
         );
         assert!(solver <= QP_SOLVER_BUDGET_BYTES, "QpSolver is {solver} B");
         assert!(input <= QP_INPUT_BUDGET_BYTES, "QpInput is {input} B");
+        let admm = size_of::<AdmmSolver>();
+        std::eprintln!("AdmmSolver {admm} B");
+        assert!(admm <= ADMM_SOLVER_BUDGET_BYTES, "AdmmSolver is {admm} B");
     }
 }

@@ -153,6 +153,12 @@ impl AdmmSolver {
         self.rho
     }
 
+    /// Whether [`resolve`](Self::resolve) would start from this solver's
+    /// own iterate: the last solve ended `Solved` on the same layout.
+    pub fn has_iterate_for(&self, input: &QpInput) -> bool {
+        self.ws.has_iterate && input.validate().is_ok_and(|lay| lay == self.cache.lay)
+    }
+
     /// Solves `input` from x = 0 (the targets), s = 0, y = 0, with the
     /// settings' initial ρ.
     pub fn solve(&mut self, input: &QpInput) -> Result<Status, SetupError> {
