@@ -195,6 +195,8 @@ fn settings_sweep() {
     set.alpha = env("ALPHA").unwrap_or(set.alpha);
     set.eps_rel = env("EPS_REL").unwrap_or(set.eps_rel);
     set.eps_abs = env("EPS_ABS").unwrap_or(set.eps_abs);
+    set.hard_margin = env("HARD_MARGIN").unwrap_or(set.hard_margin);
+    set.check_interval = env("CHECK_INTERVAL").map_or(set.check_interval, |v| v as u32);
     set.max_rho_updates = env("MAX_RHO_UPDATES").map_or(set.max_rho_updates, |v| v as u32);
     let mut solver = AdmmSolver::new(set).unwrap();
     let (mut cold, mut warm) = (Gaps::default(), Gaps::default());

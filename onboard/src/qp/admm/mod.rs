@@ -236,7 +236,7 @@ impl AdmmSolver {
             ws.x[lay.slack(j)] = v as f32;
         }
         for j in 0..lay.n_slack {
-            ws.s_bound[j] = (ws.x[lay.slack(j)] - 1.0).max(0.0);
+            ws.s_bound[j] = pos(ws.x[lay.slack(j)] - 1.0);
             let st = c.stencil(j);
             let ax = st.a_mul(&ws.x);
             let b = c.soc_b[j];
@@ -245,7 +245,7 @@ impl AdmmSolver {
         for r in 0..c.n_prow() {
             let col = usize::from(c.prow_col[r]);
             let [a0, a1] = c.prow_a[r];
-            ws.s_prow[r] = (c.prow_b[r] - (a0 * ws.x[col] + a1 * ws.x[col + 1])).max(0.0);
+            ws.s_prow[r] = pos(c.prow_b[r] - (a0 * ws.x[col] + a1 * ws.x[col + 1]));
         }
     }
 
@@ -356,18 +356,41 @@ fn polish_slacks(inp: &QpInput, sol: &mut Solution) {
     }
 }
 
-/// The Euclidean projection onto Q⁴ = {(t, u) : ‖u‖ ≤ t}.
+/// The Euclidean projection onto Q⁴ = {(t, u) : ‖u‖ ≤ t}. Inside (or in
+/// the polar cone) it decides on squares: the Cortex-M4F has no hardware
+/// square root reachable from safe no_std Rust, and `libm::sqrtf` is ~100
+/// instructions, so only a block on the cone's boundary side pays for it.
 #[inline]
 fn project_soc(v: [f32; 4]) -> [f32; 4] {
-    let n = libm::sqrtf(v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
-    if n <= v[0] {
-        v
-    } else if n <= -v[0] {
-        [0.0; 4]
+    let n2 = v[1] * v[1] + v[2] * v[2] + v[3] * v[3];
+    let t2 = v[0] * v[0];
+    if n2 <= t2 {
+        return if v[0] >= 0.0 { v } else { [0.0; 4] };
+    }
+    let n = libm::sqrtf(n2);
+    let k = 0.5 * (v[0] + n);
+    let f = k / n;
+    [k, f * v[1], f * v[2], f * v[3]]
+}
+
+/// max(a, b) for non-NaN b, as a compare: `f32::max` is a library call on
+/// the M4F (NaN handling). NaNs are caught separately (`Residuals`).
+#[inline(always)]
+fn fmax(a: f32, b: f32) -> f32 {
+    if b > a {
+        b
     } else {
-        let k = 0.5 * (v[0] + n);
-        let f = k / n;
-        [k, f * v[1], f * v[2], f * v[3]]
+        a
+    }
+}
+
+/// max(v, 0) as a compare (0 for a NaN, as `f32::max`).
+#[inline(always)]
+fn pos(v: f32) -> f32 {
+    if v > 0.0 {
+        v
+    } else {
+        0.0
     }
 }
 
@@ -408,7 +431,7 @@ fn iteration(c: &Cache, ws: &mut AdmmWorkspace, alpha: f32, sigma: f32) {
         let st_ = -1.0 + ws.xt[lay.n_pos + j];
         let sh = alpha * st_ + beta * ws.s_bound[j];
         let v = sh + ws.y_bound[j] * inv_rb;
-        let s = v.max(0.0);
+        let s = pos(v);
         ws.s_bound[j] = s;
         ws.y_bound[j] = rb * (v - s);
     }
@@ -419,7 +442,7 @@ fn iteration(c: &Cache, ws: &mut AdmmWorkspace, alpha: f32, sigma: f32) {
         let st_ = c.prow_b[r] - (a0 * ws.xt[col] + a1 * ws.xt[col + 1]);
         let sh = alpha * st_ + beta * ws.s_prow[r];
         let v = sh + ws.y_prow[r] * inv_rp;
-        let s = v.max(0.0);
+        let s = pos(v);
         ws.s_prow[r] = s;
         ws.y_prow[r] = rp * (v - s);
     }
@@ -453,11 +476,16 @@ fn residuals(c: &Cache, ws: &mut AdmmWorkspace, margin: f32) -> Residuals {
         ..Residuals::default()
     };
     let (mut n_ax, mut n_s, mut n_b) = (0.0f32, 0.0f32, 0.0f32);
+    // Plain sums of every residual entry: a NaN or an overflow anywhere
+    // makes them non-finite (the maxima skip NaNs).
+    let mut sum = 0.0f32;
     let mut row = |ax: f32, s: f32, b: f32| {
-        r.primal = r.primal.max((ax + s - b).abs());
-        n_ax = n_ax.max(ax.abs());
-        n_s = n_s.max(s.abs());
-        n_b = n_b.max(b.abs());
+        let e = ax + s - b;
+        sum += e;
+        r.primal = fmax(r.primal, e.abs());
+        n_ax = fmax(n_ax, ax.abs());
+        n_s = fmax(n_s, s.abs());
+        n_b = fmax(n_b, b.abs());
     };
     // Aᵀy into xt (free until the next iteration).
     ws.xt[..n].fill(0.0);
@@ -472,7 +500,7 @@ fn residuals(c: &Cache, ws: &mut AdmmWorkspace, margin: f32) -> Residuals {
         let [a0, a1] = c.prow_a[i];
         let ax = a0 * x[col] + a1 * x[col + 1];
         row(ax, ws.s_prow[i], c.prow_b[i]);
-        hard = hard.max(ax - c.prow_b[i] - margin);
+        hard = fmax(hard, ax - c.prow_b[i] - margin);
         let y = ws.y_prow[i];
         ws.xt[col] += a0 * y;
         ws.xt[col + 1] += a1 * y;
@@ -486,19 +514,21 @@ fn residuals(c: &Cache, ws: &mut AdmmWorkspace, margin: f32) -> Residuals {
         }
         st.add_at(&ws.y_soc[j], &mut ws.xt);
     }
-    r.primal_scale = n_ax.max(n_s).max(n_b);
+    r.primal_scale = fmax(fmax(n_ax, n_s), n_b);
     r.hard = hard;
     p_mul(c, x, &mut ws.work);
     let (mut n_px, mut n_aty, mut n_q, mut dual) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
     for i in 0..n {
         let (px, aty, q) = (ws.work[i], ws.xt[i], c.q[i]);
-        dual = dual.max((px + q - aty).abs());
-        n_px = n_px.max(px.abs());
-        n_aty = n_aty.max(aty.abs());
-        n_q = n_q.max(q.abs());
+        let e = px + q - aty;
+        sum += e;
+        dual = fmax(dual, e.abs());
+        n_px = fmax(n_px, px.abs());
+        n_aty = fmax(n_aty, aty.abs());
+        n_q = fmax(n_q, q.abs());
     }
-    r.dual = dual;
-    r.dual_scale = n_px.max(n_aty).max(n_q);
+    r.dual = if sum.is_finite() { dual } else { f32::NAN };
+    r.dual_scale = fmax(fmax(n_px, n_aty), n_q);
     r
 }
 
