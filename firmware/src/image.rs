@@ -15,6 +15,7 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hio};
 
 use firmware::replay::{run, Session};
+use firmware::resolve::Resolve;
 use firmware::script::Script;
 
 /// The word the free stack is painted with.
@@ -30,6 +31,9 @@ const SYST_RELOAD: u32 = 0x00FF_FFFF;
 /// Built at compile time: at run time its construction would need ~450 KB
 /// of stack for temporaries (measured: frames of 223 KB, 128 KB, 106 KB).
 static mut SESSION: Session = Session::new(0);
+/// The in-flight re-solve's storage (QP input and ADMM, ~31 KB), beside
+/// the node; built at compile time like the session.
+static mut RESOLVE: Resolve = Resolve::new();
 static SYST_WRAPS: AtomicU32 = AtomicU32::new(0);
 
 extern "C" {
@@ -139,6 +143,8 @@ fn main() -> ! {
     let peripherals = cortex_m::Peripherals::take();
     // SAFETY: the only access to SESSION, once, from the entry point.
     let session = unsafe { &mut *addr_of_mut!(SESSION) };
+    // SAFETY: the only access to RESOLVE, once, from the entry point.
+    let resolve = unsafe { &mut *addr_of_mut!(RESOLVE) };
     paint_stack();
     let Some(p) = peripherals else { exit(false) };
     start_cycle_counter(p.SYST);
@@ -152,7 +158,8 @@ fn main() -> ! {
         "# calibration: {} instructions = {calibration} SysTick cycles",
         2 * (u64::from(CALIBRATION_LOOPS) + 1)
     );
-    let ok = run(session, &script, &mut out, Some(&mut cycles)).is_ok();
+    resolve.calibration = Some((2 * (u64::from(CALIBRATION_LOOPS) + 1), calibration));
+    let ok = run(session, resolve, &script, &mut out, Some(&mut cycles)).is_ok();
     let (lo, hi) = stack_bounds();
     let _ = writeln!(out, "# stack: {} B used of {} B", stack_used(), hi - lo);
     let _ = writeln!(out, "# total: {} cycles", cycles());

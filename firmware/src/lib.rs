@@ -6,7 +6,8 @@
 //! [`replay`] steps the real `onboard` node over it and prints a report:
 //! QP status, iterations, objective, hashes of the waypoints, the committed
 //! intervals, the first setpoints and every frame the node sent, and the
-//! link's rejections. `src/main.rs` runs it on a Cortex-M4F image (QEMU
+//! link's rejections; [`resolve`] then re-solves the flying node's QP
+//! with the in-flight path (the f32 ADMM). `src/main.rs` runs it on a Cortex-M4F image (QEMU
 //! `netduinoplus2`, semihosting) and on the host; `.ci/qemu-onboard`
 //! compares the two reports.
 #![cfg_attr(not(test), no_std)]
@@ -14,6 +15,7 @@
 #![warn(missing_docs)]
 
 pub mod replay;
+pub mod resolve;
 pub mod script;
 
 /// The recorded paper-corridor session (`tests/recording.rs` writes it).

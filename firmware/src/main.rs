@@ -14,6 +14,7 @@
 #[cfg(not(target_os = "none"))]
 fn main() {
     use firmware::replay::{run, Session};
+    use firmware::resolve::Resolve;
     use firmware::script::Script;
 
     struct Stdout(String);
@@ -31,8 +32,10 @@ fn main() {
         }
     };
     let mut session = Box::new(Session::new(0));
+    let mut resolve = Box::new(Resolve::new());
     let mut out = Stdout(String::new());
-    run(&mut session, &script, &mut out, None).expect("a String never fails to write");
+    run(&mut session, &mut resolve, &script, &mut out, None)
+        .expect("a String never fails to write");
     print!("{}", out.0);
 }
 

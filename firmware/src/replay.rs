@@ -14,6 +14,7 @@ use onboard::setpoint::Setpoint;
 use onboard::{Instant, OnboardNode};
 use protocol::{DroneState, Message, SigningKey, Timestamp, MAX_FRAME_LEN};
 
+use crate::resolve::{self, Resolve};
 use crate::script::Script;
 
 /// The swarm's signing key in the recording (a test key).
@@ -160,11 +161,13 @@ struct Tally {
     max_step_cycles: u64,
 }
 
-/// Replays `script` into `s` and writes the report to `out`. Lines that
+/// Replays `script` into `s`, then re-solves its QP in flight with `r`
+/// ([`resolve::report`]), and writes the report to `out`. Lines that
 /// start with `# ` are the platform's own (cycle counts); the others are
 /// the same on every platform that computes the same numbers.
 pub fn run(
     s: &mut Session,
+    r: &mut Resolve,
     script: &Script<'_>,
     out: &mut dyn Write,
     mut cycles: Cycles<'_>,
@@ -194,7 +197,9 @@ pub fn run(
         writeln!(out, "# solve poll: {c} cycles")?;
     }
     writeln!(out, "# longest poll: {} cycles", t.max_step_cycles)?;
-    replay_bad_input(s, script, out)
+    replay_bad_input(s, script, out)?;
+    resolve::report(s, r, out, &mut cycles)?;
+    writeln!(out, "end of replay")
 }
 
 fn step_counted(
@@ -340,6 +345,5 @@ fn replay_bad_input(s: &mut Session, script: &Script<'_>, out: &mut dyn Write) -
         s.node.state(),
         s.node.stats().messages_in - messages_before
     )?;
-    link_line(s, out)?;
-    writeln!(out, "end of replay")
+    link_line(s, out)
 }

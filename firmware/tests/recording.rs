@@ -191,8 +191,9 @@ fn bad_input(ground: &mut Encoder, at_us: u64, first_plan_frame: Vec<u8>) -> Vec
 fn replay_report(script: &[u8]) -> String {
     let script = Script::parse(script).expect("the script parses");
     let mut session = Box::new(Session::new(0));
+    let mut resolve = Box::new(firmware::resolve::Resolve::new());
     let mut out = String::new();
-    run(&mut session, &script, &mut out, None).expect("writes to a String");
+    run(&mut session, &mut resolve, &script, &mut out, None).expect("writes to a String");
     out
 }
 

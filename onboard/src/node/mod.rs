@@ -475,6 +475,12 @@ impl<S: TrajectorySolver> Node<S> {
         &self.solver
     }
 
+    /// The solver, mutable: an in-flight re-solve (`qp::ResolvePath`)
+    /// falls back to it. The node itself only runs it while Planning.
+    pub fn solver_mut(&mut self) -> &mut S {
+        &mut self.solver
+    }
+
     /// The plan this node works on (planning, negotiating or flying).
     pub fn plan_id(&self) -> u32 {
         self.plan_id

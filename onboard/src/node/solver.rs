@@ -115,6 +115,12 @@ impl QpPlanner {
     pub fn solver(&self) -> &QpSolver {
         &self.solver
     }
+
+    /// The solver, mutable (the fallback of an in-flight re-solve,
+    /// `qp::ResolvePath`, warm from the pre-flight solution it holds).
+    pub fn solver_mut(&mut self) -> &mut QpSolver {
+        &mut self.solver
+    }
 }
 
 /// Builds drone `plan.drone_index`'s QP into `input` (f64 copies on the
