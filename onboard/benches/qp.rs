@@ -12,7 +12,7 @@ use std::time::Instant;
 use onboard::qp::check::{self, Candidate};
 use onboard::qp::reference::ReferenceProblem;
 use onboard::qp::synthetic::Scenario;
-use onboard::qp::{build_input, QpInput, QpSolver, Settings, Solution, Status};
+use onboard::qp::{build_input, AdmmSolver, QpInput, QpSolver, Settings, Solution, Status};
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -134,6 +134,7 @@ fn main() {
             reference.iterations
         );
     }
+    admm(&sc, runs);
     let mo = median(&mut all_ours);
     let mc = median(&mut all_clar);
     println!(
@@ -145,4 +146,51 @@ fn main() {
         "fastest run, median over drones: ours {mo:.1} us, Clarabel {mc:.1} us, ratio {:.1}x",
         mc / mo
     );
+}
+
+/// The in-flight re-solve (f32 ADMM): cold, and warm after the start state
+/// moved 0.2 m east and 0.1 m south (its own iterate and cached factor),
+/// against Clarabel's solution of each problem.
+fn admm(sc: &Scenario, runs: usize) {
+    println!(
+        "{:>5} {:>11} {:>6} {:>11} {:>6} {:>9} {:>9} {:>9} {:>9}",
+        "drone", "admm[us]", "it", "warm[us]", "it", "dobj_rel", "dwp[m]", "wdobj", "wdwp[m]"
+    );
+    let mut solver = AdmmSolver::with_default_settings();
+    for k in 0..sc.n_drones() {
+        let mut inp = QpInput::empty();
+        build_input(&sc.view(k), &mut inp).unwrap();
+        let mut moved = inp.clone();
+        moved.start[0] += 0.2;
+        moved.start[1] -= 0.1;
+        let (mut t_cold, mut t_warm) = (Vec::new(), Vec::new());
+        let (mut cold, mut warm) = (Solution::new(), Solution::new());
+        for _ in 0..runs {
+            let t = Instant::now();
+            assert_eq!(solver.solve(&inp).unwrap(), Status::Solved);
+            t_cold.push(t.elapsed().as_secs_f64() * 1e6);
+            cold = solver.solution().clone();
+            let t = Instant::now();
+            assert_eq!(solver.resolve(&moved).unwrap(), Status::Solved);
+            t_warm.push(t.elapsed().as_secs_f64() * 1e6);
+            warm = solver.solution().clone();
+        }
+        let r = onboard::qp::reference::solve_reference(&inp).unwrap();
+        let rm = onboard::qp::reference::solve_reference(&moved).unwrap();
+        let rel = |a: &Solution, b: &Solution| {
+            (a.objective - b.objective).abs() / b.objective.abs().max(1.0)
+        };
+        println!(
+            "{:>5} {:>11.1} {:>6} {:>11.1} {:>6} {:>9.1e} {:>9.1e} {:>9.1e} {:>9.1e}",
+            k,
+            median(&mut t_cold),
+            cold.iterations,
+            median(&mut t_warm),
+            warm.iterations,
+            rel(&cold, &r),
+            max_waypoint_gap(&inp, &cold, &r),
+            rel(&warm, &rm),
+            max_waypoint_gap(&moved, &warm, &rm)
+        );
+    }
 }
