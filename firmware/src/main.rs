@@ -5,8 +5,9 @@
 //!
 //! The image also measures itself and prints it on `# ` lines: the stack
 //! high-water mark (the CCM stack is painted before the node is built and
-//! read back after the replay) and SysTick cycles of the poll that solves
-//! the QP. Under `qemu-system-arm -icount shift=0` one instruction is 1 ns
+//! read back after the replay), SysTick cycles of the poll that solves
+//! the QP, and cycles and instructions of the in-flight re-solves
+//! (`resolve.rs`: the ADMM cold and warm). Under `qemu-system-arm -icount shift=0` one instruction is 1 ns
 //! of virtual time and SysTick counts the core clock (168 MHz on this
 //! machine), so cycles / 0.168 are instructions.
 #![cfg_attr(target_os = "none", no_std, no_main)]

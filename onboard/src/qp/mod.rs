@@ -14,6 +14,12 @@
 //! `kkt` (workspace and Newton systems), `solver` (the iteration), `check`
 //! (objective and constraint violations evaluated independently, for tests
 //! and for the caller's own acceptance checks).
+//!
+//! The in-flight re-solve has its own solver on the same input and rows:
+//! `admm`, a first-order method in f32 with a cached banded factor (the
+//! Cortex-M4F's FPU is single precision; the interior-point method's f64
+//! is emulated there), and `resolve`, which picks it or the interior-point
+//! method and says what to do when it does not converge ([`ResolvePath`]).
 
 // Index loops mirror the formulas (rows, stages, cone components) and
 // often touch several arrays at the same index; iterator chains would hide

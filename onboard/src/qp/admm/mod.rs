@@ -182,10 +182,11 @@ impl AdmmSolver {
     }
 
     /// Solves `input` from `warm`'s waypoints and slacks (for example the
-    /// pre-flight interior-point solution): s = Π_K(b − Ax), y = 0.
+    /// pre-flight interior-point solution): s = Π_K(b − Ax), y = 0. Cold
+    /// when `warm` is of another N or not a solution.
     pub fn solve_warm(&mut self, input: &QpInput, warm: &Solution) -> Result<Status, SetupError> {
         self.setup(input)?;
-        if warm.n_waypoints != input.n_waypoints {
+        if warm.n_waypoints != input.n_waypoints || !warm.status.is_ok() {
             self.rho = self.settings.rho;
             self.cold_start();
         } else {

@@ -18,7 +18,7 @@ pub struct AdmmSettings {
     /// (default 1; over the random set of `tests/qp_admm.rs` 0.1, 1, 3, 10
     /// and 100 took 11 870, 9 520, 11 450, 10 400 and 12 020 cold
     /// iterations: the adaptive rescale below makes it matter little, and
-    /// without it 56 of the 210 solves hit the cap). Each row's penalty is ρ divided by the squared norm
+    /// without it 56 of the 210 solves failed the acceptance). Each row's penalty is ρ divided by the squared norm
     /// of its block's largest row, so that every constraint family sees the
     /// same ρ; one value per cone keeps the projection Euclidean.
     pub rho: f32,
