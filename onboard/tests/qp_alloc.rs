@@ -89,3 +89,33 @@ fn qp_build_and_solve_allocate_nothing() {
         "the QP path allocated"
     );
 }
+
+/// The in-flight re-solve too: the ADMM cold, warm after a shifted start,
+/// and through `ResolvePath` (warm from the interior-point solution).
+#[test]
+fn admm_resolve_allocates_nothing() {
+    use onboard::qp::{AdmmSolver, ResolvePath, Resolved};
+    let sc = Scenario::reference();
+    let view = sc.view(0);
+    let mut ipm = Box::new(QpSolver::new(Settings::default()).unwrap());
+    let mut admm = Box::new(AdmmSolver::with_default_settings());
+    let mut fresh = Box::new(AdmmSolver::with_default_settings());
+    let mut inp = Box::new(QpInput::empty());
+    build_input(&view, &mut inp).unwrap();
+    ipm.solve(&inp).unwrap();
+
+    COUNTING.with(|c| c.set(true));
+    let cold = admm.solve(&inp).unwrap();
+    inp.start[0] += 0.2;
+    let warm = admm.resolve(&inp).unwrap();
+    let path = ResolvePath::DEFAULT.resolve(&inp, &mut ipm, &mut fresh);
+    COUNTING.with(|c| c.set(false));
+
+    assert_eq!((cold, warm), (Status::Solved, Status::Solved));
+    assert_eq!(path, Ok(Resolved::Admm));
+    assert_eq!(
+        ALLOCATIONS.load(Ordering::SeqCst),
+        0,
+        "the re-solve allocated"
+    );
+}
