@@ -227,3 +227,42 @@ fn settings_sweep() {
     }
     eprintln!("{set:?}\n  fails {fails}, cold {it_cold} it {cold:?}\n  warm {it_warm} it {warm:?}");
 }
+
+/// A solve in slices (`start`, then `advance` a few iterations at a time,
+/// as a node would per poll) is the same solve as in one call, bit for
+/// bit, cold and warm.
+#[test]
+fn sliced_solve_is_the_one_shot_solve() {
+    use onboard::qp::admm::{Progress, Start};
+    let sc = Scenario::random(3);
+    let mut inp = QpInput::empty();
+    build_input(&sc.view(1), &mut inp).unwrap();
+    let moved = shifted(&inp, 0.2);
+    let mut whole = AdmmSolver::with_default_settings();
+    let mut sliced = AdmmSolver::with_default_settings();
+    for (input, start) in [(&inp, Start::Cold), (&moved, Start::Own)] {
+        match start {
+            Start::Cold => whole.solve(input).unwrap(),
+            _ => whole.resolve(input).unwrap(),
+        };
+        sliced.start(input, start).unwrap();
+        let mut polls = 0;
+        let status = loop {
+            polls += 1;
+            match sliced.advance(input, 7) {
+                Progress::Running { iterations } => assert_eq!(iterations, 7 * polls),
+                Progress::Done(st) => break st,
+            }
+        };
+        let (a, b) = (whole.solution(), sliced.solution());
+        assert_eq!(status, Status::Solved);
+        assert_eq!(a.status, b.status);
+        assert_eq!(a.iterations, b.iterations);
+        assert_eq!(a.waypoints, b.waypoints);
+        assert_eq!(a.objective.to_bits(), b.objective.to_bits());
+        let iterations = b.iterations;
+        assert_eq!(polls, iterations.div_ceil(7));
+        assert_eq!(sliced.advance(input, 7), Progress::Done(Status::Solved));
+        eprintln!("{start:?}: {iterations} iterations in {polls} slices");
+    }
+}

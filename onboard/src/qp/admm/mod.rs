@@ -84,7 +84,7 @@ impl AdmmWorkspace {
 }
 
 /// Residuals of one iterate.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Residuals {
     primal: f32,
     primal_scale: f32,
@@ -93,6 +93,16 @@ struct Residuals {
     /// Largest a·x − b over the position rows, untightened (m; ≤ 0: all
     /// hold).
     hard: f32,
+}
+
+impl Residuals {
+    const ZERO: Self = Self {
+        primal: 0.0,
+        primal_scale: 0.0,
+        dual: 0.0,
+        dual_scale: 0.0,
+        hard: 0.0,
+    };
 }
 
 /// The first-order trajectory-QP solver: settings, cache, workspace and
@@ -106,7 +116,54 @@ pub struct AdmmSolver {
     ws: AdmmWorkspace,
     /// The current penalty ρ (kept across warm re-solves).
     rho: f32,
+    /// The solve in progress, between [`start`](Self::start) and the
+    /// [`advance`](Self::advance) that ends it.
+    run: Run,
     solution: Solution,
+}
+
+/// How far the current solve is.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    iter: u32,
+    rho_updates: u32,
+    res: Residuals,
+    active: bool,
+}
+
+impl Run {
+    const IDLE: Self = Self {
+        iter: 0,
+        rho_updates: 0,
+        res: Residuals::ZERO,
+        active: false,
+    };
+}
+
+/// Where a solve started with [`AdmmSolver::start`] stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// Not finished: call [`AdmmSolver::advance`] again.
+    Running {
+        /// Iterations so far.
+        iterations: u32,
+    },
+    /// Finished; the solution is in [`AdmmSolver::solution`].
+    Done(Status),
+}
+
+/// The starting point of a solve.
+#[derive(Debug, Clone, Copy)]
+pub enum Start<'a> {
+    /// x = 0 (the targets), s = 0, y = 0, the settings' initial ρ.
+    Cold,
+    /// This solver's own last iterate and ρ, when the last solve ended
+    /// `Solved` on the same layout (N, half-planes); cold otherwise.
+    Own,
+    /// A solution's waypoints and slacks (for example the pre-flight
+    /// interior-point one), s = Π_K(b − Ax), y = 0; cold when it is of
+    /// another N or not a solution.
+    From(&'a Solution),
 }
 
 impl AdmmSolver {
@@ -127,6 +184,7 @@ impl AdmmSolver {
             cache: Cache::new(),
             ws: AdmmWorkspace::new(),
             rho: AdmmSettings::DEFAULT.rho,
+            run: Run::IDLE,
             solution: Solution::new(),
         }
     }
@@ -162,37 +220,131 @@ impl AdmmSolver {
     /// Solves `input` from x = 0 (the targets), s = 0, y = 0, with the
     /// settings' initial ρ.
     pub fn solve(&mut self, input: &QpInput) -> Result<Status, SetupError> {
-        self.setup(input)?;
-        self.rho = self.settings.rho;
-        self.cold_start();
-        Ok(self.iterate(input))
+        self.start(input, Start::Cold)?;
+        Ok(self.run_to_end(input))
     }
 
     /// Re-solves `input` from this solver's own last iterate (x, s, y) and
     /// ρ when the layout (N, half-planes) is the same, cold otherwise. The
     /// factor is reused when the constraint matrix is unchanged.
     pub fn resolve(&mut self, input: &QpInput) -> Result<Status, SetupError> {
-        let prev = self.cache.lay;
-        self.setup(input)?;
-        if !(self.ws.has_iterate && prev == self.cache.lay) {
-            self.rho = self.settings.rho;
-            self.cold_start();
-        }
-        Ok(self.iterate(input))
+        self.start(input, Start::Own)?;
+        Ok(self.run_to_end(input))
     }
 
     /// Solves `input` from `warm`'s waypoints and slacks (for example the
     /// pre-flight interior-point solution): s = Π_K(b − Ax), y = 0. Cold
     /// when `warm` is of another N or not a solution.
     pub fn solve_warm(&mut self, input: &QpInput, warm: &Solution) -> Result<Status, SetupError> {
+        self.start(input, Start::From(warm))?;
+        Ok(self.run_to_end(input))
+    }
+
+    /// Sets up a solve of `input` from `start` without iterating: a solve
+    /// in slices, [`advance`](Self::advance) by a few iterations per poll,
+    /// so that a long (cold) solve never blocks the setpoint stream. One
+    /// iteration is ~91 k instructions on the Cortex-M4F image.
+    pub fn start(&mut self, input: &QpInput, start: Start<'_>) -> Result<(), SetupError> {
+        let prev = self.cache.lay;
         self.setup(input)?;
-        if warm.n_waypoints != input.n_waypoints || !warm.status.is_ok() {
-            self.rho = self.settings.rho;
-            self.cold_start();
-        } else {
-            self.primal_start(input, warm);
+        match start {
+            Start::Own if self.ws.has_iterate && prev == self.cache.lay => {}
+            Start::From(w) if w.n_waypoints == input.n_waypoints && w.status.is_ok() => {
+                self.primal_start(input, w);
+            }
+            _ => {
+                self.rho = self.settings.rho;
+                self.cold_start();
+            }
         }
-        Ok(self.iterate(input))
+        self.ws.has_iterate = false;
+        self.run = Run {
+            active: true,
+            ..Run::IDLE
+        };
+        let set = self.settings;
+        if !self.cache.is_factored(self.rho, set.sigma) && !self.cache.factor(self.rho, set.sigma) {
+            self.end(input, Status::NumericalError);
+        }
+        Ok(())
+    }
+
+    /// Runs up to `budget` more iterations of the solve [`start`](Self::start)
+    /// set up on `input` (the same input: only its targets, start and
+    /// altitudes are read here, to form the solution). Once it reports
+    /// `Done`, it keeps reporting the same status.
+    pub fn advance(&mut self, input: &QpInput, budget: u32) -> Progress {
+        if !self.run.active {
+            return Progress::Done(self.solution.status);
+        }
+        let set = self.settings;
+        let mut spent = 0;
+        while self.run.iter < set.max_iter && spent < budget {
+            iteration(&self.cache, &mut self.ws, set.alpha, set.sigma);
+            self.run.iter += 1;
+            spent += 1;
+            let iter = self.run.iter;
+            if !iter.is_multiple_of(set.check_interval) && iter < set.max_iter {
+                continue;
+            }
+            if let Some(status) = self.check(iter) {
+                return self.end(input, status);
+            }
+        }
+        if self.run.iter >= set.max_iter {
+            return self.end(input, Status::MaxIterations);
+        }
+        Progress::Running {
+            iterations: self.run.iter,
+        }
+    }
+
+    /// `advance` without a budget.
+    fn run_to_end(&mut self, input: &QpInput) -> Status {
+        loop {
+            if let Progress::Done(status) = self.advance(input, u32::MAX) {
+                return status;
+            }
+        }
+    }
+
+    /// The residual check of iteration `iter`: a final status, or None
+    /// after rescaling ρ if the residuals are out of balance.
+    fn check(&mut self, iter: u32) -> Option<Status> {
+        let set = self.settings;
+        let res = residuals(&self.cache, &mut self.ws, set.hard_margin);
+        self.run.res = res;
+        if !(res.primal.is_finite() && res.dual.is_finite()) {
+            return Some(Status::NumericalError);
+        }
+        let tol_p = set.eps_abs + set.eps_rel * res.primal_scale;
+        let tol_d = set.eps_abs + set.eps_rel * res.dual_scale;
+        if res.primal <= tol_p && res.dual <= tol_d && res.hard <= 0.0 {
+            return Some(Status::Solved);
+        }
+        if self.run.rho_updates < set.max_rho_updates && iter < set.max_iter {
+            let p = res.primal / res.primal_scale.max(1e-6);
+            let d = res.dual / res.dual_scale.max(1e-6);
+            let ratio = libm::sqrtf(p / d.max(1e-12));
+            let r = set.rho_update_ratio;
+            if ratio.is_finite() && (ratio > r || ratio * r < 1.0) {
+                let rho = (self.rho * ratio).clamp(1e-6, 1e6);
+                self.run.rho_updates += 1;
+                self.rho = rho;
+                if !self.cache.factor(rho, set.sigma) {
+                    return Some(Status::NumericalError);
+                }
+            }
+        }
+        None
+    }
+
+    fn end(&mut self, input: &QpInput, status: Status) -> Progress {
+        self.run.active = false;
+        self.ws.has_iterate = status == Status::Solved;
+        let (iter, res) = (self.run.iter, self.run.res);
+        self.finish(input, status, iter, &res);
+        Progress::Done(status)
     }
 
     fn setup(&mut self, input: &QpInput) -> Result<(), SetupError> {
@@ -248,53 +400,6 @@ impl AdmmSolver {
             let [a0, a1] = c.prow_a[r];
             ws.s_prow[r] = pos(c.prow_b[r] - (a0 * ws.x[col] + a1 * ws.x[col + 1]));
         }
-    }
-
-    /// The ADMM loop; fills `self.solution`.
-    fn iterate(&mut self, inp: &QpInput) -> Status {
-        let set = self.settings;
-        let mut status = Status::MaxIterations;
-        let mut updates = 0;
-        let mut iter = 0;
-        let mut res = Residuals::default();
-        if !self.cache.is_factored(self.rho, set.sigma) && !self.cache.factor(self.rho, set.sigma) {
-            return self.finish(inp, Status::NumericalError, 0, &res);
-        }
-        while iter < set.max_iter {
-            iteration(&self.cache, &mut self.ws, set.alpha, set.sigma);
-            iter += 1;
-            if iter % set.check_interval != 0 && iter < set.max_iter {
-                continue;
-            }
-            res = residuals(&self.cache, &mut self.ws, set.hard_margin);
-            if !(res.primal.is_finite() && res.dual.is_finite()) {
-                status = Status::NumericalError;
-                break;
-            }
-            let tol_p = set.eps_abs + set.eps_rel * res.primal_scale;
-            let tol_d = set.eps_abs + set.eps_rel * res.dual_scale;
-            if res.primal <= tol_p && res.dual <= tol_d && res.hard <= 0.0 {
-                status = Status::Solved;
-                break;
-            }
-            if updates < set.max_rho_updates {
-                let p = res.primal / res.primal_scale.max(1e-6);
-                let d = res.dual / res.dual_scale.max(1e-6);
-                let ratio = libm::sqrtf(p / d.max(1e-12));
-                let r = set.rho_update_ratio;
-                if ratio.is_finite() && (ratio > r || ratio * r < 1.0) {
-                    let rho = (self.rho * ratio).clamp(1e-6, 1e6);
-                    updates += 1;
-                    self.rho = rho;
-                    if !self.cache.factor(rho, set.sigma) {
-                        status = Status::NumericalError;
-                        break;
-                    }
-                }
-            }
-        }
-        self.ws.has_iterate = status == Status::Solved;
-        self.finish(inp, status, iter, &res)
     }
 
     /// Waypoints from x; each slack the least that meets its bound and its
