@@ -77,7 +77,7 @@ pub const QP_INPUT_BUDGET_BYTES: usize = (6 * 1024 + 512) * WAYPOINT_SCALE;
 
 /// Memory budget of one [`AdmmSolver`] (settings, f32 cache and
 /// workspace, last solution) at the maximum capacities; a test pins
-/// `size_of::<AdmmSolver>()` (24 656 B on the host) below it. It is not part of the node
+/// `size_of::<AdmmSolver>()` (24 688 B on the host) below it. It is not part of the node
 /// ([`crate::node::NODE_BUDGET_BYTES`] is unchanged): the in-flight
 /// re-solve keeps its own static beside it (`firmware/`), since its
 /// iterate and factor must outlive each re-solve to warm-start the next.
