@@ -5,8 +5,9 @@
 //!
 //! The image also measures itself and prints it on `# ` lines: the stack
 //! high-water mark (the CCM stack is painted before the node is built and
-//! read back after the replay) and SysTick cycles of the poll that solves
-//! the QP. Under `qemu-system-arm -icount shift=0` one instruction is 1 ns
+//! read back after the replay), SysTick cycles of the poll that solves
+//! the QP, and cycles and instructions of the in-flight re-solves
+//! (`resolve.rs`: the ADMM cold and warm). Under `qemu-system-arm -icount shift=0` one instruction is 1 ns
 //! of virtual time and SysTick counts the core clock (168 MHz on this
 //! machine), so cycles / 0.168 are instructions.
 #![cfg_attr(target_os = "none", no_std, no_main)]
@@ -14,6 +15,7 @@
 #[cfg(not(target_os = "none"))]
 fn main() {
     use firmware::replay::{run, Session};
+    use firmware::resolve::Resolve;
     use firmware::script::Script;
 
     struct Stdout(String);
@@ -31,8 +33,10 @@ fn main() {
         }
     };
     let mut session = Box::new(Session::new(0));
+    let mut resolve = Box::new(Resolve::new());
     let mut out = Stdout(String::new());
-    run(&mut session, &script, &mut out, None).expect("a String never fails to write");
+    run(&mut session, &mut resolve, &script, &mut out, None)
+        .expect("a String never fails to write");
     print!("{}", out.0);
 }
 

@@ -14,12 +14,19 @@
 //! `kkt` (workspace and Newton systems), `solver` (the iteration), `check`
 //! (objective and constraint violations evaluated independently, for tests
 //! and for the caller's own acceptance checks).
+//!
+//! The in-flight re-solve has its own solver on the same input and rows:
+//! `admm`, a first-order method in f32 with a cached banded factor (the
+//! Cortex-M4F's FPU is single precision; the interior-point method's f64
+//! is emulated there), and `resolve`, which picks it or the interior-point
+//! method and says what to do when it does not converge ([`ResolvePath`]).
 
 // Index loops mirror the formulas (rows, stages, cone components) and
 // often touch several arrays at the same index; iterator chains would hide
 // that.
 #![allow(clippy::needless_range_loop)]
 
+pub mod admm;
 mod banded;
 pub mod builder;
 pub mod check;
@@ -28,12 +35,14 @@ mod kkt;
 pub mod problem;
 #[cfg(feature = "std")]
 pub mod reference;
+mod resolve;
 mod settings;
 mod solver;
 #[cfg(feature = "std")]
 pub mod synthetic;
 
-pub use banded::{BandError, BandedCholesky};
+pub use admm::{AdmmSettings, AdmmSettingsError, AdmmSolver};
+pub use banded::{BandError, BandedCholesky, Scalar};
 pub use builder::{
     build_input, build_input_ranked, violated_dropped, BuildError, BuildReport, DronePlanView,
     PlanF64,
@@ -42,6 +51,7 @@ pub use kkt::Workspace;
 pub use problem::{
     HalfPlane, Lateral, QpInput, SetupError, Weights, MAX_HALF_PLANES, MAX_NEIGHBOURS, MAX_VARS,
 };
+pub use resolve::{Fallback, ResolveMethod, ResolvePath, Resolved};
 pub use settings::{Settings, SettingsError};
 pub use solver::{QpSolver, Solution, Status};
 
@@ -69,6 +79,18 @@ pub const QP_SOLVER_BUDGET_BYTES: usize =
 pub const QP_INPUT_BUDGET_BYTES: usize =
     (6 * 1024 + 512) * WAYPOINT_SCALE + EXTRA_NEIGHBOUR_ROWS * core::mem::size_of::<HalfPlane>();
 
+/// Memory budget of one [`AdmmSolver`] (settings, f32 cache and
+/// workspace, last solution) at the maximum capacities; a test pins
+/// `size_of::<AdmmSolver>()` (24 688 B on the host) below it. It is not part of the node
+/// ([`crate::node::NODE_BUDGET_BYTES`] is unchanged): the in-flight
+/// re-solve keeps its own static beside it (`firmware/`), since its
+/// iterate and factor must outlive each re-solve to warm-start the next.
+/// The f32 rows (position rows 12 B each, 378 of them: 4.5 KB), the
+/// iterate (s and y of 1 003 rows: 8 KB), three n-vectors (3 KB), the
+/// banded factor (3 KB) and the f64 solution (2 KB) make it up.
+/// Scaled with the waypoints like the others.
+pub const ADMM_SOLVER_BUDGET_BYTES: usize = 25 * 1024 * WAYPOINT_SCALE;
+
 /// How many times the embedded profile's waypoints this build holds.
 const WAYPOINT_SCALE: usize = crate::MAX_WAYPOINTS.div_ceil(protocol::capacity::EMBEDDED.waypoints);
 
@@ -92,5 +114,8 @@ mod tests {
         );
         assert!(solver <= QP_SOLVER_BUDGET_BYTES, "QpSolver is {solver} B");
         assert!(input <= QP_INPUT_BUDGET_BYTES, "QpInput is {input} B");
+        let admm = size_of::<AdmmSolver>();
+        std::eprintln!("AdmmSolver {admm} B");
+        assert!(admm <= ADMM_SOLVER_BUDGET_BYTES, "AdmmSolver is {admm} B");
     }
 }
