@@ -88,8 +88,10 @@ pub const QP_INPUT_BUDGET_BYTES: usize =
 /// The f32 rows (position rows 12 B each, 378 of them: 4.5 KB), the
 /// iterate (s and y of 1 003 rows: 8 KB), three n-vectors (3 KB), the
 /// banded factor (3 KB) and the f64 solution (2 KB) make it up.
-/// Scaled with the waypoints like the others.
-pub const ADMM_SOLVER_BUDGET_BYTES: usize = 25 * 1024 * WAYPOINT_SCALE;
+/// Scaled with the waypoints like the others, plus per extra neighbour
+/// row its f32 row (12 B) and iterate (s and y, 8 B).
+pub const ADMM_SOLVER_BUDGET_BYTES: usize =
+    25 * 1024 * WAYPOINT_SCALE + EXTRA_NEIGHBOUR_ROWS * (12 + 2 * core::mem::size_of::<f32>());
 
 /// How many times the embedded profile's waypoints this build holds.
 const WAYPOINT_SCALE: usize = crate::MAX_WAYPOINTS.div_ceil(protocol::capacity::EMBEDDED.waypoints);
