@@ -1050,3 +1050,46 @@ fn processes_mode_monitor_holds_the_swarm_for_a_stalled_drone() {
         "flown {flown_until:.1} s, trajectory {intervals:.1} s: the pause was not waited for"
     );
 }
+
+/// Issue #12 item 5: 64 drones in threads mode through a generated wide
+/// corridor (`sitl bench --scale`): uplink complete, negotiation converged,
+/// flight flown; checked here from flight.json, every pair ≥ c_d agreed and
+/// flown, no inflated obstacle entered, and a report of a readable size.
+#[test]
+fn sixty_four_drones_fly_a_generated_corridor_with_a_readable_report() {
+    let out = out_dir("scale-64");
+    let args: Vec<String> = [
+        "sitl",
+        "bench",
+        "--scale",
+        "--drones",
+        "64",
+        "--waypoints",
+        "60",
+        "--out",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([out.display().to_string()])
+    .collect();
+    assert_eq!(sitl::cli::main_with(args), 0);
+    let dir = out.join("scale-64x60");
+    let f = flight(&dir);
+    assert_eq!(f["outcome"], "flown", "{}", f["message"]);
+    assert!(f["negotiation"]["converged"].as_bool().unwrap());
+    let ds = f["drones"].as_array().unwrap();
+    assert_eq!(ds.len(), 64);
+    let c_d = f["formation"]["min_separation"].as_f64().unwrap();
+    let agreed: Vec<Vec<[f64; 3]>> = ds.iter().map(|d| list3(&d["p"])).collect();
+    let flown: Vec<Vec<[f64; 3]>> = ds.iter().map(|d| list3(&d["flown"]["p"])).collect();
+    let (a, fl) = (min_pair_distance(&agreed), min_pair_distance(&flown));
+    assert!(a.0 >= c_d && fl.0 >= c_d, "agreed {a:?}, flown {fl:?}");
+    assert!(
+        inflated_intrusions(&f).is_empty(),
+        "{:?}",
+        inflated_intrusions(&f)
+    );
+    let html = std::fs::metadata(dir.join("report.html")).unwrap().len();
+    assert!(html < 10_000_000, "report.html is {html} B");
+    assert!(dir.join("plan.json").exists() && dir.join("scenario.toml").exists());
+}
