@@ -278,19 +278,30 @@ fn ga_params_parse_with_defaults_and_are_validated() {
     );
 }
 
+/// A straight leader at 2 m/s (dt = 0.5 s: one step is 1 m) in a corridor
+/// 5 m wide except at waypoints 30..=35 (0.9 m): (positions, velocities,
+/// radius per waypoint).
+fn step_corridor(n: usize) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<f64>) {
+    let (lp, lv) = straight_leader(n, 2.0, 0.5);
+    let radius = (0..n)
+        .map(|i| if (30..=35).contains(&i) { 0.9 } else { 5.0 })
+        .collect();
+    (lp, lv, radius)
+}
+
+/// The paper formation squeezed to ±0.9 m for [`step_corridor`].
+const STEP_NARROWEST: [[f64; 2]; 4] = [[-0.9, 2.0], [-0.9, 0.0], [0.9, 0.0], [0.9, 2.0]];
+
 #[test]
 fn schedule_narrows_before_the_tight_part_and_widens_after() {
     // 2 m/s, dt = 0.5 s: one step is 1 m. The corridor is 5 m wide except at
     // waypoints 30..=35 (0.9 m). The formation is 2 m deep, so the window of
     // waypoint i is [i − 2 − 1, i + 1].
     let n = 60;
-    let (lp, lv) = straight_leader(n, 2.0, 0.5);
+    let (lp, lv, radius) = step_corridor(n);
     let leader = Leader::new(&lp, &lv, 0.5).unwrap();
     let map = FrenetMap::new(leader, 2.0).unwrap();
-    let radius: Vec<f64> = (0..n)
-        .map(|i| if (30..=35).contains(&i) { 0.9 } else { 5.0 })
-        .collect();
-    let narrowest = [[-0.9, 2.0], [-0.9, 0.0], [0.9, 0.0], [0.9, 2.0]];
+    let narrowest = STEP_NARROWEST;
     let s = schedule(
         &map,
         &radius,
@@ -352,13 +363,10 @@ fn a_ramped_schedule_starts_early_and_matches_the_onboard_rule() {
     // here) may move at most 1 m/s relative to the formation, so the change
     // spreads over several waypoints on either side.
     let n = 60;
-    let (lp, lv) = straight_leader(n, 2.0, 0.5);
+    let (lp, lv, radius) = step_corridor(n);
     let leader = Leader::new(&lp, &lv, 0.5).unwrap();
     let map = FrenetMap::new(leader, 2.0).unwrap();
-    let radius: Vec<f64> = (0..n)
-        .map(|i| if (30..=35).contains(&i) { 0.9 } else { 5.0 })
-        .collect();
-    let narrowest = [[-0.9, 2.0], [-0.9, 0.0], [0.9, 0.0], [0.9, 2.0]];
+    let narrowest = STEP_NARROWEST;
     let raw = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, f64::INFINITY).unwrap();
     let s = schedule(&map, &radius, &PAPER_SLOTS, &narrowest, 1, 2.0).unwrap();
     let segments: Vec<[f64; 4]> = PAPER_SLOTS

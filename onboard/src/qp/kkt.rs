@@ -14,7 +14,7 @@
 //! needed, and each Q⁴ block keeps only its scaling's eigen-decomposition
 //! (five numbers) and its corrector term.
 
-use super::banded::BandedCholesky;
+use super::banded::{BandedCholesky, Scalar};
 use super::cones::{self, Scaling, Spectral, V4};
 use super::problem::{
     linear_row, p_mul_add, soc_b, soc_rows, soc_stencil, Layout, QpInput, Row, SocStencil,
@@ -297,24 +297,7 @@ impl Workspace {
         for i in 0..lay.n_pos {
             self.band.add_lower(i, i, two_track + self.reg);
         }
-        // 2λ_as·aaᵀ of every second difference a = (1, −2, 1) on waypoints
-        // (w + 1, w, w − 1), the same for x and y: 2 × 2 diagonal blocks
-        // (the start, w − 1 = 0, is data and drops out).
-        let k = 2.0 * inp.weights.smooth;
-        let diag = |v: f64| [[v, 0.0], [0.0, v]];
-        for t in 0..lay.n_accel {
-            let w = t + 1;
-            let (pa, pb) = (lay.pos(w + 1, 0), lay.pos(w, 0));
-            self.band.add_lower_2x2(pa, pa, &diag(k));
-            self.band.add_lower_2x2(pa, pb, &diag(-2.0 * k));
-            self.band.add_lower_2x2(pb, pb, &diag(4.0 * k));
-            if w >= 2 {
-                let pc = lay.pos(w - 1, 0);
-                self.band.add_lower_2x2(pa, pc, &diag(k));
-                self.band.add_lower_2x2(pb, pc, &diag(-2.0 * k));
-                self.band.add_lower_2x2(pc, pc, &diag(k));
-            }
-        }
+        add_second_differences(&mut self.band, &lay, 2.0 * inp.weights.smooth);
         true
     }
 
@@ -605,6 +588,35 @@ struct Kkt<'a> {
 fn elimination(col: &V4, reg: f64, a0: f64, sb: f64, zb: f64) -> [f64; 3] {
     let d = a0 * a0 * col[0] + zb / (sb + reg * zb) + reg;
     [d, a0 * col[1], a0 * col[2]]
+}
+
+/// Adds k·aaᵀ of every second difference a = (1, −2, 1) on waypoints
+/// (w + 1, w, w − 1) to `band`, the same for x and y: 2 × 2 diagonal blocks
+/// (the start, w − 1 = 0, is data and drops out). With k = 2λ_as this is
+/// the smoothness term's Hessian; the interior-point method (f64) and the
+/// ADMM re-solve (f32) share it. 2k and 4k are formed by doubling, exact
+/// in either type.
+pub(crate) fn add_second_differences<const N: usize, const W: usize, F: Scalar>(
+    band: &mut BandedCholesky<N, W, F>,
+    lay: &Layout,
+    k: F,
+) {
+    let two = k + k;
+    let (minus_two, four) = (F::ZERO - two, two + two);
+    let diag = |v: F| [[v, F::ZERO], [F::ZERO, v]];
+    for t in 0..lay.n_accel {
+        let w = t + 1;
+        let (pa, pb) = (lay.pos(w + 1, 0), lay.pos(w, 0));
+        band.add_lower_2x2(pa, pa, &diag(k));
+        band.add_lower_2x2(pa, pb, &diag(minus_two));
+        band.add_lower_2x2(pb, pb, &diag(four));
+        if w >= 2 {
+            let pc = lay.pos(w - 1, 0);
+            band.add_lower_2x2(pa, pc, &diag(k));
+            band.add_lower_2x2(pb, pc, &diag(minus_two));
+            band.add_lower_2x2(pc, pc, &diag(k));
+        }
+    }
 }
 
 /// band += h·aaᵀ for a nonnegative position row `a` (two entries: the x

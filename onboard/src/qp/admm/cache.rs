@@ -269,21 +269,7 @@ impl Cache {
         }
         // 2λ_as·aaᵀ of every second difference, x and y alike (as the
         // interior-point method's `band_constant`).
-        let s = self.two_smooth;
-        let diag = |v: f32| [[v, 0.0], [0.0, v]];
-        for t in 0..lay.n_accel {
-            let w = t + 1;
-            let (pa, pb) = (lay.pos(w + 1, 0), lay.pos(w, 0));
-            self.band.add_lower_2x2(pa, pa, &diag(s));
-            self.band.add_lower_2x2(pa, pb, &diag(-2.0 * s));
-            self.band.add_lower_2x2(pb, pb, &diag(4.0 * s));
-            if w >= 2 {
-                let pc = lay.pos(w - 1, 0);
-                self.band.add_lower_2x2(pa, pc, &diag(s));
-                self.band.add_lower_2x2(pb, pc, &diag(-2.0 * s));
-                self.band.add_lower_2x2(pc, pc, &diag(s));
-            }
-        }
+        super::super::kkt::add_second_differences(&mut self.band, &lay, self.two_smooth);
         let rp = self.rho_prow;
         for r in 0..self.n_prow() {
             let [a0, a1] = self.prow_a[r];
