@@ -163,16 +163,7 @@ impl Workspace {
     /// A zeroed workspace.
     pub const fn new() -> Self {
         Self {
-            lay: Layout {
-                n_waypoints: 0,
-                n_pos: 0,
-                n_speed: 0,
-                n_accel: 0,
-                n_slack: 0,
-                n_var: 0,
-                n_half: 0,
-                n_lin: 0,
-            },
+            lay: Layout::EMPTY,
             x: [0.0; MAX_VARS],
             s_lin: [0.0; MAX_LINEAR_ROWS],
             z_lin: [0.0; MAX_LINEAR_ROWS],

@@ -344,6 +344,18 @@ pub struct Layout {
 }
 
 impl Layout {
+    /// No problem laid out yet (every count 0).
+    pub const EMPTY: Layout = Layout {
+        n_waypoints: 0,
+        n_pos: 0,
+        n_speed: 0,
+        n_accel: 0,
+        n_slack: 0,
+        n_var: 0,
+        n_half: 0,
+        n_lin: 0,
+    };
+
     fn new(n: usize, n_half: usize) -> Self {
         let n_pos = 2 * (n - 1);
         let n_speed = n - 1;

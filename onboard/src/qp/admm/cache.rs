@@ -115,16 +115,7 @@ impl Cache {
     /// An empty cache (nothing factored).
     pub const fn new() -> Self {
         Self {
-            lay: Layout {
-                n_waypoints: 0,
-                n_pos: 0,
-                n_speed: 0,
-                n_accel: 0,
-                n_slack: 0,
-                n_var: 0,
-                n_half: 0,
-                n_lin: 0,
-            },
+            lay: Layout::EMPTY,
             prow_a: [[0.0; 2]; MAX_POSITION_ROWS],
             prow_b: [0.0; MAX_POSITION_ROWS],
             prow_col: [0; MAX_POSITION_ROWS],
