@@ -12,6 +12,7 @@ pub mod corridor;
 pub mod fly;
 pub mod formation;
 pub mod geometry;
+pub mod long_corridor;
 pub mod milp;
 pub mod pillars;
 pub mod pipeline;

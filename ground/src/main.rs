@@ -130,6 +130,27 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         write: Option<PathBuf>,
     },
+    /// Time the MILP on generated long corridors (the reference scenario's
+    /// limits, narrow sections every 25 m): one JSON line per corridor and
+    /// a median per length.
+    BenchLong {
+        /// Horizon lengths (waypoints), comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [120, 250])]
+        steps: Vec<usize>,
+        /// Seeds per length (0 is the layout of scenarios/long-corridor-*.toml).
+        #[arg(long, value_delimiter = ',', default_values_t = [0, 1, 2, 3, 4])]
+        seeds: Vec<u64>,
+        /// Waypoints per window (sets `milp.window`; the horizon or more
+        /// solves the monolithic model).
+        #[arg(long)]
+        window: Option<usize>,
+        /// Wall-clock budget of each solve (sets `milp.time_limit_s`).
+        #[arg(long)]
+        time_limit_s: Option<f64>,
+        /// Also write each corridor's scenario file into this folder.
+        #[arg(long, value_name = "DIR")]
+        write: Option<PathBuf>,
+    },
     /// Time the MILP on a scenario: repeated solves, one JSON line per run and a summary.
     Bench {
         /// Scenario file (TOML).
@@ -215,6 +236,13 @@ fn main() -> ExitCode {
             blocker,
             write,
         } => run_bench_pillars(&pillars, seeds, blocker, write.as_deref()),
+        Command::BenchLong {
+            steps,
+            seeds,
+            window,
+            time_limit_s,
+            write,
+        } => run_bench_long(&steps, &seeds, window, time_limit_s, write.as_deref()),
         Command::BenchGa => {
             let rows = ground::formation::bench::ga_table();
             say!("{}", ground::formation::bench::render(&rows).trim_end());
@@ -267,6 +295,13 @@ fn run_plan(
             "warning: HiGHS reached milp.time_limit_s; continuing with the best trajectory found, \
              relative gap {:.3e} (not proven optimal)",
             planned.report.mip_gap
+        );
+    }
+    if planned.report.status == ground::milp::MilpStatus::WindowsOptimal {
+        eprintln!(
+            "note: solved in {} overlapping windows, each optimal within milp.mip_rel_gap; the \
+             stitched trajectory is verified, not proven optimal over the whole horizon",
+            planned.report.windows
         );
     }
     let written = write_outputs(out, &planned.output_files()?)?;
@@ -352,6 +387,82 @@ fn run_bench_pillars(
         times.sort_by(f64::total_cmp);
         say!(
             "{count} pillars: median {:.3} s, max {:.3} s over {} fields; {:?}",
+            times[times.len() / 2],
+            times[times.len() - 1],
+            times.len(),
+            outcomes
+        );
+    }
+    Ok(())
+}
+
+fn run_bench_long(
+    lengths: &[usize],
+    seeds: &[u64],
+    window: Option<usize>,
+    time_limit_s: Option<f64>,
+    write: Option<&std::path::Path>,
+) -> Result<(), PlanError> {
+    for &steps in lengths {
+        let mut times = Vec::new();
+        let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
+        for &seed in seeds {
+            let (text, mut scenario) =
+                ground::long_corridor::long_corridor(steps, seed).map_err(PlanError::Scenario)?;
+            if let Some(dir) = write {
+                let path = dir.join(format!("{}.toml", scenario.name));
+                std::fs::create_dir_all(dir)
+                    .and_then(|()| std::fs::write(&path, &text))
+                    .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
+            }
+            if window.is_some() {
+                scenario.milp.window = window;
+            }
+            if let Some(t) = time_limit_s {
+                scenario.milp.time_limit_s = t;
+            }
+            let started = std::time::Instant::now();
+            let solved = ground::milp::solve(&scenario, &MilpOptions::default());
+            let total = started.elapsed().as_secs_f64();
+            let mut line = serde_json::json!({
+                "steps": steps,
+                "seed": seed,
+                "total_s": (total * 1e4).round() / 1e4,
+            });
+            let outcome = match &solved {
+                Ok((leader, r)) => {
+                    line["build_s"] = ((r.build_s * 1e4).round() / 1e4).into();
+                    line["solve_s"] = ((r.solve_s * 1e4).round() / 1e4).into();
+                    line["objective"] = r.objective.into();
+                    line["mip_gap"] = r.mip_gap.into();
+                    line["windows"] = r.windows.into();
+                    line["d_safe"] = leader.d_safe.into();
+                    line["arrival_step"] = leader.arrival_step.into();
+                    line["nodes"] = r.nodes.into();
+                    line["binaries"] = r.binaries.into();
+                    line["obstacle_form"] = r.obstacle_form.into();
+                    line["guard"] = r.guard.as_str().into();
+                    match ground::verify::verify(&scenario, leader) {
+                        Ok(_) => r.status.as_str().to_string(),
+                        Err(e) => {
+                            line["error"] = e.to_string().into();
+                            "refused".to_string()
+                        }
+                    }
+                }
+                Err(e) => {
+                    line["error"] = e.to_string().into();
+                    "error".into()
+                }
+            };
+            line["status"] = outcome.clone().into();
+            say!("{line}");
+            times.push(total);
+            *outcomes.entry(outcome).or_default() += 1;
+        }
+        times.sort_by(f64::total_cmp);
+        say!(
+            "{steps} waypoints: median {:.3} s, max {:.3} s over {} corridors; {:?}",
             times[times.len() / 2],
             times[times.len() - 1],
             times.len(),

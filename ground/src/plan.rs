@@ -58,7 +58,7 @@ pub struct LeaderOut {
 /// `milp`.
 #[derive(Debug, Clone, Serialize)]
 pub struct MilpOut {
-    /// "optimal" or "time_limit".
+    /// "optimal", "time_limit" or "windows_optimal".
     pub status: &'static str,
     /// Objective value.
     pub objective: f64,
@@ -86,6 +86,8 @@ pub struct MilpOut {
     pub d_safe_upper: f64,
     /// Arrival steps left in the model.
     pub arrival_steps: usize,
+    /// Windows of the long-horizon decomposition; 1 for the monolithic model.
+    pub windows: usize,
 }
 
 /// `verification`.
@@ -141,6 +143,7 @@ impl PlanFile {
                 obstacle_form: report.obstacle_form,
                 d_safe_upper: report.d_safe_upper,
                 arrival_steps: report.arrival_steps,
+                windows: report.windows,
             },
             verification: VerificationOut {
                 max_speed: verified.max_speed,

@@ -174,6 +174,12 @@ pub struct MilpParams {
     pub mip_rel_gap: f64,
     /// Threads HiGHS may use.
     pub threads: u32,
+    /// Waypoints per window of the long-horizon decomposition
+    /// (`milp::window`); `None` decides by the horizon: the monolithic model
+    /// up to [`crate::milp::window::MONOLITHIC_MAX_STEPS`] waypoints,
+    /// windows of [`crate::milp::window::DEFAULT_WINDOW`] above. A window of
+    /// `horizon.steps` or more is the monolithic model.
+    pub window: Option<usize>,
 }
 
 impl Default for MilpParams {
@@ -187,6 +193,7 @@ impl Default for MilpParams {
             time_limit_s: 5.0,
             mip_rel_gap: 1e-6,
             threads: 2,
+            window: None,
         }
     }
 }
@@ -476,6 +483,20 @@ impl Scenario {
         }
         if m.threads == 0 {
             return Err(v.err("milp.threads", "0", "must be at least 1"));
+        }
+        if let Some(w) = m.window {
+            let least = crate::milp::window::MIN_WINDOW;
+            if w < least {
+                return Err(v.err(
+                    "milp.window",
+                    &w.to_string(),
+                    &format!(
+                        "needs at least {least} waypoints per window (or horizon.steps = {} or \
+                         more for the monolithic model)",
+                        h.steps
+                    ),
+                ));
+            }
         }
         self.ga
             .validate()

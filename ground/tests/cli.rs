@@ -213,6 +213,11 @@ fn bad_scenarios_are_rejected_with_field_and_value() {
         &r.replace("steps = 60", "steps = 1"),
         &["horizon.steps"],
     );
+    assert_rejected(
+        "window",
+        &r.replace("[limits]", "[milp]\nwindow = 5\n\n[limits]"),
+        &["milp.window = 5", "at least 20"],
+    );
     assert_rejected("syntax", "name = \"x\"\n[leader\n", &["line 2"]);
 }
 

@@ -186,6 +186,9 @@ fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
                     MilpStatus::Optimal => tally.optimal += 1,
                     MilpStatus::TimeLimit if kind != Kind::Open => tally.time_limit += 1,
                     MilpStatus::TimeLimit => panic!("{what}: open space not solved\n{text}"),
+                    MilpStatus::WindowsOptimal => {
+                        panic!("{what}: at most 64 waypoints, never windowed\n{text}")
+                    }
                 }
             }
             Err(MilpError::Infeasible { .. } | MilpError::GoalUnreachable { .. })

@@ -54,6 +54,18 @@ pub fn bounds(
     d_lower: f64,
     cutoff: Option<f64>,
 ) -> Result<Bounds, MilpError> {
+    bounds_capped(scenario, obstacles, basic, (d_lower, D_SAFE_CAP), cutoff)
+}
+
+/// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
+/// (the long-horizon decomposition's bound from the whole horizon).
+pub fn bounds_capped(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    basic: bool,
+    (d_lower, d_cap): (f64, f64),
+    cutoff: Option<f64>,
+) -> Result<Bounds, MilpError> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
     let lim = &scenario.limits;
@@ -95,16 +107,22 @@ pub fn bounds(
                     o.side_clearance(xy(scenario.leader.goal)),
                 ]
             })
-            .fold(D_SAFE_CAP, f64::min)
+            .fold(D_SAFE_CAP.min(d_cap), f64::min)
             .max(0.0)
     };
     if d_lower > d_upper {
-        return Err(MilpError::Infeasible {
-            likely_cause: format!(
+        let likely_cause = if d_lower > d_cap {
+            format!(
+                "the margin kept earlier on the horizon, {d_cap:.3} m, is below v_max·t_s/2 = \
+                 {d_lower:.3} m"
+            )
+        } else {
+            format!(
                 "the start or goal is closer than v_max·t_s/2 = {d_lower:.3} m to an inflated \
                  obstacle"
-            ),
-        });
+            )
+        };
+        return Err(MilpError::Infeasible { likely_cause });
     }
     let w = &scenario.milp;
     let mut last: Option<Bounds> = None;

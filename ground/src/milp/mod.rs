@@ -12,6 +12,7 @@ pub mod cells;
 pub mod guide;
 pub mod polytope;
 pub mod reach;
+pub mod window;
 
 mod highs_ffi;
 
@@ -93,6 +94,8 @@ struct Guide {
 struct Incumbent {
     /// Every column of the model it was solved in.
     x: Vec<f64>,
+    /// The velocity of every waypoint, m/s.
+    v: Vec<[f64; 3]>,
     objective: f64,
     guide: Guide,
 }
@@ -105,13 +108,14 @@ type Built = (RowProblem, Columns, usize, usize);
 /// ([`guide::shortest_path`]), each at a constant pace arriving at the
 /// earliest reachable steps and then on along the goal velocity. The
 /// first arrival step with a feasible LP gives the incumbent, the best of
-/// its guides.
+/// its guides (with `first_fit`, the first guide that fits).
 fn warm_start(
     scenario: &Scenario,
     obstacles: &[Rect],
     arrival_steps: &[usize],
     d_lower: f64,
     guided: &Guided,
+    first_fit: bool,
 ) -> Option<Incumbent> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
@@ -125,18 +129,20 @@ fn warm_start(
         }
     }
     for &j in arrival_steps.iter().take(4) {
-        let best = paths
-            .iter()
-            .filter_map(|path| {
-                let guide = Guide {
-                    arrival: j,
-                    path: guide::sample(path, n, j, dt, scenario.leader.goal_velocity),
-                    margin: d_lower,
-                    elastic: false,
-                };
-                guided.solve(guide)
-            })
-            .min_by(|a, b| a.objective.total_cmp(&b.objective));
+        let mut fits = paths.iter().filter_map(|path| {
+            let guide = Guide {
+                arrival: j,
+                path: guide::sample(path, n, j, dt, scenario.leader.goal_velocity),
+                margin: d_lower,
+                elastic: false,
+            };
+            guided.solve(guide)
+        });
+        let best = if first_fit {
+            fits.next()
+        } else {
+            fits.min_by(|a, b| a.objective.total_cmp(&b.objective))
+        };
         if best.is_some() {
             return best;
         }
@@ -269,6 +275,7 @@ impl Guided<'_> {
             return None;
         }
         let x = solved.get_solution().columns().to_vec();
+        let v = cols.u.iter().map(|c| c.map(|k| x[k.index()])).collect();
         let guide = Guide {
             arrival: guide.arrival,
             path: cols.path(&x),
@@ -281,6 +288,7 @@ impl Guided<'_> {
         Some(Incumbent {
             objective: solved.objective_value(),
             x,
+            v,
             guide,
         })
     }
@@ -384,6 +392,10 @@ pub enum MilpStatus {
     Optimal,
     /// The time limit stopped HiGHS with a feasible incumbent.
     TimeLimit,
+    /// Solved in overlapping windows ([`window`]), each proven optimal
+    /// within the gap; the stitched trajectory is verified but not proven
+    /// optimal over the whole horizon.
+    WindowsOptimal,
 }
 
 impl MilpStatus {
@@ -392,6 +404,7 @@ impl MilpStatus {
         match self {
             MilpStatus::Optimal => "optimal",
             MilpStatus::TimeLimit => "time_limit",
+            MilpStatus::WindowsOptimal => "windows_optimal",
         }
     }
 }
@@ -430,6 +443,9 @@ pub struct MilpReport {
     pub d_safe_upper: f64,
     /// Arrival steps left in the model (of the window's M).
     pub arrival_steps: usize,
+    /// Windows of the long-horizon decomposition ([`window`]) that made
+    /// the trajectory; 1 for the monolithic model.
+    pub windows: usize,
 }
 
 /// Why no trajectory came out.
@@ -522,14 +538,64 @@ impl Columns {
     }
 }
 
+/// What the long-horizon decomposition ([`window`]) tells the solve of one
+/// window, beyond its scenario.
+#[derive(Debug, Clone)]
+pub(crate) struct Hints {
+    /// A trajectory known to be feasible (its arrival step, 0-based, and
+    /// horizontal waypoints): the first guide the warm start tries.
+    pub reference: Option<FeasiblePath>,
+    /// An upper bound on d_safe on top of the model's own.
+    pub d_safe_cap: f64,
+    /// Stop after the warm start and return its trajectory (status
+    /// `TimeLimit`, the objective the incumbent's, `d_safe_upper` the
+    /// bound from its objective).
+    pub first_only: bool,
+    /// With `first_only`: only the LP of `reference`'s binaries, none of
+    /// the other guides (the decomposition's final LP over the whole
+    /// horizon).
+    pub reference_only: bool,
+    /// Wall-clock share of the guide LPs, s (default: a quarter of what is
+    /// left of `milp.time_limit_s`, at least 0.2 s).
+    pub guide_budget_s: Option<f64>,
+}
+
+impl Default for Hints {
+    fn default() -> Self {
+        Hints {
+            reference: None,
+            d_safe_cap: D_SAFE_CAP,
+            first_only: false,
+            reference_only: false,
+            guide_budget_s: None,
+        }
+    }
+}
+
 /// Solves the leader MILP for `scenario`.
 ///
 /// With [`SegmentGuard::StepMargin`] (the default) a corridor too tight for
 /// d_safe ≥ v_max·t_s/2 is solved again with [`SegmentGuard::SharedSides`],
 /// which needs no such margin; the report says which guard the result used.
+///
+/// A horizon longer than `milp.window` (by default: longer than
+/// [`window::MONOLITHIC_MAX_STEPS`]) is solved in overlapping windows and
+/// stitched ([`window`]); the report's `windows` says how many.
 pub fn solve(
     scenario: &Scenario,
     options: &MilpOptions,
+) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
+    match window::window_for(scenario, options) {
+        Some(w) => window::solve_windowed(scenario, options, w),
+        None => solve_hinted(scenario, options, &Hints::default()),
+    }
+}
+
+/// [`solve`] as one model, with the decomposition's hints.
+pub(crate) fn solve_hinted(
+    scenario: &Scenario,
+    options: &MilpOptions,
+    hints: &Hints,
 ) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
     let guard = if options.basic {
         SegmentGuard::SharedSides
@@ -541,11 +607,17 @@ pub fn solve(
     // The step margin's extra d_safe ≥ v_max·t_s/2 can close gaps that the
     // shared sides leave open: when it is proven infeasible, or finds no
     // first trajectory at all, the rest of the budget goes to shared sides.
-    match solve_with_guard(scenario, options, guard, deadline) {
+    match solve_with_guard(scenario, options, guard, deadline, hints) {
         Err(MilpError::Infeasible { .. } | MilpError::NoSolution { .. })
             if guard == SegmentGuard::StepMargin =>
         {
-            solve_with_guard(scenario, options, SegmentGuard::SharedSides, deadline)
+            solve_with_guard(
+                scenario,
+                options,
+                SegmentGuard::SharedSides,
+                deadline,
+                hints,
+            )
         }
         other => other,
     }
@@ -556,6 +628,7 @@ fn solve_with_guard(
     options: &MilpOptions,
     guard: SegmentGuard,
     deadline: Instant,
+    hints: &Hints,
 ) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
     let left = || {
         deadline
@@ -596,7 +669,13 @@ fn solve_with_guard(
         SegmentGuard::SharedSides => 0.0,
     };
     let shared = guard == SegmentGuard::SharedSides;
-    let b0 = bounds::bounds(scenario, &obstacles, options.basic, d_lower, None)?;
+    let b0 = bounds::bounds_capped(
+        scenario,
+        &obstacles,
+        options.basic,
+        (d_lower, hints.d_safe_cap),
+        None,
+    )?;
     // `costs` is the scenario whose weights the objective takes: the
     // scenario itself, or the plain feasibility model's, all weights zero.
     let build = |costs: &Scenario,
@@ -681,12 +760,35 @@ fn solve_with_guard(
         shared,
         // The guides may use a quarter of what is left (the paper corridor's
         // take 0.1 s).
-        deadline: Instant::now() + std::time::Duration::from_secs_f64((left() / 4.0).max(0.2)),
+        deadline: Instant::now()
+            + std::time::Duration::from_secs_f64(
+                hints.guide_budget_s.unwrap_or((left() / 4.0).max(0.2)),
+            ),
     };
     let warm0 = if options.basic || options.no_warm_start {
         None
     } else {
-        warm_start(scenario, &obstacles, &b0.arrival_steps, d_lower, &guided0)
+        let known = hints.reference.as_ref().and_then(|(arrival, path)| {
+            guided0.solve(Guide {
+                arrival: *arrival,
+                path: path.clone(),
+                margin: d_lower,
+                elastic: false,
+            })
+        });
+        if hints.reference_only {
+            return first_trajectory(scenario, &obstacles, guard, &b0, known);
+        }
+        known.or_else(|| {
+            warm_start(
+                scenario,
+                &obstacles,
+                &b0.arrival_steps,
+                d_lower,
+                &guided0,
+                hints.first_only,
+            )
+        })
     };
     // No guide fits: the plain feasibility model (no objective, d_safe at its
     // lower bound) either proves quickly that no trajectory exists or hands
@@ -720,6 +822,26 @@ fn solve_with_guard(
     // The incumbent's objective U tightens the bounds (only trajectories with
     // J ≤ U matter); the incumbent is then solved again in the layout of the
     // model HiGHS gets, which it fits by construction.
+    if hints.first_only {
+        // The bound on d_safe from the incumbent's objective (no LP).
+        let b1 = warm0.as_ref().and_then(|w| {
+            bounds::bounds_capped(
+                scenario,
+                &obstacles,
+                false,
+                (d_lower, hints.d_safe_cap),
+                Some(w.objective),
+            )
+            .ok()
+        });
+        return first_trajectory(
+            scenario,
+            &obstacles,
+            guard,
+            b1.as_ref().unwrap_or(&b0),
+            warm0,
+        );
+    }
     let (b, warm) = match warm0 {
         None => (b0, None),
         Some(w) => {
@@ -734,7 +856,15 @@ fn solve_with_guard(
                 .solve(w.follow())
             };
             let tightened = (!options.no_cutoff)
-                .then(|| bounds::bounds(scenario, &obstacles, false, d_lower, Some(w.objective)))
+                .then(|| {
+                    bounds::bounds_capped(
+                        scenario,
+                        &obstacles,
+                        false,
+                        (d_lower, hints.d_safe_cap),
+                        Some(w.objective),
+                    )
+                })
                 .and_then(Result::ok)
                 .and_then(|b1| Some((follow(&b1)?, b1)));
             match tightened {
@@ -845,12 +975,7 @@ fn solve_with_guard(
     let v: Vec<[f64; 3]> = cols.u.iter().map(|c| c.map(|k| x[k.index()])).collect();
     // Re-integrate positions from the velocities so that the trapezoidal
     // kinematics hold to rounding, not to the solver's tolerance.
-    let mut p = vec![scenario.leader.start; n];
-    for i in 1..n {
-        for a in 0..3 {
-            p[i][a] = p[i - 1][a] + (v[i - 1][a] + v[i][a]) * dt / 2.0;
-        }
-    }
+    let p = integrate(scenario.leader.start, &v, dt);
     let arrival_step = cols.arrival_step(x).map_or(n, |j| j + 1);
     // The margin the re-integrated waypoints really keep: the solver's
     // tolerance and the re-integration may leave one a few µm short of the
@@ -879,6 +1004,7 @@ fn solve_with_guard(
         obstacle_form,
         d_safe_upper: b.d_range.1,
         arrival_steps: b.arrival_steps.len(),
+        windows: 1,
     };
     Ok((
         LeaderTrajectory {
@@ -892,6 +1018,59 @@ fn solve_with_guard(
     ))
 }
 
+/// The warm start's trajectory as the result of a `first_only` solve.
+fn first_trajectory(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    guard: SegmentGuard,
+    b: &Bounds,
+    warm: Option<Incumbent>,
+) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
+    let w = warm.ok_or_else(|| MilpError::NoSolution {
+        status: "no first trajectory for the decomposition's reference".into(),
+    })?;
+    let dt = scenario.horizon.dt;
+    let p = integrate(scenario.leader.start, &w.v, dt);
+    let d_safe = w.guide.margin.min(min_clearance(&p, obstacles));
+    let report = MilpReport {
+        status: MilpStatus::TimeLimit,
+        objective: w.objective,
+        mip_gap: 1.0,
+        solve_s: 0.0,
+        build_s: 0.0,
+        binaries: 0,
+        textbook_binaries: 0,
+        guard,
+        nodes: 0,
+        cols: w.x.len(),
+        rows: 0,
+        obstacle_form: "sides",
+        d_safe_upper: b.d_range.1,
+        arrival_steps: b.arrival_steps.len(),
+        windows: 1,
+    };
+    let leader = LeaderTrajectory {
+        dt,
+        p,
+        v: w.v,
+        arrival_step: w.guide.arrival + 1,
+        d_safe,
+    };
+    Ok((leader, report))
+}
+
+/// Positions from `start` and the velocities by the trapezoidal rule, so
+/// that the kinematics hold to rounding.
+pub(crate) fn integrate(start: [f64; 3], v: &[[f64; 3]], dt: f64) -> Vec<[f64; 3]> {
+    let mut p = vec![start; v.len()];
+    for i in 1..v.len() {
+        for a in 0..3 {
+            p[i][a] = p[i - 1][a] + (v[i - 1][a] + v[i][a]) * dt / 2.0;
+        }
+    }
+    p
+}
+
 /// Upper bound on d_safe when no obstacle bounds it.
 pub const D_SAFE_CAP: f64 = 100.0;
 
@@ -900,7 +1079,7 @@ fn xy(p: [f64; 3]) -> [f64; 2] {
 }
 
 /// Smallest side clearance of any waypoint: the d_safe a basic plan achieves.
-fn min_clearance(p: &[[f64; 3]], obstacles: &[Rect]) -> f64 {
+pub(crate) fn min_clearance(p: &[[f64; 3]], obstacles: &[Rect]) -> f64 {
     p.iter()
         .flat_map(|q| obstacles.iter().map(move |o| o.side_clearance(xy(*q))))
         .fold(D_SAFE_CAP, f64::min)
