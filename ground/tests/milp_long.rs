@@ -15,10 +15,17 @@ use ground::milp::window::objective;
 use ground::milp::{solve, LeaderTrajectory, MilpOptions, MilpReport, MilpStatus};
 use ground::scenario::Scenario;
 
+/// The scenario file, with a budget the solve finishes in even when the
+/// tests share the cores with each other and other builds (these tests are
+/// about the method's outcome; its time is `timing_targets`'s).
 fn long_corridor(steps: usize) -> Scenario {
     let path = workspace_root().join(format!("scenarios/long-corridor-{steps}.toml"));
-    Scenario::load(&path).expect("long corridor loads")
+    let mut s = Scenario::load(&path).expect("long corridor loads");
+    s.milp.time_limit_s = TEST_BUDGET_S;
+    s
 }
+
+const TEST_BUDGET_S: f64 = 120.0;
 
 /// Checks `leader` against the scenario from first principles: the fixed
 /// start, the goal state at the arrival waypoint inside the arrival window,
@@ -82,8 +89,7 @@ fn the_120_waypoint_corridor_plans_and_verifies() {
     let planned = ground::pipeline::plan(s.clone(), &MilpOptions::default()).expect("plans");
     check(&s, &planned.leader);
     let r = &planned.report;
-    // Timings are for release builds; a debug build may reach the budget,
-    // and the plan must still verify.
+    // A debug build may still reach the budget, and the plan must verify.
     if cfg!(not(debug_assertions)) {
         assert!(
             matches!(r.status, MilpStatus::Optimal | MilpStatus::WindowsOptimal),
@@ -111,7 +117,7 @@ fn the_120_waypoint_corridor_plans_and_verifies() {
 /// within what docs/method.md states for the decomposition (0.1 %, same
 /// arrival, d_safe within 2 cm).
 fn compare(mut s: Scenario, window: usize) -> (f64, f64) {
-    s.milp.time_limit_s = 120.0;
+    s.milp.time_limit_s = TEST_BUDGET_S;
     let mut mono = s.clone();
     mono.milp.window = Some(s.horizon.steps);
     let mut win = s;
