@@ -131,11 +131,18 @@ pub fn bounds_capped(
     } else {
         1
     };
+    // The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by
+    // its feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
+    // objective says by that much: without this slack a window whose
+    // objective is near zero (the relative widening alone is then ~1e-6)
+    // had its own incumbent cut off (measured on a 133-waypoint last
+    // window, docs/method.md "Long horizons").
+    let smooth_slack = 3.0 * n as f64 * super::FEASIBILITY_TOL * w.smooth_weight;
     for _ in 0..rounds {
         let d_max = d_upper;
         let budget = |j: usize| match cutoff {
             Some(u) if w.smooth_weight > 0.0 => {
-                let u = u + CUTOFF_TOL * u.abs().max(1.0);
+                let u = u + CUTOFF_TOL * u.abs().max(1.0) + smooth_slack;
                 (u + w.safety_weight * d_max - w.fast_weight * (j + 1) as f64) * dt
                     / w.smooth_weight
             }

@@ -451,7 +451,18 @@ fn stitch(
             MilpStatus::TimeLimit
         },
         objective: objective(scenario, &leader),
-        mip_gap: reports.iter().map(|r| r.mip_gap).fold(0.0, f64::max),
+        // HiGHS reports an infinite gap when it has no bound; JSON has no
+        // infinity, and 1 (100 %) says as much.
+        mip_gap: reports
+            .iter()
+            .map(|r| {
+                if r.mip_gap.is_finite() {
+                    r.mip_gap
+                } else {
+                    1.0
+                }
+            })
+            .fold(0.0, f64::max),
         solve_s: reports.iter().map(|r| r.solve_s).sum(),
         build_s: reference_s + reports.iter().map(|r| r.build_s).sum::<f64>(),
         binaries: reports.iter().map(|r| r.binaries).sum(),
