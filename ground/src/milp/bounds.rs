@@ -54,17 +54,37 @@ pub fn bounds(
     d_lower: f64,
     cutoff: Option<f64>,
 ) -> Result<Bounds, MilpError> {
-    bounds_capped(scenario, obstacles, basic, (d_lower, D_SAFE_CAP), cutoff)
+    bounds_capped(
+        scenario,
+        obstacles,
+        basic,
+        (d_lower, D_SAFE_CAP),
+        cutoff,
+        false,
+    )
 }
 
 /// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
-/// (the long-horizon decomposition's bound from the whole horizon).
+/// (the long-horizon decomposition's bound from the whole horizon), and,
+/// with `tolerance_slack`, the cutoff widened by the solver's tolerance on
+/// every smoothness row as well.
+///
+/// The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by its
+/// feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
+/// objective says by up to 3(N − 1)·τ. The relative widening alone covers
+/// that when |U| is large; a window's objective can be near zero (the last
+/// window of a 250-waypoint horizon: −0.74), and there its own incumbent
+/// fell outside the bounds derived from it (docs/method.md, "Long
+/// horizons"). The decomposition sets it; the monolithic model keeps the
+/// relative widening alone, so that its solutions stay the same to the
+/// last digit.
 pub fn bounds_capped(
     scenario: &Scenario,
     obstacles: &[Rect],
     basic: bool,
     (d_lower, d_cap): (f64, f64),
     cutoff: Option<f64>,
+    tolerance_slack: bool,
 ) -> Result<Bounds, MilpError> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
@@ -131,13 +151,11 @@ pub fn bounds_capped(
     } else {
         1
     };
-    // The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by
-    // its feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
-    // objective says by that much: without this slack a window whose
-    // objective is near zero (the relative widening alone is then ~1e-6)
-    // had its own incumbent cut off (measured on a 133-waypoint last
-    // window, docs/method.md "Long horizons").
-    let smooth_slack = 3.0 * n as f64 * super::FEASIBILITY_TOL * w.smooth_weight;
+    let smooth_slack = if tolerance_slack {
+        3.0 * n as f64 * super::FEASIBILITY_TOL * w.smooth_weight
+    } else {
+        0.0
+    };
     for _ in 0..rounds {
         let d_max = d_upper;
         let budget = |j: usize| match cutoff {

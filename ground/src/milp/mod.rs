@@ -558,6 +558,9 @@ pub(crate) struct Hints {
     /// Wall-clock share of the guide LPs, s (default: a quarter of what is
     /// left of `milp.time_limit_s`, at least 0.2 s).
     pub guide_budget_s: Option<f64>,
+    /// Widen the incumbent's cutoff by the solver's tolerance too
+    /// ([`bounds::bounds_capped`]).
+    pub tolerance_slack: bool,
 }
 
 impl Default for Hints {
@@ -568,6 +571,7 @@ impl Default for Hints {
             first_only: false,
             reference_only: false,
             guide_budget_s: None,
+            tolerance_slack: false,
         }
     }
 }
@@ -675,6 +679,7 @@ fn solve_with_guard(
         options.basic,
         (d_lower, hints.d_safe_cap),
         None,
+        hints.tolerance_slack,
     )?;
     // `costs` is the scenario whose weights the objective takes: the
     // scenario itself, or the plain feasibility model's, all weights zero.
@@ -831,6 +836,7 @@ fn solve_with_guard(
                 false,
                 (d_lower, hints.d_safe_cap),
                 Some(w.objective),
+                hints.tolerance_slack,
             )
             .ok()
         });
@@ -863,6 +869,7 @@ fn solve_with_guard(
                         false,
                         (d_lower, hints.d_safe_cap),
                         Some(w.objective),
+                        hints.tolerance_slack,
                     )
                 })
                 .and_then(Result::ok)

@@ -132,13 +132,16 @@ pub(crate) fn solve_windowed(
                 known.p[..=end - s].iter().map(|q| xy(*q)).collect(),
             )),
             d_safe_cap: d_run,
+            tolerance_slack: true,
             ..Hints::default()
         };
         let (leader, report) = match solve_hinted(&ws, options, &hints) {
             Ok(found) => found,
-            // Out of time before a first trajectory: the known one, which
-            // runs to the end of the horizon, finishes the plan.
-            Err(MilpError::NoSolution { .. }) => {
+            // Out of time before a first trajectory (or "infeasible",
+            // which the known trajectory contradicts but for tolerances):
+            // the known one, which runs to the end of the horizon,
+            // finishes the plan.
+            Err(MilpError::NoSolution { .. } | MilpError::Infeasible { .. }) => {
                 let leader = known.trajectory(scenario, s, j_ref);
                 let report = MilpReport {
                     status: MilpStatus::TimeLimit,
@@ -239,6 +242,7 @@ fn polish(
         first_only: true,
         reference_only: true,
         guide_budget_s: Some(left),
+        tolerance_slack: true,
     };
     solve_hinted(scenario, options, &hints)
         .ok()
@@ -274,6 +278,7 @@ fn reference(
     let hints = Hints {
         first_only: true,
         guide_budget_s: Some(scenario.milp.time_limit_s / 2.0),
+        tolerance_slack: true,
         ..Hints::default()
     };
     let (leader, report) = solve_hinted(scenario, options, &hints)?;
