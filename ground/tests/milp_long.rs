@@ -208,3 +208,40 @@ fn the_250_waypoint_corridor_is_windowed_and_verifies() {
     let j = objective(&s, &leader);
     assert!((j - report.objective).abs() <= 1e-6 * j.abs());
 }
+
+/// A budget too short for the windows: whatever comes back is verified.
+/// At 1.5 s on this machine the reference is found and some windows run
+/// out of time, so the known trajectory (previous window, then the
+/// reference) finishes the plan (`time_limit`); on a slower or busier
+/// machine the reference itself may not be found, which must be reported
+/// as no solution, not as a refused or unchecked plan.
+#[test]
+fn a_windowed_solve_at_its_budget_returns_a_verified_plan() {
+    let mut s = long_corridor(250);
+    s.milp.time_limit_s = 1.5;
+    match solve(&s, &MilpOptions::default()) {
+        Ok((leader, report)) => {
+            ground::verify::verify(&s, &leader).expect("the verifier accepts it");
+            check(&s, &leader);
+            assert!(
+                matches!(
+                    report.status,
+                    MilpStatus::TimeLimit | MilpStatus::WindowsOptimal
+                ),
+                "{report:?}"
+            );
+            assert!(report.mip_gap.is_finite() && report.mip_gap <= 1.0);
+            let j = objective(&s, &leader);
+            assert!((j - report.objective).abs() <= 1e-6 * j.abs());
+            eprintln!(
+                "at 1.5 s: {} in {} windows, J {j:.4}",
+                report.status.as_str(),
+                report.windows
+            );
+        }
+        Err(e) => assert!(
+            matches!(e, ground::milp::MilpError::NoSolution { .. }),
+            "{e}"
+        ),
+    }
+}
