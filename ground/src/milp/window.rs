@@ -89,22 +89,7 @@ pub(crate) fn solve_windowed(
     let mut d_run = d_cap;
     let mut s = 0;
     loop {
-        // The state to start from, and the trajectory known to be feasible
-        // from it: the last window's solution up to its pinned end, then R.
-        let known = match solved.last() {
-            None => Known {
-                p: reference.p.clone(),
-                v: reference.v.clone(),
-            },
-            Some(prev) => {
-                let k = s - prev.start;
-                let end = prev.start + prev.leader.p.len();
-                Known {
-                    p: [&prev.leader.p[k..], &reference.p[end..]].concat(),
-                    v: [&prev.leader.v[k..], &reference.v[end..]].concat(),
-                }
-            }
-        };
+        let known = Known::from(solved.last(), s, &reference);
         let state = (known.p[0], known.v[0]);
         let last = s + w > j_ref;
         let end = if last {
@@ -159,25 +144,8 @@ pub(crate) fn solve_windowed(
             Err(e) => return Err(window_error(e, solved.len() + 1, (s, end))),
         };
         if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
-            eprintln!(
-                "window {}: waypoints {}..={} ({}), {} {:.4} gap {:.1e}, d_safe {:.4} (cap {:.4}), \
-                 build {:.3} s solve {:.3} s, {} binaries, {} nodes, {} obstacles, budget {:.2} s",
-                solved.len() + 1,
-                s + 1,
-                end + 1,
-                if last { "last" } else { "pinned" },
-                report.status.as_str(),
-                report.objective,
-                report.mip_gap,
-                leader.d_safe,
-                d_run,
-                report.build_s,
-                report.solve_s,
-                report.binaries,
-                report.nodes,
-                ws.obstacles.len(),
-                budget
-            );
+            let k = solved.len() + 1;
+            log_window(k, (s, end, last), &ws, &leader, &report, (d_run, budget));
         }
         d_run = d_run.min(leader.d_safe);
         let commit = if last {
@@ -249,6 +217,33 @@ fn polish(
         .map(|(leader, _)| leader)
 }
 
+/// `GROUND_WINDOW_LOG=1`: one line per window on stderr.
+fn log_window(
+    k: usize,
+    (s, end, last): (usize, usize, bool),
+    ws: &Scenario,
+    leader: &LeaderTrajectory,
+    report: &MilpReport,
+    (d_cap, budget): (f64, f64),
+) {
+    eprintln!(
+        "window {k}: waypoints {}..={} ({}), {} {:.4} gap {:.1e}, d_safe {:.4} (cap {d_cap:.4}), \
+         build {:.3} s solve {:.3} s, {} binaries, {} nodes, {} obstacles, budget {budget:.2} s",
+        s + 1,
+        end + 1,
+        if last { "last" } else { "pinned" },
+        report.status.as_str(),
+        report.objective,
+        report.mip_gap,
+        leader.d_safe,
+        report.build_s,
+        report.solve_s,
+        report.binaries,
+        report.nodes,
+        ws.obstacles.len(),
+    );
+}
+
 /// A trajectory known to be feasible from waypoint `s` to the end of the
 /// horizon: the last window's solution up to its pinned end, then R.
 struct Known {
@@ -257,6 +252,25 @@ struct Known {
 }
 
 impl Known {
+    /// From waypoint `s`: R itself for the first window, else `prev`'s
+    /// solution from `s` to its pinned end, then R.
+    fn from(prev: Option<&Solved>, s: usize, reference: &LeaderTrajectory) -> Known {
+        match prev {
+            None => Known {
+                p: reference.p.clone(),
+                v: reference.v.clone(),
+            },
+            Some(prev) => {
+                let k = s - prev.start;
+                let end = prev.start + prev.leader.p.len();
+                Known {
+                    p: [&prev.leader.p[k..], &reference.p[end..]].concat(),
+                    v: [&prev.leader.v[k..], &reference.v[end..]].concat(),
+                }
+            }
+        }
+    }
+
     /// As a window's solution from waypoint `s`, arriving with R at `j_ref`.
     fn trajectory(&self, scenario: &Scenario, s: usize, j_ref: usize) -> LeaderTrajectory {
         LeaderTrajectory {
