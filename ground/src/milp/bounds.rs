@@ -54,6 +54,38 @@ pub fn bounds(
     d_lower: f64,
     cutoff: Option<f64>,
 ) -> Result<Bounds, MilpError> {
+    bounds_capped(
+        scenario,
+        obstacles,
+        basic,
+        (d_lower, D_SAFE_CAP),
+        cutoff,
+        false,
+    )
+}
+
+/// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
+/// (the long-horizon decomposition's bound from the whole horizon), and,
+/// with `tolerance_slack`, the cutoff widened by the solver's tolerance on
+/// every smoothness row as well.
+///
+/// The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by its
+/// feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
+/// objective says by up to 3(N − 1)·τ. The relative widening alone covers
+/// that when |U| is large; a window's objective can be near zero (the last
+/// window of a 250-waypoint horizon: −0.74), and there its own incumbent
+/// fell outside the bounds derived from it (docs/method.md, "Long
+/// horizons"). The decomposition sets it; the monolithic model keeps the
+/// relative widening alone, so that its solutions stay the same to the
+/// last digit.
+pub fn bounds_capped(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    basic: bool,
+    (d_lower, d_cap): (f64, f64),
+    cutoff: Option<f64>,
+    tolerance_slack: bool,
+) -> Result<Bounds, MilpError> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
     let lim = &scenario.limits;
@@ -95,16 +127,22 @@ pub fn bounds(
                     o.side_clearance(xy(scenario.leader.goal)),
                 ]
             })
-            .fold(D_SAFE_CAP, f64::min)
+            .fold(D_SAFE_CAP.min(d_cap), f64::min)
             .max(0.0)
     };
     if d_lower > d_upper {
-        return Err(MilpError::Infeasible {
-            likely_cause: format!(
+        let likely_cause = if d_lower > d_cap {
+            format!(
+                "the margin kept earlier on the horizon, {d_cap:.3} m, is below v_max·t_s/2 = \
+                 {d_lower:.3} m"
+            )
+        } else {
+            format!(
                 "the start or goal is closer than v_max·t_s/2 = {d_lower:.3} m to an inflated \
                  obstacle"
-            ),
-        });
+            )
+        };
+        return Err(MilpError::Infeasible { likely_cause });
     }
     let w = &scenario.milp;
     let mut last: Option<Bounds> = None;
@@ -113,11 +151,16 @@ pub fn bounds(
     } else {
         1
     };
+    let smooth_slack = if tolerance_slack {
+        3.0 * n as f64 * super::FEASIBILITY_TOL * w.smooth_weight
+    } else {
+        0.0
+    };
     for _ in 0..rounds {
         let d_max = d_upper;
         let budget = |j: usize| match cutoff {
             Some(u) if w.smooth_weight > 0.0 => {
-                let u = u + CUTOFF_TOL * u.abs().max(1.0);
+                let u = u + CUTOFF_TOL * u.abs().max(1.0) + smooth_slack;
                 (u + w.safety_weight * d_max - w.fast_weight * (j + 1) as f64) * dt
                     / w.smooth_weight
             }
