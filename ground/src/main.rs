@@ -331,67 +331,14 @@ fn run_bench_pillars(
     write: Option<&std::path::Path>,
 ) -> Result<(), PlanError> {
     for &count in counts {
-        let mut times = Vec::new();
-        let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
+        let mut summary = BenchSummary::default();
         for seed in 1..=seeds {
             let (text, scenario) =
                 ground::pillars::pillar_field(count, seed, blocker).map_err(PlanError::Scenario)?;
-            if let Some(dir) = write {
-                let path = dir.join(format!("{}.toml", scenario.name));
-                std::fs::create_dir_all(dir)
-                    .and_then(|()| std::fs::write(&path, &text))
-                    .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
-            }
-            let started = std::time::Instant::now();
-            let solved = ground::milp::solve(&scenario, &MilpOptions::default());
-            let total = started.elapsed().as_secs_f64();
-            let mut line = serde_json::json!({
-                "pillars": count,
-                "seed": seed,
-                "blocker": blocker,
-                "total_s": (total * 1e4).round() / 1e4,
-            });
-            let outcome = match &solved {
-                Ok((leader, r)) => {
-                    line["objective"] = r.objective.into();
-                    line["mip_gap"] = r.mip_gap.into();
-                    line["d_safe"] = leader.d_safe.into();
-                    line["arrival_step"] = leader.arrival_step.into();
-                    line["nodes"] = r.nodes.into();
-                    line["binaries"] = r.binaries.into();
-                    line["obstacle_form"] = r.obstacle_form.into();
-                    line["guard"] = r.guard.as_str().into();
-                    match ground::verify::verify(&scenario, leader) {
-                        Ok(_) => r.status.as_str().to_string(),
-                        Err(e) => {
-                            line["error"] = e.to_string().into();
-                            "refused".to_string()
-                        }
-                    }
-                }
-                Err(ground::milp::MilpError::Infeasible { likely_cause }) => {
-                    line["cause"] = likely_cause.clone().into();
-                    "infeasible".into()
-                }
-                Err(ground::milp::MilpError::NoSolution { .. }) => "no_solution".into(),
-                Err(e) => {
-                    line["error"] = e.to_string().into();
-                    "error".into()
-                }
-            };
-            line["outcome"] = outcome.clone().into();
-            say!("{line}");
-            times.push(total);
-            *outcomes.entry(outcome).or_default() += 1;
+            let line = serde_json::json!({ "pillars": count, "seed": seed, "blocker": blocker });
+            summary.add(bench_generated(line, "outcome", &text, &scenario, write)?);
         }
-        times.sort_by(f64::total_cmp);
-        say!(
-            "{count} pillars: median {:.3} s, max {:.3} s over {} fields; {:?}",
-            times[times.len() / 2],
-            times[times.len() - 1],
-            times.len(),
-            outcomes
-        );
+        summary.say(&format!("{count} pillars"), "fields");
     }
     Ok(())
 }
@@ -404,72 +351,103 @@ fn run_bench_long(
     write: Option<&std::path::Path>,
 ) -> Result<(), PlanError> {
     for &steps in lengths {
-        let mut times = Vec::new();
-        let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
+        let mut summary = BenchSummary::default();
         for &seed in seeds {
             let (text, mut scenario) =
                 ground::long_corridor::long_corridor(steps, seed).map_err(PlanError::Scenario)?;
-            if let Some(dir) = write {
-                let path = dir.join(format!("{}.toml", scenario.name));
-                std::fs::create_dir_all(dir)
-                    .and_then(|()| std::fs::write(&path, &text))
-                    .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
-            }
             if window.is_some() {
                 scenario.milp.window = window;
             }
             if let Some(t) = time_limit_s {
                 scenario.milp.time_limit_s = t;
             }
-            let started = std::time::Instant::now();
-            let solved = ground::milp::solve(&scenario, &MilpOptions::default());
-            let total = started.elapsed().as_secs_f64();
-            let mut line = serde_json::json!({
-                "steps": steps,
-                "seed": seed,
-                "total_s": (total * 1e4).round() / 1e4,
-            });
-            let outcome = match &solved {
-                Ok((leader, r)) => {
-                    line["build_s"] = ((r.build_s * 1e4).round() / 1e4).into();
-                    line["solve_s"] = ((r.solve_s * 1e4).round() / 1e4).into();
-                    line["objective"] = r.objective.into();
-                    line["mip_gap"] = r.mip_gap.into();
-                    line["windows"] = r.windows.into();
-                    line["d_safe"] = leader.d_safe.into();
-                    line["arrival_step"] = leader.arrival_step.into();
-                    line["nodes"] = r.nodes.into();
-                    line["binaries"] = r.binaries.into();
-                    line["obstacle_form"] = r.obstacle_form.into();
-                    line["guard"] = r.guard.as_str().into();
-                    match ground::verify::verify(&scenario, leader) {
-                        Ok(_) => r.status.as_str().to_string(),
-                        Err(e) => {
-                            line["error"] = e.to_string().into();
-                            "refused".to_string()
-                        }
-                    }
-                }
-                Err(e) => {
-                    line["error"] = e.to_string().into();
-                    "error".into()
-                }
-            };
-            line["status"] = outcome.clone().into();
-            say!("{line}");
-            times.push(total);
-            *outcomes.entry(outcome).or_default() += 1;
+            let line = serde_json::json!({ "steps": steps, "seed": seed });
+            summary.add(bench_generated(line, "status", &text, &scenario, write)?);
         }
-        times.sort_by(f64::total_cmp);
-        say!(
-            "{steps} waypoints: median {:.3} s, max {:.3} s over {} corridors; {:?}",
-            times[times.len() / 2],
-            times[times.len() - 1],
-            times.len(),
-            outcomes
-        );
+        summary.say(&format!("{steps} waypoints"), "corridors");
     }
     Ok(())
+}
+
+/// Times and outcomes of one group of generated scenarios.
+#[derive(Default)]
+struct BenchSummary {
+    times: Vec<f64>,
+    outcomes: std::collections::BTreeMap<String, usize>,
+}
+
+impl BenchSummary {
+    fn add(&mut self, (total, outcome): (f64, String)) {
+        self.times.push(total);
+        *self.outcomes.entry(outcome).or_default() += 1;
+    }
+
+    fn say(&mut self, what: &str, items: &str) {
+        self.times.sort_by(f64::total_cmp);
+        say!(
+            "{what}: median {:.3} s, max {:.3} s over {} {items}; {:?}",
+            self.times[self.times.len() / 2],
+            self.times[self.times.len() - 1],
+            self.times.len(),
+            self.outcomes
+        );
+    }
+}
+
+/// Solves one generated scenario (written to `write` first if given) and
+/// prints `line` with the solve's figures, the verified outcome under
+/// `outcome_key`: (wall time, outcome).
+fn bench_generated(
+    mut line: serde_json::Value,
+    outcome_key: &str,
+    text: &str,
+    scenario: &ground::scenario::Scenario,
+    write: Option<&std::path::Path>,
+) -> Result<(f64, String), PlanError> {
+    if let Some(dir) = write {
+        let path = dir.join(format!("{}.toml", scenario.name));
+        std::fs::create_dir_all(dir)
+            .and_then(|()| std::fs::write(&path, text))
+            .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
+    }
+    let started = std::time::Instant::now();
+    let solved = ground::milp::solve(scenario, &MilpOptions::default());
+    let total = started.elapsed().as_secs_f64();
+    line["total_s"] = ((total * 1e4).round() / 1e4).into();
+    let outcome = match &solved {
+        Ok((leader, r)) => {
+            line["build_s"] = ((r.build_s * 1e4).round() / 1e4).into();
+            line["solve_s"] = ((r.solve_s * 1e4).round() / 1e4).into();
+            line["objective"] = r.objective.into();
+            line["mip_gap"] = r.mip_gap.into();
+            line["windows"] = r.windows.into();
+            line["d_safe"] = leader.d_safe.into();
+            line["arrival_step"] = leader.arrival_step.into();
+            line["nodes"] = r.nodes.into();
+            line["binaries"] = r.binaries.into();
+            line["obstacle_form"] = r.obstacle_form.into();
+            line["guard"] = r.guard.as_str().into();
+            match ground::verify::verify(scenario, leader) {
+                Ok(_) => r.status.as_str().to_string(),
+                Err(e) => {
+                    line["error"] = e.to_string().into();
+                    "refused".to_string()
+                }
+            }
+        }
+        Err(ground::milp::MilpError::Infeasible { likely_cause }) => {
+            line["cause"] = likely_cause.clone().into();
+            "infeasible".into()
+        }
+        Err(ground::milp::MilpError::NoSolution { .. }) => "no_solution".into(),
+        Err(e) => {
+            line["error"] = e.to_string().into();
+            "error".into()
+        }
+    };
+    line[outcome_key] = outcome.clone().into();
+    say!("{line}");
+    Ok((total, outcome))
 }
 
 fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Result<(), PlanError> {
