@@ -473,11 +473,6 @@ fn bench(path: &Path, net: &NetArgs) -> Result<i32, (i32, String)> {
     };
     let result = runner::run(ground, &opts).map_err(|e| (5, e))?;
     let neg = flight::negotiation(&result);
-    let wall_to_first_setpoint = result
-        .phases
-        .iter()
-        .find(|p| p.name == "negotiation")
-        .map_or(f64::NAN, |p| p.wall_s);
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -488,7 +483,7 @@ fn bench(path: &Path, net: &NetArgs) -> Result<i32, (i32, String)> {
         median(clarabel),
         neg.duration_ms,
         neg.rounds,
-        milp_s + ga_s + wall_to_first_setpoint,
+        milp_s + ga_s + result.wall_to_commit_s(),
     );
     Ok(0)
 }

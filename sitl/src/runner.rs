@@ -192,6 +192,18 @@ pub struct RunResult {
     pub wall_s: f64,
 }
 
+impl RunResult {
+    /// Wall time from the run's start until every drone had committed the
+    /// same intervals (the end of the "negotiation" phase), s; NaN when
+    /// they never did.
+    pub fn wall_to_commit_s(&self) -> f64 {
+        self.phases
+            .iter()
+            .find(|p| p.name == "negotiation")
+            .map_or(f64::NAN, |p| p.wall_s)
+    }
+}
+
 /// Harness → drone, once per tick (over a channel, or as JSON in a UDP
 /// datagram to a drone process).
 #[derive(Debug, serde::Serialize, serde::Deserialize)]

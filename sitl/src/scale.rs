@@ -135,11 +135,6 @@ pub fn run_row(drones: usize, waypoints: usize, out: Option<&Path>) -> Result<Ro
     };
     let result = runner::run(plan, &opts)?;
     let neg = flight::negotiation(&result);
-    let to_commit = result
-        .phases
-        .iter()
-        .find(|p| p.name == "negotiation")
-        .map_or(f64::NAN, |p| p.wall_s);
     let flown = result.outcome == Outcome::Flown;
     let m = flown.then(|| metrics::compute(&result));
     let mut row = Row {
@@ -154,7 +149,7 @@ pub fn run_row(drones: usize, waypoints: usize, out: Option<&Path>) -> Result<Ro
         negotiation_messages: neg.messages,
         negotiation_bytes: neg.bytes,
         uplink_bytes: result.uplink.bytes,
-        total_s: planned_s + to_commit,
+        total_s: planned_s + result.wall_to_commit_s(),
         outcome: result.outcome.as_str().to_string(),
         collisions: m.as_ref().map(|m| m.collisions),
         min_inter_drone_m: m.as_ref().map(|m| m.min_inter_drone_m),

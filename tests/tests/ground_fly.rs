@@ -47,6 +47,19 @@ impl Drop for Kill {
     }
 }
 
+/// Everything an ended child wrote to its piped stderr.
+fn stderr_of(child: &mut Child) -> String {
+    use std::io::Read as _;
+    let mut log = String::new();
+    child
+        .stderr
+        .take()
+        .expect("stderr piped")
+        .read_to_string(&mut log)
+        .unwrap();
+    log
+}
+
 /// Every SET_POSITION_TARGET_LOCAL_NED position in a raw MAVLink byte log.
 fn setpoints(log: &Path) -> Vec<[f64; 3]> {
     let bytes = std::fs::read(log).unwrap_or_default();
@@ -164,14 +177,7 @@ fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
         assert!(t0.elapsed() < Duration::from_secs(100), "ground fly hung");
         std::thread::sleep(Duration::from_millis(1));
     };
-    let mut log = String::new();
-    use std::io::Read as _;
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut log)
-        .unwrap();
+    let log = stderr_of(&mut child);
     assert!(status.success(), "ground fly: {status}\n{log}");
     for phase in ["uplink", "negotiation", "launch", "flight"] {
         assert!(log.contains(phase), "no {phase} line:\n{log}");
@@ -318,14 +324,7 @@ fn ground_fly_aborts_on_ctrl_c_and_refuses_bad_links() {
         );
         std::thread::sleep(Duration::from_millis(20));
     };
-    let mut log = String::new();
-    use std::io::Read as _;
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut log)
-        .unwrap();
+    let log = stderr_of(&mut child);
     assert_eq!(status.code(), Some(10), "{log}");
     assert!(log.contains("Ctrl-C"), "{log}");
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();

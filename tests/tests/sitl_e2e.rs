@@ -1039,12 +1039,7 @@ fn processes_mode_monitor_holds_the_swarm_for_a_stalled_drone() {
         .unwrap()
         .as_f64()
         .unwrap();
-    let intervals: f64 = f["drones"][0]["intervals"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .sum();
+    let intervals: f64 = nums(&f["drones"][0]["intervals"]).iter().sum();
     assert!(
         flown_until > intervals + 2.0,
         "flown {flown_until:.1} s, trajectory {intervals:.1} s: the pause was not waited for"
