@@ -80,7 +80,7 @@ pub struct MilpOut {
     pub rows: usize,
     /// How segments were kept clear: "step_margin" or "shared_sides".
     pub segment_guard: &'static str,
-    /// "cells" or "sides".
+    /// "cells", "passes", "sides" or "passes+sides" (docs/plan-format.md).
     pub obstacle_form: &'static str,
     /// Upper bound on d_safe in the model, m.
     pub d_safe_upper: f64,

@@ -252,7 +252,8 @@ fn with_walls(walls: &[([f64; 2], [f64; 2])]) -> Scenario {
 /// before cells and incumbent bounds: the same optimum. The first bounds
 /// d_safe by a band every path crosses, and the optimum sits on that bound;
 /// in the second, two walls one above the other (3 m apart) reorder their
-/// edges within d_safe's range, so the default falls back to sides.
+/// edges within d_safe's range, so the cells do not apply and the default
+/// passes each wall on a side (every trajectory provably advances north).
 #[test]
 fn other_corridors_reach_the_same_optimum_either_way() {
     let narrow = with_walls(&[
@@ -266,7 +267,7 @@ fn other_corridors_reach_the_same_optimum_either_way() {
         ([-5.0, 18.0], [4.0, 1.5]),
         ([7.0, 15.0], [4.0, 5.0]),
     ]);
-    for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "sides")] {
+    for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "passes")] {
         let (a, ra) = solve(&s, &MilpOptions::default()).expect("default solves");
         let old = MilpOptions {
             sides: true,
@@ -366,4 +367,49 @@ fn a_pillar_before_the_goal_is_proven_infeasible_and_named() {
         "[[obstacles]]\ncenter = [-2.0, 15.0]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n",
     );
     solve(&s, &MilpOptions::default()).expect("plans without the blocking pillar");
+}
+
+/// Pillar fields (`ground::pillars`) where the default uses the passing form
+/// for every pillar: the same optimum as the paper's four sides per pillar
+/// without the incumbent's bounds, and the plan keeps clear by the test's
+/// own distances. Seed 1 keeps the step margin; on seed 5 it finds nothing
+/// and the shared sides solve.
+#[test]
+fn pillar_fields_reach_the_sides_optimum_with_passes() {
+    for (count, seed, guard) in [
+        (8, 1, SegmentGuard::StepMargin),
+        (8, 5, SegmentGuard::SharedSides),
+    ] {
+        let (_, mut s) = ground::pillars::pillar_field(count, seed, false).expect("a field");
+        s.milp.time_limit_s = TEST_BUDGET_S;
+        let (a, ra) = solve(&s, &MilpOptions::default()).expect("default solves");
+        let old = MilpOptions {
+            sides: true,
+            no_cutoff: true,
+            ..MilpOptions::default()
+        };
+        let (b, rb) = solve(&s, &old).expect("sides solve");
+        let name = format!("{count} pillars, seed {seed}");
+        assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
+        assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+        assert_eq!((ra.guard, rb.guard), (guard, guard), "{name}");
+        assert_eq!(ra.obstacle_form, "passes", "{name}");
+        assert_eq!(rb.obstacle_form, "sides", "{name}");
+        assert!(
+            ra.binaries < rb.binaries,
+            "{name}: {} against {}",
+            ra.binaries,
+            rb.binaries
+        );
+        let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
+        assert!(
+            (ra.objective - rb.objective).abs() <= tol,
+            "{name}: {} against {}",
+            ra.objective,
+            rb.objective
+        );
+        assert_eq!(a.arrival_step, b.arrival_step, "{name}");
+        let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
+        assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
+    }
 }

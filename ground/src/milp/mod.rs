@@ -10,6 +10,7 @@
 pub mod bounds;
 pub mod cells;
 pub mod guide;
+mod passes;
 pub mod polytope;
 pub mod reach;
 pub mod window;
@@ -100,7 +101,24 @@ struct Incumbent {
     guide: Guide,
 }
 
-type Built = (RowProblem, Columns, usize, usize);
+/// A built model: the problem, its columns, the number of obstacle
+/// binaries, and the obstacle form it used ([`MilpReport::obstacle_form`]).
+type Built = (RowProblem, Columns, usize, &'static str);
+
+/// How a model keeps its waypoints clear of the obstacles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Form {
+    /// The paper's encoding: per obstacle and waypoint (or segment) four
+    /// sides, at most three relaxed.
+    Sides,
+    /// The tightest exact form: free-space cells where they are valid (step
+    /// margin), else per obstacle its passing form where the boxes prove
+    /// that every trajectory advances past it ([`passes`]), else its sides.
+    Exact,
+    /// The passing form for every obstacle, proven or not: a restriction of
+    /// the sides form, for finding a first trajectory.
+    Restricted,
+}
 
 /// Fixes every binary from a guide path and solves the remaining LP: the
 /// straight line from start to goal, and the shortest paths around the
@@ -516,7 +534,6 @@ struct Columns {
     u: Vec<[highs::Col; 3]>,
     d_safe: highs::Col,
     arrival: Vec<(usize, highs::Col)>,
-    total: usize,
 }
 
 impl Columns {
@@ -673,6 +690,11 @@ fn solve_with_guard(
         SegmentGuard::SharedSides => 0.0,
     };
     let shared = guard == SegmentGuard::SharedSides;
+    let final_form = if options.sides {
+        Form::Sides
+    } else {
+        Form::Exact
+    };
     let b0 = bounds::bounds_capped(
         scenario,
         &obstacles,
@@ -686,7 +708,7 @@ fn solve_with_guard(
     let build = |costs: &Scenario,
                  b: &Bounds,
                  guide: Option<&Guide>,
-                 sides: bool|
+                 form: Form|
      -> Result<Built, MilpError> {
         let mut pb = RowProblem::default();
         let cols = add_columns(
@@ -707,49 +729,11 @@ fn solve_with_guard(
             (lim.v_max, lim.a_max),
             dt,
         );
-        let smooth = add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
+        add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
         add_arrival(&mut pb, scenario, &cols, &b.boxes);
-        // With the step-margin guard a waypoint only has to stand in the free
-        // space: one binary per reachable cell instead of one per side.
-        let free_cells = b.cells.as_ref().filter(|_| !shared && !sides);
-        let obstacle_binaries = match free_cells {
-            Some(free_cells) => cells::add_cell_rows(
-                &mut pb,
-                free_cells,
-                &cols.p,
-                cols.d_safe,
-                &b.boxes,
-                b.d_range,
-                guide.map(|g| (g.path.as_slice(), g.margin)),
-            )
-            .map_err(|i| MilpError::Infeasible {
-                likely_cause: format!(
-                    "waypoint {} cannot reach any free space within the speed and \
-                     acceleration limits ({})",
-                    i + 1,
-                    likely_infeasibility_cause(scenario)
-                ),
-            })?,
-            None => add_obstacles(
-                &mut pb,
-                &cols,
-                &obstacles,
-                &b.boxes,
-                b.d_range.1,
-                shared,
-                guide,
-            )
-            .map_err(|(o, i)| MilpError::Infeasible {
-                likely_cause: format!(
-                    "between waypoints {} and {} no side of inflated obstacles[{o}] is \
-                         reachable within the speed and acceleration limits ({})",
-                    i + 1,
-                    i + 2,
-                    likely_infeasibility_cause(scenario)
-                ),
-            })?,
-        };
-        Ok((pb, cols, smooth, obstacle_binaries))
+        let (obstacle_binaries, form_used) =
+            add_clearance(&mut pb, &cols, scenario, &obstacles, b, shared, form, guide)?;
+        Ok((pb, cols, obstacle_binaries, form_used))
     };
     // A feasible incumbent from a cheap guide path lets HiGHS prune from the
     // first node, and its objective bounds what is worth searching; neither
@@ -757,7 +741,7 @@ fn solve_with_guard(
     // Sides leave a waypoint more room than one cell (a guide point between
     // two bands keeps both), which gives a better first incumbent: 248.29
     // against 250.77 on paper-corridor.
-    let build_sides0 = |g: Option<&Guide>| build(scenario, &b0, g, true);
+    let build_sides0 = |g: Option<&Guide>| build(scenario, &b0, g, Form::Sides);
     let guided0 = Guided {
         build: &build_sides0,
         threads: params.threads,
@@ -796,18 +780,36 @@ fn solve_with_guard(
         })
     };
     // No guide fits: the plain feasibility model (no objective, d_safe at its
-    // lower bound) either proves quickly that no trajectory exists or hands
-    // over its first feasible one, whose binaries then fix the guided LP.
+    // lower bound) hands over its first feasible trajectory, whose binaries
+    // then fix the guided LP. It runs first in the passing form forced on
+    // every obstacle, a restriction to trajectories that advance past each
+    // one, which finds a trajectory where the sides stall (20-pillar fields);
+    // its infeasibility proves nothing, so the sides form follows, and only
+    // it can prove that no trajectory exists.
     let warm0 = match warm0 {
         None if !options.basic && !options.no_warm_start => {
-            let found = feasible_trajectory(
-                scenario,
-                &b0,
-                d_lower,
-                &|sc, b| build(sc, b, None, true),
-                params,
-                FEASIBILITY_BUDGET_S.min(left() / 2.0),
-            )?;
+            let budget = FEASIBILITY_BUDGET_S.min(left() / 2.0);
+            let feasible = |form: Form, budget_s: f64| {
+                feasible_trajectory(
+                    scenario,
+                    &b0,
+                    d_lower,
+                    &|sc, b| build(sc, b, None, form),
+                    params,
+                    budget_s,
+                )
+            };
+            // With the step margin, a proof of infeasibility would only hand
+            // the rest of the budget to shared sides, as finding nothing does:
+            // the sides form runs for the shared sides alone.
+            let found = match feasible(Form::Restricted, budget / 2.0) {
+                Ok(Some(path)) => Some(path),
+                Ok(None) | Err(MilpError::Infeasible { .. }) if shared => {
+                    feasible(Form::Sides, budget.min(left() / 2.0))?
+                }
+                Ok(None) | Err(MilpError::Infeasible { .. }) => None,
+                Err(e) => return Err(e),
+            };
             found.and_then(|path| {
                 guided0.solve(Guide {
                     arrival: path.0,
@@ -852,7 +854,7 @@ fn solve_with_guard(
         None => (b0, None),
         Some(w) => {
             let follow = |b: &Bounds| {
-                let build_final = |g: Option<&Guide>| build(scenario, b, g, options.sides);
+                let build_final = |g: Option<&Guide>| build(scenario, b, g, final_form);
                 Guided {
                     build: &build_final,
                     // One LP, which the incumbent fits: its own short budget.
@@ -883,15 +885,10 @@ fn solve_with_guard(
             }
         }
     };
-    let (pb, cols, smooth, obstacle_binaries) = build(scenario, &b, None, options.sides)?;
-    let obstacle_form = if b.cells.is_some() && !shared && !options.sides {
-        "cells"
-    } else {
-        "sides"
-    };
+    let (pb, cols, obstacle_binaries, obstacle_form) = build(scenario, &b, None, final_form)?;
     let binaries = obstacle_binaries + cols.arrival.len();
     let textbook_binaries = 4 * n * obstacles.len() + scenario.horizon.arrival_window;
-    let total_cols = cols.total + smooth + obstacle_binaries;
+    let total_cols = pb.num_cols();
     let warm = warm.map(|w| w.x);
 
     let rows = pb.num_rows();
@@ -1144,11 +1141,7 @@ fn add_columns(
     guide: Option<&Guide>,
 ) -> Columns {
     let n = boxes.len();
-    let mut total = 0;
-    let mut col = |pb: &mut RowProblem, cost: f64, lo: f64, hi: f64| {
-        total += 1;
-        pb.add_column(cost, lo..=hi)
-    };
+    let col = |pb: &mut RowProblem, cost: f64, lo: f64, hi: f64| pb.add_column(cost, lo..=hi);
     let mut p = Vec::with_capacity(n);
     let mut u = Vec::with_capacity(n);
     for (i, b) in boxes.iter().enumerate() {
@@ -1169,7 +1162,6 @@ fn add_columns(
     let mut arrival = Vec::new();
     if !basic {
         for &j in arrival_steps {
-            total += 1;
             let cost = scenario.milp.fast_weight * (j + 1) as f64;
             let c = match guide {
                 Some(g) => {
@@ -1186,7 +1178,6 @@ fn add_columns(
         u,
         d_safe,
         arrival,
-        total,
     }
 }
 
@@ -1246,13 +1237,10 @@ fn add_limits(
 }
 
 /// s_{i,a} ≥ ±(u_{i+1,a} − u_{i,a})/t_s with cost λ_s on every interval.
-/// Returns the number of columns added.
-fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) -> usize {
-    let mut added = 0;
+fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) {
     for i in 0..c.p.len() - 1 {
         for a in 0..3 {
             let s = pb.add_column(weight, 0.0..);
-            added += 1;
             pb.add_row(
                 0.0..,
                 [(s, 1.0), (c.u[i + 1][a], -1.0 / dt), (c.u[i][a], 1.0 / dt)],
@@ -1263,7 +1251,6 @@ fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) -> usi
             );
         }
     }
-    added
 }
 
 /// Σ b_j = 1 and b_j = 1 ⇒ (p_j, u_j) = goal, with M from the reach boxes.
@@ -1354,6 +1341,85 @@ fn guide_side(o: &Rect, path: &[[f64; 2]], ends: &[usize], usable: &[usize]) -> 
         .copied()
         .max_by(|&a, &b| clear(a).total_cmp(&clear(b)))
         .unwrap_or(0)
+}
+
+/// Keeps every waypoint (with `shared`, every segment) of the model clear of
+/// the inflated `obstacles` in the given form. Returns the number of
+/// obstacle binaries and the form used: `cells`, `passes`, `sides`, or
+/// `passes+sides` when some obstacles could not use the passing form.
+#[allow(clippy::too_many_arguments)]
+fn add_clearance(
+    pb: &mut RowProblem,
+    cols: &Columns,
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    b: &Bounds,
+    shared: bool,
+    form: Form,
+    guide: Option<&Guide>,
+) -> Result<(usize, &'static str), MilpError> {
+    let blocked = |o: usize, i: usize| MilpError::Infeasible {
+        likely_cause: format!(
+            "between waypoints {} and {} no side of inflated obstacles[{o}] is reachable \
+             within the speed and acceleration limits ({})",
+            i + 1,
+            i + 2,
+            likely_infeasibility_cause(scenario)
+        ),
+    };
+    let sides_only = |pb: &mut RowProblem| {
+        add_obstacles(pb, cols, obstacles, &b.boxes, b.d_range.1, shared, guide)
+            .map(|z| (z, "sides"))
+            .map_err(|(o, i)| blocked(o, i))
+    };
+    // An elastic guide softens sides; the other forms have none to soften.
+    if form == Form::Sides || guide.is_some_and(|g| g.elastic) {
+        return sides_only(pb);
+    }
+    // With the step-margin guard a waypoint only has to stand in the free
+    // space: one binary per reachable cell instead of one per side.
+    if let Some(free_cells) = b.cells.as_ref().filter(|_| !shared && form == Form::Exact) {
+        let z = cells::add_cell_rows(
+            pb,
+            free_cells,
+            &cols.p,
+            cols.d_safe,
+            &b.boxes,
+            b.d_range,
+            guide.map(|g| (g.path.as_slice(), g.margin)),
+        )
+        .map_err(|i| MilpError::Infeasible {
+            likely_cause: format!(
+                "waypoint {} cannot reach any free space within the speed and \
+                 acceleration limits ({})",
+                i + 1,
+                likely_infeasibility_cause(scenario)
+            ),
+        })?;
+        return Ok((z, "cells"));
+    }
+    let force = form == Form::Restricted;
+    let (mut binaries, mut passed, mut sided) = (0, 0, 0);
+    for (k, o) in obstacles.iter().enumerate() {
+        match passes::add_pass(pb, cols, o, &b.boxes, b.d_range, shared, force, guide) {
+            Some(z) => {
+                binaries += z;
+                passed += 1;
+            }
+            None => {
+                let one = std::slice::from_ref(o);
+                binaries += add_obstacles(pb, cols, one, &b.boxes, b.d_range.1, shared, guide)
+                    .map_err(|(_, i)| blocked(k, i))?;
+                sided += 1;
+            }
+        }
+    }
+    let used = match (passed, sided) {
+        (_, 0) => "passes",
+        (0, _) => "sides",
+        _ => "passes+sides",
+    };
+    Ok((binaries, used))
 }
 
 /// Obstacle avoidance with shared sides: for every segment (i, i+1) and

@@ -495,10 +495,10 @@ fn stitch(
         nodes: reports.iter().map(|r| r.nodes).sum(),
         cols: reports.iter().map(|r| r.cols).max().unwrap_or(0),
         rows: reports.iter().map(|r| r.rows).max().unwrap_or(0),
-        obstacle_form: if reports.iter().all(|r| r.obstacle_form == "cells") {
-            "cells"
-        } else {
-            "sides"
+        // One form when every window used it, else the mixture's name.
+        obstacle_form: match reports.first().map(|r| r.obstacle_form) {
+            Some(f) if reports.iter().all(|r| r.obstacle_form == f) => f,
+            _ => "mixed",
         },
         d_safe_upper: d_cap,
         arrival_steps: last.report.arrival_steps,
