@@ -369,23 +369,40 @@ fn run_bench_long(
     Ok(())
 }
 
+/// One generated scenario's wall time, outcome, and time to its first
+/// trajectory ([`ground::milp::MilpReport::first_s`]).
+struct BenchOutcome {
+    total: f64,
+    outcome: String,
+    first_s: Option<f64>,
+}
+
 /// Times and outcomes of one group of generated scenarios.
 #[derive(Default)]
 struct BenchSummary {
     times: Vec<f64>,
+    firsts: Vec<f64>,
     outcomes: std::collections::BTreeMap<String, usize>,
 }
 
 impl BenchSummary {
-    fn add(&mut self, (total, outcome): (f64, String)) {
-        self.times.push(total);
-        *self.outcomes.entry(outcome).or_default() += 1;
+    fn add(&mut self, o: BenchOutcome) {
+        self.times.push(o.total);
+        self.firsts.extend(o.first_s);
+        *self.outcomes.entry(o.outcome).or_default() += 1;
     }
 
     fn say(&mut self, what: &str, items: &str) {
         self.times.sort_by(f64::total_cmp);
+        let first = match self.firsts.iter().copied().reduce(f64::max) {
+            Some(t) => format!(
+                "; first trajectory before HiGHS on {} within {t:.3} s",
+                self.firsts.len()
+            ),
+            None => String::new(),
+        };
         say!(
-            "{what}: median {:.3} s, max {:.3} s over {} {items}; {:?}",
+            "{what}: median {:.3} s, max {:.3} s over {} {items}; {:?}{first}",
             self.times[self.times.len() / 2],
             self.times[self.times.len() - 1],
             self.times.len(),
@@ -403,7 +420,7 @@ fn bench_generated(
     text: &str,
     scenario: &ground::scenario::Scenario,
     write: Option<&std::path::Path>,
-) -> Result<(f64, String), PlanError> {
+) -> Result<BenchOutcome, PlanError> {
     if let Some(dir) = write {
         let path = dir.join(format!("{}.toml", scenario.name));
         std::fs::create_dir_all(dir)
@@ -421,6 +438,9 @@ fn bench_generated(
             line["objective"] = r.objective.into();
             line["mip_gap"] = r.mip_gap.into();
             line["windows"] = r.windows.into();
+            if let Some(t) = r.first_s {
+                line["first_s"] = ((t * 1e4).round() / 1e4).into();
+            }
             line["d_safe"] = leader.d_safe.into();
             line["arrival_step"] = leader.arrival_step.into();
             line["nodes"] = r.nodes.into();
@@ -447,7 +467,12 @@ fn bench_generated(
     };
     line[outcome_key] = outcome.clone().into();
     say!("{line}");
-    Ok((total, outcome))
+    let first_s = solved.as_ref().ok().and_then(|(_, r)| r.first_s);
+    Ok(BenchOutcome {
+        total,
+        outcome,
+        first_s,
+    })
 }
 
 fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Result<(), PlanError> {

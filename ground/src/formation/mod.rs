@@ -270,8 +270,10 @@ impl fmt::Display for FormationError {
             ),
             Self::LateralLimit { value } => write!(
                 f,
-                "the lateral room at the narrowest point, min(d_safe, corridor radius) = \
-                 {value} m, must be > 0"
+                "the lateral room at the narrowest point, min(d_safe, corridor radius) \
+                 less drones.lateral_margin, is {value:.3} m and must be > 0: the leader's \
+                 path passes too close to an obstacle for any formation (widen the gaps, \
+                 or lower drones.lateral_margin)"
             ),
             Self::Problem(e) => e.fmt(f),
             Self::Search(e) => e.fmt(f),

@@ -217,6 +217,20 @@ type FeasiblePath = (usize, Vec<[f64; 2]>);
 /// is fast when it is possible at all.
 const FEASIBILITY_BUDGET_S: f64 = 2.0;
 
+/// With the step-margin guard, the most guide LPs solved before the shared
+/// sides get their turn: the three guides at the first two arrival steps.
+/// Where the step margin has a trajectory, the guides found it within 3 LPs
+/// on the reference corridor, the bundled corridors and 7 of the 8 pillar
+/// fields of `ground bench-pillars` that keep the step margin (the eighth
+/// took 12 LPs, and the shared sides plan it with a lower objective); where
+/// it has none, the shared sides' first trajectory took 2.1–2.6 s to come
+/// after the step margin's quarter of the budget. A count rather than a
+/// time, so that a loaded machine gets the same plan.
+const STEP_MARGIN_GUIDE_LPS: usize = 6;
+/// With the step-margin guard, the restricted feasibility model's budget, s
+/// (see [`STEP_MARGIN_GUIDE_LPS`]).
+const STEP_MARGIN_FEASIBILITY_S: f64 = 0.1;
+
 /// The plain feasibility model: the same constraints with every weight zero
 /// and d_safe fixed at its lower bound. Returns the arrival step (0-based)
 /// and horizontal waypoints of its first feasible trajectory, `None` when it
@@ -275,6 +289,9 @@ struct Guided<'a> {
     /// Past this instant no more LPs are started (the warm start's share of
     /// the budget).
     deadline: Instant,
+    /// At most this many LPs are solved, if set; `solved` counts them.
+    lp_limit: Option<usize>,
+    solved: std::cell::Cell<usize>,
 }
 
 impl Guided<'_> {
@@ -283,6 +300,10 @@ impl Guided<'_> {
     fn solve(&self, guide: Guide) -> Option<Incumbent> {
         let elastic = guide.elastic;
         let left = self.deadline.checked_duration_since(Instant::now())?;
+        if self.lp_limit.is_some_and(|k| self.solved.get() >= k) {
+            return None;
+        }
+        self.solved.set(self.solved.get() + 1);
         let (pb, cols, ..) = (self.build)(Some(&guide)).ok()?;
         let mut model = pb.try_optimise(Sense::Minimise).ok()?;
         model.make_quiet();
@@ -455,7 +476,8 @@ pub struct MilpReport {
     /// Rows of the model.
     pub rows: usize,
     /// How waypoints were kept out of the obstacles: "cells" (one binary per
-    /// reachable cell of the free space) or "sides" (per obstacle side).
+    /// reachable cell of the free space), "passes" (per obstacle the side it
+    /// is passed on), "sides" (per obstacle side), or "passes+sides".
     pub obstacle_form: &'static str,
     /// The upper bound on d_safe the model was built with, m.
     pub d_safe_upper: f64,
@@ -464,6 +486,10 @@ pub struct MilpReport {
     /// Windows of the long-horizon decomposition ([`window`]) that made
     /// the trajectory; 1 for the monolithic model.
     pub windows: usize,
+    /// Seconds from the start of the solve to the first trajectory in hand
+    /// (the warm start's), when there was one before HiGHS ran; `None` when
+    /// HiGHS found the first itself, and for the windowed solve.
+    pub first_s: Option<f64>,
 }
 
 /// Why no trajectory came out.
@@ -658,6 +684,13 @@ fn solve_with_guard(
             .max(0.05)
     };
     let built_at = Instant::now();
+    // The solve began a whole budget before its deadline (the fallback guard
+    // shares it).
+    let begun = deadline
+        .checked_sub(std::time::Duration::from_secs_f64(
+            scenario.milp.time_limit_s,
+        ))
+        .unwrap_or(built_at);
     let speed = inscribed_facets(scenario.milp.speed_facets[0], scenario.milp.speed_facets[1]);
     let accel = inscribed_facets(scenario.milp.accel_facets[0], scenario.milp.accel_facets[1]);
     // The start waypoint is fixed and no speed facet applies to it (the
@@ -753,6 +786,8 @@ fn solve_with_guard(
             + std::time::Duration::from_secs_f64(
                 hints.guide_budget_s.unwrap_or((left() / 4.0).max(0.2)),
             ),
+        lp_limit: (!shared && hints.guide_budget_s.is_none()).then_some(STEP_MARGIN_GUIDE_LPS),
+        solved: std::cell::Cell::new(0),
     };
     let warm0 = if options.basic || options.no_warm_start {
         None
@@ -802,7 +837,12 @@ fn solve_with_guard(
             // With the step margin, a proof of infeasibility would only hand
             // the rest of the budget to shared sides, as finding nothing does:
             // the sides form runs for the shared sides alone.
-            let found = match feasible(Form::Restricted, budget / 2.0) {
+            let restricted_s = if shared {
+                budget / 2.0
+            } else {
+                (budget / 2.0).min(STEP_MARGIN_FEASIBILITY_S)
+            };
+            let found = match feasible(Form::Restricted, restricted_s) {
                 Ok(Some(path)) => Some(path),
                 Ok(None) | Err(MilpError::Infeasible { .. }) if shared => {
                     feasible(Form::Sides, budget.min(left() / 2.0))?
@@ -821,6 +861,7 @@ fn solve_with_guard(
         }
         w => w,
     };
+    let first_s = warm0.as_ref().map(|_| begun.elapsed().as_secs_f64());
     if warm0.is_none() && guard == SegmentGuard::StepMargin && !options.no_warm_start {
         return Err(MilpError::NoSolution {
             status: "no first trajectory with the step-margin guard".into(),
@@ -859,6 +900,8 @@ fn solve_with_guard(
                     build: &build_final,
                     // One LP, which the incumbent fits: its own short budget.
                     deadline: Instant::now() + std::time::Duration::from_secs_f64(left().min(1.0)),
+                    lp_limit: None,
+                    solved: std::cell::Cell::new(0),
                     ..guided0
                 }
                 .solve(w.follow())
@@ -1009,6 +1052,7 @@ fn solve_with_guard(
         d_safe_upper: b.d_range.1,
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
+        first_s,
     };
     Ok((
         LeaderTrajectory {
@@ -1052,6 +1096,7 @@ fn first_trajectory(
         d_safe_upper: b.d_range.1,
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
+        first_s: None,
     };
     let leader = LeaderTrajectory {
         dt,

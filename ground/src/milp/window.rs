@@ -503,6 +503,7 @@ fn stitch(
         d_safe_upper: d_cap,
         arrival_steps: last.report.arrival_steps,
         windows: solved.len(),
+        first_s: None,
     };
     (leader, report)
 }
