@@ -268,24 +268,8 @@ fn other_corridors_reach_the_same_optimum_either_way() {
         ([7.0, 15.0], [4.0, 5.0]),
     ]);
     for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "passes")] {
-        let (a, ra) = solve(&s, &MilpOptions::default()).expect("default solves");
-        let old = MilpOptions {
-            sides: true,
-            no_cutoff: true,
-            ..MilpOptions::default()
-        };
-        let (b, rb) = solve(&s, &old).expect("old formulation solves");
-        assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
-        assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+        let (a, ra, _) = same_optimum_as_sides(&s, name);
         assert_eq!(ra.obstacle_form, form, "{name}");
-        let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
-        assert!(
-            (ra.objective - rb.objective).abs() <= tol,
-            "{name}: {} against {}",
-            ra.objective,
-            rb.objective
-        );
-        assert_eq!(a.arrival_step, b.arrival_step, "{name}");
         assert!(a.d_safe <= ra.d_safe_upper + 1e-9, "{name}");
         if name == "narrow" {
             assert!(
@@ -295,9 +279,43 @@ fn other_corridors_reach_the_same_optimum_either_way() {
                 a.d_safe
             );
         }
-        let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
-        assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
     }
+}
+
+/// Solves `s` by default and by the paper's sides without the incumbent's
+/// bounds: both proven optimal, the same objective (within the relative
+/// gap) and arrival step, and the default's plan clear by the test's own
+/// distances. Returns the default's trajectory and report, and the
+/// sides' report.
+fn same_optimum_as_sides(
+    s: &Scenario,
+    name: &str,
+) -> (
+    ground::milp::LeaderTrajectory,
+    ground::milp::MilpReport,
+    ground::milp::MilpReport,
+) {
+    let (a, ra) = solve(s, &MilpOptions::default()).expect("default solves");
+    let old = MilpOptions {
+        sides: true,
+        no_cutoff: true,
+        ..MilpOptions::default()
+    };
+    let (b, rb) = solve(s, &old).expect("old formulation solves");
+    assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
+    assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+    let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
+    assert!(
+        (ra.objective - rb.objective).abs() <= tol,
+        "{name}: {} against {}",
+        ra.objective,
+        rb.objective
+    );
+    assert_eq!(a.arrival_step, b.arrival_step, "{name}");
+    assert_eq!(rb.obstacle_form, "sides", "{name}");
+    let (min_wp, min_seg) = check_leader(s, &a.p, &a.v, a.arrival_step);
+    assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
+    (a, ra, rb)
 }
 
 /// The paper's start, goal and limits with `obstacles` (TOML) instead of the
@@ -382,34 +400,15 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
     ] {
         let (_, mut s) = ground::pillars::pillar_field(count, seed, false).expect("a field");
         s.milp.time_limit_s = TEST_BUDGET_S;
-        let (a, ra) = solve(&s, &MilpOptions::default()).expect("default solves");
-        let old = MilpOptions {
-            sides: true,
-            no_cutoff: true,
-            ..MilpOptions::default()
-        };
-        let (b, rb) = solve(&s, &old).expect("sides solve");
         let name = format!("{count} pillars, seed {seed}");
-        assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
-        assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+        let (_, ra, rb) = same_optimum_as_sides(&s, &name);
         assert_eq!((ra.guard, rb.guard), (guard, guard), "{name}");
         assert_eq!(ra.obstacle_form, "passes", "{name}");
-        assert_eq!(rb.obstacle_form, "sides", "{name}");
         assert!(
             ra.binaries < rb.binaries,
             "{name}: {} against {}",
             ra.binaries,
             rb.binaries
         );
-        let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
-        assert!(
-            (ra.objective - rb.objective).abs() <= tol,
-            "{name}: {} against {}",
-            ra.objective,
-            rb.objective
-        );
-        assert_eq!(a.arrival_step, b.arrival_step, "{name}");
-        let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
-        assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
     }
 }
