@@ -1088,3 +1088,30 @@ fn sixty_four_drones_fly_a_generated_corridor_with_a_readable_report() {
     assert!(html < 10_000_000, "report.html is {html} B");
     assert!(dir.join("plan.json").exists() && dir.join("scenario.toml").exists());
 }
+
+/// Issue #10: a cluttered map flies end to end, checked from flight.json:
+/// twelve pillars (`ground::pillars`, the field `ground bench-pillars`
+/// times as 12/1), the leader's plan from the passing form, four drones
+/// through it with no body touching a pillar, no inflated pillar entered,
+/// the limits and timelines of every other flight.
+#[test]
+fn a_pillar_field_flies_safely() {
+    let (text, _) = ground::pillars::pillar_field(12, 1, false).expect("a field");
+    let out = out_dir("pillars-12-1");
+    std::fs::create_dir_all(&out).unwrap();
+    let file = out.join("pillars-12-1.toml");
+    std::fs::write(&file, text).unwrap();
+    let (code, dir) = sitl_run_file("pillars-12-1-run", &file.display().to_string(), &[]);
+    assert_eq!(code, 0);
+    let f = flight(&dir);
+    check_safety(&f, "pillars-12-1");
+    assert_eq!(f["metrics"]["collisions"], 0);
+    let bad = inflated_intrusions(&f);
+    assert!(
+        bad.is_empty(),
+        "inside inflated pillars (drone, depth m): {bad:?}"
+    );
+    let plan: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("plan.json")).unwrap()).unwrap();
+    assert_eq!(plan["milp"]["obstacle_form"], "passes");
+}
