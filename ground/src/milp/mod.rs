@@ -220,9 +220,10 @@ const FEASIBILITY_BUDGET_S: f64 = 2.0;
 /// With the step-margin guard, the most guide LPs solved before the shared
 /// sides get their turn: the three guides at the first two arrival steps.
 /// Where the step margin has a trajectory, the guides found it within 3 LPs
-/// on the reference corridor, the bundled corridors and 7 of the 8 pillar
-/// fields of `ground bench-pillars` that keep the step margin (the eighth
-/// took 12 LPs, and the shared sides plan it with a lower objective); where
+/// on the reference corridor, `straight-gap`, `s-bend` and 5 of the 6
+/// pillar fields of `ground bench-pillars` that kept the step margin (the
+/// sixth, 8/3, took 12 LPs, and the shared sides plan it with a lower
+/// objective); where
 /// it has none, the shared sides' first trajectory took 2.1–2.6 s to come
 /// after the step margin's quarter of the budget. A count rather than a
 /// time, so that a loaded machine gets the same plan.
