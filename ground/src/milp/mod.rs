@@ -871,19 +871,19 @@ fn solve_with_guard(
     // The incumbent's objective U tightens the bounds (only trajectories with
     // J ≤ U matter); the incumbent is then solved again in the layout of the
     // model HiGHS gets, which it fits by construction.
+    let cutoff_bounds = |u: f64| {
+        bounds::bounds_capped(
+            scenario,
+            &obstacles,
+            false,
+            (d_lower, hints.d_safe_cap),
+            Some(u),
+            hints.tolerance_slack,
+        )
+    };
     if hints.first_only {
         // The bound on d_safe from the incumbent's objective (no LP).
-        let b1 = warm0.as_ref().and_then(|w| {
-            bounds::bounds_capped(
-                scenario,
-                &obstacles,
-                false,
-                (d_lower, hints.d_safe_cap),
-                Some(w.objective),
-                hints.tolerance_slack,
-            )
-            .ok()
-        });
+        let b1 = warm0.as_ref().and_then(|w| cutoff_bounds(w.objective).ok());
         return first_trajectory(
             scenario,
             &obstacles,
@@ -908,16 +908,7 @@ fn solve_with_guard(
                 .solve(w.follow())
             };
             let tightened = (!options.no_cutoff)
-                .then(|| {
-                    bounds::bounds_capped(
-                        scenario,
-                        &obstacles,
-                        false,
-                        (d_lower, hints.d_safe_cap),
-                        Some(w.objective),
-                        hints.tolerance_slack,
-                    )
-                })
+                .then(|| cutoff_bounds(w.objective))
                 .and_then(Result::ok)
                 .and_then(|b1| Some((follow(&b1)?, b1)));
             match tightened {
