@@ -89,7 +89,7 @@ pub(super) fn add_pass(
     };
     // The first axis along which every trajectory advances over the
     // waypoints that this obstacle concerns.
-    let (axis, units) = AXES.iter().find_map(|&(axis, sign)| {
+    let ((axis, sign), units) = AXES.iter().find_map(|&(axis, sign)| {
         let (before, after) = (find(axis, -sign), find(axis, sign));
         let units: Vec<(usize, usize)> = (0..n)
             .map(|i| {
@@ -113,147 +113,140 @@ pub(super) fn add_pass(
     if units.is_empty() {
         return Some(0);
     }
-    {
-        let (axis, sign) = axis;
-        let before = find(axis, -sign);
-        let after = find(axis, sign);
-        let lateral = [find(1 - axis, -1.0), find(1 - axis, 1.0)];
-        // Where the guide stands, at its margin (a little slack for the
-        // solver's tolerance): which of before / after holds per waypoint,
-        // and the lateral side its points beside the obstacle keep.
-        let tol = 1e-7;
-        let guide_beyond = |k: usize, w: usize| {
-            guide.map(|g| all[k].sign * g.path[w][all[k].axis] - all[k].bound >= g.margin - tol)
-        };
-        let mut waypoints: Vec<usize> = units.iter().flat_map(|&(a, b)| [a, b]).collect();
-        waypoints.dedup();
-        let mut var = |pb: &mut RowProblem, fixed: Option<bool>| match fixed {
-            Some(v) => {
-                let v = f64::from(u8::from(v));
-                Z::Var(pb.add_column(0.0, v..=v))
+    let before = find(axis, -sign);
+    let after = find(axis, sign);
+    let lateral = [find(1 - axis, -1.0), find(1 - axis, 1.0)];
+    // Where the guide stands, at its margin (a little slack for the
+    // solver's tolerance): which of before / after holds per waypoint,
+    // and the lateral side its points beside the obstacle keep.
+    let tol = 1e-7;
+    let guide_beyond = |k: usize, w: usize| {
+        guide.map(|g| all[k].sign * g.path[w][all[k].axis] - all[k].bound >= g.margin - tol)
+    };
+    let mut waypoints: Vec<usize> = units.iter().flat_map(|&(a, b)| [a, b]).collect();
+    waypoints.dedup();
+    let mut var = |pb: &mut RowProblem, fixed: Option<bool>| match fixed {
+        Some(v) => {
+            let v = f64::from(u8::from(v));
+            Z::Var(pb.add_column(0.0, v..=v))
+        }
+        None => {
+            binaries += 1;
+            Z::Var(pb.add_integer_column(0.0, 0..=1))
+        }
+    };
+    // Before and after indicators per waypoint (index into `waypoints`).
+    let mut ind: Vec<[Z; 2]> = Vec::with_capacity(waypoints.len());
+    for &w in &waypoints {
+        let pair = [before, after].map(|k| {
+            if certain(k, w) {
+                Z::Const(1.0)
+            } else if !possible(k, w) {
+                Z::Const(0.0)
+            } else {
+                var(pb, guide_beyond(k, w))
             }
-            None => {
-                binaries += 1;
-                Z::Var(pb.add_integer_column(0.0, 0..=1))
-            }
-        };
-        // Before and after indicators per waypoint (index into `waypoints`).
-        let mut ind: Vec<[Z; 2]> = Vec::with_capacity(waypoints.len());
-        for &w in &waypoints {
-            let pair = [before, after].map(|k| {
-                if certain(k, w) {
-                    Z::Const(1.0)
-                } else if !possible(k, w) {
-                    Z::Const(0.0)
+        });
+        ind.push(pair);
+    }
+    // The lateral side: h = 1 keeps lateral[0], h = 0 lateral[1].
+    let reach = |k: usize| units.iter().any(|&(a, b)| possible(k, a) && possible(k, b));
+    let h = match (reach(lateral[0]), reach(lateral[1])) {
+        (true, false) => Z::Const(1.0),
+        (false, true) | (false, false) => Z::Const(0.0),
+        (true, true) => {
+            let chosen = guide.map(|g| {
+                // The side that the guide's points beside the obstacle
+                // (neither before nor after) keep; with none beside
+                // it, the side its relevant points clear best.
+                let beside: Vec<usize> = waypoints
+                    .iter()
+                    .copied()
+                    .filter(|&w| {
+                        guide_beyond(before, w) != Some(true)
+                            && guide_beyond(after, w) != Some(true)
+                    })
+                    .collect();
+                let pool = if beside.is_empty() {
+                    &waypoints
                 } else {
-                    var(pb, guide_beyond(k, w))
-                }
+                    &beside
+                };
+                let clear = |k: usize| {
+                    pool.iter()
+                        .map(|&w| all[k].sign * g.path[w][all[k].axis] - all[k].bound)
+                        .fold(f64::INFINITY, f64::min)
+                };
+                clear(lateral[0]) >= clear(lateral[1])
             });
-            ind.push(pair);
+            var(pb, chosen)
         }
-        // The lateral side: h = 1 keeps lateral[0], h = 0 lateral[1].
-        let reach = |k: usize| units.iter().any(|&(a, b)| possible(k, a) && possible(k, b));
-        let h = match (reach(lateral[0]), reach(lateral[1])) {
-            (true, false) => Z::Const(1.0),
-            (false, true) | (false, false) => Z::Const(0.0),
-            (true, true) => {
-                let chosen = guide.map(|g| {
-                    // The side that the guide's points beside the obstacle
-                    // (neither before nor after) keep; with none beside
-                    // it, the side its relevant points clear best.
-                    let beside: Vec<usize> = waypoints
-                        .iter()
-                        .copied()
-                        .filter(|&w| {
-                            guide_beyond(before, w) != Some(true)
-                                && guide_beyond(after, w) != Some(true)
-                        })
-                        .collect();
-                    let pool = if beside.is_empty() {
-                        &waypoints
-                    } else {
-                        &beside
-                    };
-                    let clear = |k: usize| {
-                        pool.iter()
-                            .map(|&w| all[k].sign * g.path[w][all[k].axis] - all[k].bound)
-                            .fold(f64::INFINITY, f64::min)
-                    };
-                    clear(lateral[0]) >= clear(lateral[1])
-                });
-                var(pb, chosen)
-            }
-        };
-        let at = |w: usize| waypoints.iter().position(|&x| x == w).expect("listed");
-        // Rows of before / after themselves, at most one of the two, and
-        // monotone along the horizon.
-        for (slot, &w) in waypoints.iter().enumerate() {
-            for (j, k) in [before, after].into_iter().enumerate() {
-                if let Z::Var(z) = ind[slot][j] {
-                    side_row(pb, c, &all[k], &boxes[w], w, d_hi, z);
-                }
-            }
-            let (mut terms, mut rhs) = (Vec::new(), 1.0);
-            for z in ind[slot] {
-                match z {
-                    Z::Var(z) => terms.push((z, 1.0)),
-                    Z::Const(v) => rhs -= v,
-                }
-            }
-            if !terms.is_empty() {
-                pb.add_row(..=rhs, terms);
-            }
-            if slot > 0 {
-                // before[w] ≤ before[w_prev]; after[w] ≥ after[w_prev].
-                for (j, s) in [(0, 1.0), (1, -1.0)] {
-                    let (mut terms, mut rhs) = (Vec::new(), 0.0);
-                    for (z, coef) in [(ind[slot][j], s), (ind[slot - 1][j], -s)] {
-                        match z {
-                            Z::Var(z) => terms.push((z, coef)),
-                            Z::Const(v) => rhs -= coef * v,
-                        }
-                    }
-                    if !terms.is_empty() {
-                        pb.add_row(..=rhs, terms);
-                    }
-                }
+    };
+    let at = |w: usize| waypoints.binary_search(&w).expect("listed");
+    // Rows of before / after themselves, at most one of the two, and
+    // monotone along the horizon.
+    for (slot, &w) in waypoints.iter().enumerate() {
+        for (j, k) in [before, after].into_iter().enumerate() {
+            if let Z::Var(z) = ind[slot][j] {
+                side_row(pb, c, &all[k], &boxes[w], w, d_hi, z);
             }
         }
-        // Lateral rows: a unit (a waypoint, or a segment's two ends) that is
-        // neither wholly before nor wholly after keeps side h.
-        for &(first, last) in &units {
-            for (li, &k) in lateral.iter().enumerate() {
-                // Relaxed by before[last] + after[first] + (h ≠ this side).
-                let mut relax: Vec<(Z, f64)> =
-                    vec![(ind[at(last)][0], 1.0), (ind[at(first)][1], 1.0)];
-                relax.push(if li == 0 { (h, -1.0) } else { (h, 1.0) });
-                let mut constant = if li == 0 { 1.0 } else { 0.0 };
-                let mut terms = Vec::new();
-                for (z, coef) in relax {
-                    match z {
-                        Z::Var(z) => terms.push((z, coef)),
-                        Z::Const(v) => constant += coef * v,
-                    }
-                }
-                // Relaxed whatever the binaries: the sum is at least 1.
-                let least: f64 = terms.iter().map(|&(_, k): &(Col, f64)| k.min(0.0)).sum();
-                if constant + least >= 1.0 {
-                    continue;
-                }
-                for w in if first == last {
-                    vec![first]
-                } else {
-                    vec![first, last]
-                } {
-                    if certain(k, w) {
-                        continue;
-                    }
-                    side_row_relaxed(pb, c, &all[k], &boxes[w], w, d_hi, &terms, constant);
+        let (terms, constant) = linear(&[(ind[slot][0], 1.0), (ind[slot][1], 1.0)]);
+        if !terms.is_empty() {
+            pb.add_row(..=1.0 - constant, terms);
+        }
+        if slot > 0 {
+            // before[w] ≤ before[w_prev]; after[w] ≥ after[w_prev].
+            for (j, s) in [(0, 1.0), (1, -1.0)] {
+                let (terms, constant) = linear(&[(ind[slot][j], s), (ind[slot - 1][j], -s)]);
+                if !terms.is_empty() {
+                    pb.add_row(..=-constant, terms);
                 }
             }
         }
     }
+    // Lateral rows: a unit (a waypoint, or a segment's two ends) that is
+    // neither wholly before nor wholly after keeps side h.
+    for &(first, last) in &units {
+        for (li, &k) in lateral.iter().enumerate() {
+            // Relaxed by before[last] + after[first] + (h ≠ this side):
+            // 1 − h for lateral[0], h for lateral[1].
+            let (h_coef, h_free) = if li == 0 { (-1.0, 1.0) } else { (1.0, 0.0) };
+            let (terms, constant) = linear(&[
+                (ind[at(last)][0], 1.0),
+                (ind[at(first)][1], 1.0),
+                (h, h_coef),
+            ]);
+            let constant = constant + h_free;
+            // Relaxed whatever the binaries: the sum is at least 1.
+            let least: f64 = terms.iter().map(|&(_, k): &(Col, f64)| k.min(0.0)).sum();
+            if constant + least >= 1.0 {
+                continue;
+            }
+            let pair = [first, last];
+            let ends = if first == last { &pair[..1] } else { &pair[..] };
+            for &w in ends {
+                if certain(k, w) {
+                    continue;
+                }
+                side_row_relaxed(pb, c, &all[k], &boxes[w], w, d_hi, &terms, constant);
+            }
+        }
+    }
     Some(binaries)
+}
+
+/// The binaries' terms of Σ coef·z, and the constants' part of the sum.
+fn linear(zs: &[(Z, f64)]) -> (Vec<(Col, f64)>, f64) {
+    let mut terms = Vec::with_capacity(zs.len());
+    let mut constant = 0.0;
+    for &(z, coef) in zs {
+        match z {
+            Z::Var(z) => terms.push((z, coef)),
+            Z::Const(v) => constant += coef * v,
+        }
+    }
+    (terms, constant)
 }
 
 /// sign·p − d ≥ bound when the indicator z is 1: sign·p − d + M(1 − z) ≥
