@@ -223,10 +223,9 @@ const FEASIBILITY_BUDGET_S: f64 = 2.0;
 /// on the reference corridor, `straight-gap`, `s-bend` and 5 of the 6
 /// pillar fields of `ground bench-pillars` that kept the step margin (the
 /// sixth, 8/3, took 12 LPs, and the shared sides plan it with a lower
-/// objective); where
-/// it has none, the shared sides' first trajectory took 2.1–2.6 s to come
-/// after the step margin's quarter of the budget. A count rather than a
-/// time, so that a loaded machine gets the same plan.
+/// objective); where it has none, the shared sides' first trajectory took
+/// 2.1–2.6 s to come after the step margin's quarter of the budget. A count
+/// rather than a time, so that a loaded machine gets the same plan.
 const STEP_MARGIN_GUIDE_LPS: usize = 6;
 /// With the step-margin guard, the restricted feasibility model's budget, s
 /// (see [`STEP_MARGIN_GUIDE_LPS`]).
@@ -820,8 +819,8 @@ fn solve_with_guard(
     // then fix the guided LP. It runs first in the passing form forced on
     // every obstacle, a restriction to trajectories that advance past each
     // one, which finds a trajectory where the sides stall (20-pillar fields);
-    // its infeasibility proves nothing, so the sides form follows, and only
-    // it can prove that no trajectory exists.
+    // its infeasibility proves nothing, so with shared sides the sides form
+    // follows, and only it can prove that no trajectory exists.
     let warm0 = match warm0 {
         None if !options.basic && !options.no_warm_start => {
             let budget = FEASIBILITY_BUDGET_S.min(left() / 2.0);
