@@ -10,6 +10,7 @@
 pub mod bounds;
 pub mod cells;
 pub mod guide;
+pub mod lattice;
 mod passes;
 pub mod polytope;
 pub mod reach;
@@ -126,12 +127,15 @@ enum Form {
 /// ([`guide::shortest_path`]), each at a constant pace arriving at the
 /// earliest reachable steps and then on along the goal velocity. The
 /// first arrival step with a feasible LP gives the incumbent, the best of
-/// its guides (with `first_fit`, the first guide that fits).
+/// its guides (with `first_fit`, the first guide that fits). With shared
+/// sides, when none fits at the earliest step, the lattice's guides
+/// ([`lattice`]) are tried before the later steps.
 fn warm_start(
     scenario: &Scenario,
     obstacles: &[Rect],
     arrival_steps: &[usize],
     d_lower: f64,
+    flight: &lattice::Flight,
     guided: &Guided,
     first_fit: bool,
 ) -> Option<Incumbent> {
@@ -146,7 +150,25 @@ fn warm_start(
             }
         }
     }
-    for &j in arrival_steps.iter().take(4) {
+    for (round, &j) in arrival_steps.iter().take(4).enumerate() {
+        // When no shortest path fits at the earliest arrival step, the
+        // lattice's guides, which keep to the limits, come before the later
+        // steps (they choose their own arrival step). With shared sides
+        // only: under the step margin's d_safe ≥ v_max·t_s/2 they found a
+        // trajectory on one pillar field of 15 (8/3), and the plan at the
+        // budget was worse than the shared sides' (objective 397.87 against
+        // 314.61).
+        if round == 1 && guided.shared {
+            if let Some(found) = lattice_guides(
+                scenario,
+                obstacles,
+                arrival_steps,
+                (flight, d_lower),
+                guided,
+            ) {
+                return Some(found);
+            }
+        }
         let mut fits = paths.iter().filter_map(|path| {
             let guide = Guide {
                 arrival: j,
@@ -177,6 +199,55 @@ fn warm_start(
         };
         repair_guide(guided, guide)
     })
+}
+
+/// Arrival steps the lattice searches at: this many, [`LATTICE_STRIDE`]
+/// apart from the earliest (a later arrival is slower, which leaves more
+/// acceleration for the lateral manoeuvres).
+const LATTICE_ARRIVALS: usize = 10;
+const LATTICE_STRIDE: usize = 3;
+/// LPs the lattice's guides may take in all.
+const LATTICE_LPS: usize = 2;
+
+/// The first lattice guide ([`lattice::lattice_path`]) whose LP fits, the
+/// earliest arrival step first.
+fn lattice_guides(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    arrival_steps: &[usize],
+    (flight, margin): (&lattice::Flight, f64),
+    guided: &Guided,
+) -> Option<Incumbent> {
+    let n = scenario.horizon.steps;
+    let mut tried = 0;
+    for &j in arrival_steps
+        .iter()
+        .step_by(LATTICE_STRIDE)
+        .take(LATTICE_ARRIVALS)
+    {
+        if tried == LATTICE_LPS || Instant::now() >= guided.deadline {
+            return None;
+        }
+        let found = lattice::lattice_path(obstacles, flight, j, margin, guided.shared);
+        let Some(mut path) = found else { continue };
+        // After the arrival, on along the goal velocity (as `guide::sample`).
+        let (g, gv) = (scenario.leader.goal, scenario.leader.goal_velocity);
+        path.extend((j + 1..n).map(|i| {
+            let t = (i - j) as f64 * scenario.horizon.dt;
+            [g[0] + gv[0] * t, g[1] + gv[1] * t]
+        }));
+        tried += 1;
+        let r = guided.solve(Guide {
+            arrival: j,
+            path,
+            margin,
+            elastic: false,
+        });
+        if r.is_some() {
+            return r;
+        }
+    }
+    None
 }
 
 /// Rounds of [`repair_guide`].
@@ -803,12 +874,20 @@ fn solve_with_guard(
         if hints.reference_only {
             return first_trajectory(scenario, &obstacles, guard, &b0, known);
         }
+        let flight = lattice::Flight {
+            start: (scenario.leader.start, scenario.leader.start_velocity),
+            goal: (scenario.leader.goal, scenario.leader.goal_velocity),
+            speed: (&speed, margin.0, lim.v_max),
+            accel: (&accel, margin.1, lim.a_max),
+            dt,
+        };
         known.or_else(|| {
             warm_start(
                 scenario,
                 &obstacles,
                 &b0.arrival_steps,
                 d_lower,
+                &flight,
                 &guided0,
                 hints.first_only,
             )
