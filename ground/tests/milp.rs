@@ -431,5 +431,9 @@ fn a_dense_pillar_field_plans_within_the_default_budget() {
     assert_eq!(r.guard, SegmentGuard::SharedSides);
     assert!(r.first_s.is_some());
     let (wp, seg) = check_leader(&s, &t.p, &t.v, t.arrival_step);
-    assert!(wp >= t.d_safe - 1e-6 && seg >= -1e-9, "{wp} {seg} {}", t.d_safe);
+    assert!(
+        wp >= t.d_safe - 1e-6 && seg >= -1e-9,
+        "{wp} {seg} {}",
+        t.d_safe
+    );
 }

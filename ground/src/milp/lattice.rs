@@ -518,7 +518,10 @@ mod tests {
             check(&path, &[pillar], 0.8, &f);
             // It leaves the line by more than the pillar's half width plus
             // the margin.
-            let off = path.iter().map(|p| (p[0] - 0.075 * p[1]).abs()).fold(0.0, f64::max);
+            let off = path
+                .iter()
+                .map(|p| (p[0] - 0.075 * p[1]).abs())
+                .fold(0.0, f64::max);
             assert!(off > 1.4, "{off}");
             if shared {
                 for w in path.windows(2) {
