@@ -289,18 +289,14 @@ type FeasiblePath = (usize, Vec<[f64; 2]>);
 const FEASIBILITY_BUDGET_S: f64 = 2.0;
 
 /// With the step-margin guard, the most guide LPs solved before the shared
-/// sides get their turn: the three guides at the first two arrival steps.
-/// Where the step margin has a trajectory, the guides found it within 3 LPs
-/// on the reference corridor, `straight-gap`, `s-bend` and 5 of the 6
-/// pillar fields of `ground bench-pillars` that kept the step margin (the
-/// sixth, 8/3, took 12 LPs, and the shared sides plan it with a lower
-/// objective); where it has none, the shared sides' first trajectory took
-/// 2.1–2.6 s to come after the step margin's quarter of the budget. A count
+/// sides get their turn: the three guides at the earliest arrival step.
+/// Where the step margin had a trajectory, the guides found it within the
+/// first 2 LPs on the 12 bundled ground scenarios and on the 5 of 15
+/// pillar fields of `ground bench-pillars` that keep it; where it has none
+/// (wide-jog and 8 fields), each further LP only delayed the shared sides
+/// (8/3's first trajectory: 0.39 s against 0.58–0.65 s with six). A count
 /// rather than a time, so that a loaded machine gets the same plan.
-const STEP_MARGIN_GUIDE_LPS: usize = 6;
-/// With the step-margin guard, the restricted feasibility model's budget, s
-/// (see [`STEP_MARGIN_GUIDE_LPS`]).
-const STEP_MARGIN_FEASIBILITY_S: f64 = 0.1;
+const STEP_MARGIN_GUIDE_LPS: usize = 3;
 
 /// The plain feasibility model: the same constraints with every weight zero
 /// and d_safe fixed at its lower bound. Returns the arrival step (0-based)
@@ -893,15 +889,19 @@ fn solve_with_guard(
             )
         })
     };
-    // No guide fits: the plain feasibility model (no objective, d_safe at its
-    // lower bound) hands over its first feasible trajectory, whose binaries
-    // then fix the guided LP. It runs first in the passing form forced on
-    // every obstacle, a restriction to trajectories that advance past each
-    // one, which finds a trajectory where the sides stall (20-pillar fields);
-    // its infeasibility proves nothing, so with shared sides the sides form
-    // follows, and only it can prove that no trajectory exists.
+    // No guide fits (shared sides): the plain feasibility model (no
+    // objective, d_safe at its lower bound) hands over its first feasible
+    // trajectory, whose binaries then fix the guided LP. It runs first in
+    // the passing form forced on every obstacle, a restriction to
+    // trajectories that advance past each one, which finds a trajectory
+    // where the sides stall; its infeasibility proves nothing, so the sides
+    // form follows, and only it can prove that no trajectory exists. With
+    // the step margin it is not run: a proof would only hand the rest of
+    // the budget to shared sides, as finding nothing does, and in 0.1 s it
+    // found nothing on any of the 9 bundled scenarios and pillar fields
+    // where the guides failed.
     let warm0 = match warm0 {
-        None if !options.basic && !options.no_warm_start => {
+        None if !options.basic && !options.no_warm_start && shared => {
             let budget = FEASIBILITY_BUDGET_S.min(left() / 2.0);
             let feasible = |form: Form, budget_s: f64| {
                 feasible_trajectory(
@@ -913,20 +913,11 @@ fn solve_with_guard(
                     budget_s,
                 )
             };
-            // With the step margin, a proof of infeasibility would only hand
-            // the rest of the budget to shared sides, as finding nothing does:
-            // the sides form runs for the shared sides alone.
-            let restricted_s = if shared {
-                budget / 2.0
-            } else {
-                (budget / 2.0).min(STEP_MARGIN_FEASIBILITY_S)
-            };
-            let found = match feasible(Form::Restricted, restricted_s) {
+            let found = match feasible(Form::Restricted, budget / 2.0) {
                 Ok(Some(path)) => Some(path),
-                Ok(None) | Err(MilpError::Infeasible { .. }) if shared => {
+                Ok(None) | Err(MilpError::Infeasible { .. }) => {
                     feasible(Form::Sides, budget.min(left() / 2.0))?
                 }
-                Ok(None) | Err(MilpError::Infeasible { .. }) => None,
                 Err(e) => return Err(e),
             };
             found.and_then(|path| {
