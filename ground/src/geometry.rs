@@ -59,6 +59,23 @@ impl Rect {
             .max(p[1] - self.y_max)
     }
 
+    /// The largest margin by which both `a` and `b` are beyond one common
+    /// side (the shared-sides guard: then the whole segment is).
+    pub fn shared_side_clearance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
+        let by = |p: [f64; 2]| {
+            [
+                self.x_min - p[0],
+                p[0] - self.x_max,
+                self.y_min - p[1],
+                p[1] - self.y_max,
+            ]
+        };
+        let (ca, cb) = (by(a), by(b));
+        (0..4)
+            .map(|k| ca[k].min(cb[k]))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
     /// Euclidean distance from the segment `a`–`b` to the rectangle; 0 if the
     /// segment touches or crosses it.
     pub fn segment_distance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -125,6 +142,10 @@ mod tests {
         assert!((r.distance([4.0, 6.0]) - 5.0).abs() < 1e-12);
         assert!((r.side_clearance([0.0, 0.0]) + 1.0).abs() < 1e-12);
         assert!((r.side_clearance([4.0, 6.0]) - 4.0).abs() < 1e-12);
+        // Right of it by 3 and above it by 4: the common side is the right.
+        assert!((r.shared_side_clearance([4.0, 6.0], [4.0, -6.0]) - 3.0).abs() < 1e-12);
+        // Left and right of it: no common side keeps either end clear.
+        assert!(r.shared_side_clearance([-2.0, 0.0], [2.0, 0.0]) < 0.0);
     }
 
     #[test]

@@ -18,6 +18,16 @@ fn reference() -> Scenario {
     s
 }
 
+/// Both objectives are within the relative gap of the same optimum (twice
+/// the gap of `reference`, the one the tolerance is taken from).
+fn assert_within_gap(s: &Scenario, reference: f64, other: f64, name: &str) {
+    let tol = 2.0 * s.milp.mip_rel_gap * reference.abs() + 1e-7;
+    assert!(
+        (other - reference).abs() <= tol,
+        "{name}: {reference} against {other}"
+    );
+}
+
 /// Checks the leader trajectory from first principles and returns the smallest
 /// waypoint and segment distances to the inflated obstacles.
 fn check_leader(s: &Scenario, p: &[[f64; 3]], v: &[[f64; 3]], arrival: usize) -> (f64, f64) {
@@ -167,14 +177,8 @@ fn cells_and_tightened_bounds_keep_the_optimum() {
         let (slow, rs) = solve(&s, &opts).expect("variant solves");
         assert_eq!(rs.status, MilpStatus::Optimal);
         assert_eq!(rs.obstacle_form, if sides { "sides" } else { "cells" });
-        // Both are within the relative gap of the same optimum.
-        let tol = 2.0 * s.milp.mip_rel_gap * rs.objective.abs() + 1e-7;
-        assert!(
-            (rf.objective - rs.objective).abs() <= tol,
-            "sides {sides}, no cutoff {no_cutoff}: {} against {}",
-            rs.objective,
-            rf.objective
-        );
+        let name = format!("sides {sides}, no cutoff {no_cutoff}");
+        assert_within_gap(&s, rs.objective, rf.objective, &name);
         assert_eq!(fast.arrival_step, slow.arrival_step);
         assert!((fast.d_safe - slow.d_safe).abs() < 1e-3);
     }
@@ -304,13 +308,7 @@ fn same_optimum_as_sides(
     let (b, rb) = solve(s, &old).expect("old formulation solves");
     assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
     assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
-    let tol = 2.0 * s.milp.mip_rel_gap * rb.objective.abs() + 1e-7;
-    assert!(
-        (ra.objective - rb.objective).abs() <= tol,
-        "{name}: {} against {}",
-        ra.objective,
-        rb.objective
-    );
+    assert_within_gap(s, rb.objective, ra.objective, name);
     assert_eq!(a.arrival_step, b.arrival_step, "{name}");
     assert_eq!(rb.obstacle_form, "sides", "{name}");
     let (min_wp, min_seg) = check_leader(s, &a.p, &a.v, a.arrival_step);

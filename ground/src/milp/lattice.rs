@@ -148,6 +148,11 @@ fn profile(
     ((covered(&v) - dist).abs() < 1e-6).then_some(v)
 }
 
+/// The horizontal part of `u` along the unit `axis`.
+fn along(u: [f64; 3], axis: [f64; 2]) -> f64 {
+    u[0] * axis[0] + u[1] * axis[1]
+}
+
 #[derive(Clone, Copy)]
 struct State {
     /// Lateral offset, m, and lateral speed in grid steps.
@@ -178,7 +183,6 @@ pub fn lattice_path(
     }
     let fwd = [d[0] / dist, d[1] / dist];
     let lat = [-fwd[1], fwd[0]];
-    let along = |u: [f64; 3], axis: [f64; 2]| u[0] * axis[0] + u[1] * axis[1];
     let (v_max, a_max) = (flight.speed.2, flight.accel.2);
     let axes = (fwd, lat);
     HOLDS.iter().find_map(|&hold| {
@@ -259,7 +263,6 @@ fn lateral(
     let (p0, u0) = flight.start;
     let ug = flight.goal.1;
     let dt = flight.dt;
-    let along = |u: [f64; 3], axis: [f64; 2]| u[0] * axis[0] + u[1] * axis[1];
     let a_max = flight.accel.2;
     let q = a_max * dt / GRID_PER_ACCEL;
     // Per interval, the grid steps of lateral speed change that fit.
@@ -267,7 +270,8 @@ fn lateral(
         .iter()
         .map(|&(lo, hi)| ((lo / q).ceil() as i32, (hi / q).floor() as i32))
         .collect();
-    let (e0, ev0, evg) = (0.0, along(u0, lat), along(ug, lat));
+    // The offset is measured from the start–goal line: 0 at both ends.
+    let (ev0, evg) = (along(u0, lat), along(ug, lat));
     let mut s = vec![0.0; arrival + 1];
     for w in 1..=arrival {
         s[w] = s[w - 1] + (vs[w - 1] + vs[w]) * dt / 2.0;
@@ -292,18 +296,10 @@ fn lateral(
     let clear = |w: usize, p: [f64; 2]| near[w].iter().all(|o| o.side_clearance(p) >= margin);
     // Both ends beyond one common side of every obstacle near either.
     let share = |w: usize, a: [f64; 2], b: [f64; 2]| {
-        near[w].iter().chain(&near[w + 1]).all(|o| {
-            let by = |p: [f64; 2]| {
-                [
-                    o.x_min - p[0],
-                    p[0] - o.x_max,
-                    o.y_min - p[1],
-                    p[1] - o.y_max,
-                ]
-            };
-            let (ca, cb) = (by(a), by(b));
-            (0..4).any(|r| ca[r].min(cb[r]) >= margin)
-        })
+        near[w]
+            .iter()
+            .chain(&near[w + 1])
+            .all(|o| o.shared_side_clearance(a, b) >= margin)
     };
     // The most lateral acceleration any interval from w on allows, m/s².
     let mut reach_a = vec![0.0f64; arrival + 1];
@@ -333,10 +329,10 @@ fn lateral(
             (ev + peak) / 2.0 * t1 + (peak + evg) / 2.0 * (t - t1)
         };
         let (lo, hi) = (e + area(-1.0), e + area(1.0));
-        lo - slack <= e0 && e0 <= hi + slack
+        lo - slack <= 0.0 && 0.0 <= hi + slack
     };
     let mut nodes: Vec<State> = vec![State {
-        e: e0,
+        e: 0.0,
         k: 0,
         cost: 0.0,
         parent: u32::MAX,
@@ -412,7 +408,7 @@ fn lateral(
     // equals; the LP closes what is left or rejects the guide.
     let miss = |id: u32| {
         let n = nodes[id as usize];
-        (n.e - e0).abs() + (ev0 + n.k as f64 * q - evg).abs() * END_SPEED_S
+        n.e.abs() + (ev0 + n.k as f64 * q - evg).abs() * END_SPEED_S
     };
     let rank = |id: u32| miss(id) + END_COST_WEIGHT * nodes[id as usize].cost;
     let end = layer

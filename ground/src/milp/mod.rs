@@ -406,14 +406,11 @@ impl Guided<'_> {
 fn keeps_clear(obstacles: &[Rect], shared: bool, path: &[[f64; 2]], d: f64) -> bool {
     let tol = 10.0 * FEASIBILITY_TOL;
     obstacles.iter().all(|o| {
-        let beyond = |q: [f64; 2]| sides(o).map(|s| s.sign * q[s.axis] - s.bound >= d - tol);
         if shared {
-            path.windows(2).all(|w| {
-                let (a, b) = (beyond(w[0]), beyond(w[1]));
-                (0..4).any(|k| a[k] && b[k])
-            })
+            path.windows(2)
+                .all(|w| o.shared_side_clearance(w[0], w[1]) >= d - tol)
         } else {
-            path.iter().all(|&q| beyond(q).iter().any(|&k| k))
+            path.iter().all(|&q| o.side_clearance(q) >= d - tol)
         }
     })
 }
