@@ -38,7 +38,7 @@ const OFFSET_BIN_M: f64 = 0.05;
 const OFFSET_MAX_M: f64 = 30.0;
 /// How far the guide's end may miss the goal laterally, m, counting
 /// [`END_SPEED_S`] of its lateral speed error as distance (the LP closes
-/// the rest; measured on the pillar fields, guides that missed by 0.24 m
+/// the rest; measured on the pillar fields, guides that missed by 0.235 m
 /// or more never fitted).
 pub const END_TOLERANCE_M: f64 = 0.1;
 const END_SPEED_S: f64 = 1.0;
