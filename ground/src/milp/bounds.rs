@@ -21,7 +21,8 @@
 use super::cells::decompose;
 use super::cells::{self, Cell};
 use super::reach::{reach_within, ReachInput, StateBox};
-use super::{likely_infeasibility_cause, xy, MilpError, D_SAFE_CAP};
+use super::walls::{self, Separation, Tube};
+use super::{likely_infeasibility_cause, xy, MilpError, SegmentGuard, D_SAFE_CAP};
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
@@ -54,20 +55,42 @@ pub fn bounds(
     d_lower: f64,
     cutoff: Option<f64>,
 ) -> Result<Bounds, MilpError> {
+    // A positive least margin is the step margin's; its segment slack is
+    // also valid (only looser) under shared sides.
+    let slack = if d_lower > 0.0 {
+        segment_slack(scenario, SegmentGuard::StepMargin)
+    } else {
+        0.0
+    };
     bounds_capped(
         scenario,
         obstacles,
         basic,
         (d_lower, D_SAFE_CAP),
         cutoff,
-        false,
+        (false, slack),
     )
+}
+
+/// How much less than d_safe the segments between waypoints are sure to
+/// keep from an inflated obstacle: nothing under shared sides (whole
+/// segments keep d_safe beyond a side), half the longest step under the
+/// step margin (only the waypoints keep d_safe).
+pub fn segment_slack(scenario: &Scenario, guard: SegmentGuard) -> f64 {
+    match guard {
+        SegmentGuard::SharedSides => 0.0,
+        SegmentGuard::StepMargin => {
+            0.5 * (scenario.limits.v_max * scenario.horizon.dt * (1.0 + 1e-6) + 1e-6)
+        }
+    }
 }
 
 /// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
 /// (the long-horizon decomposition's bound from the whole horizon), and,
 /// with `tolerance_slack`, the cutoff widened by the solver's tolerance on
-/// every smoothness row as well.
+/// every smoothness row as well. `segment_slack` ([`segment_slack`]) is
+/// what the guard's segments may lose of d_safe, for the wall bound
+/// ([`walls`](super::walls)).
 ///
 /// The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by its
 /// feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
@@ -84,7 +107,7 @@ pub fn bounds_capped(
     basic: bool,
     (d_lower, d_cap): (f64, f64),
     cutoff: Option<f64>,
-    tolerance_slack: bool,
+    (tolerance_slack, segment_slack): (bool, f64),
 ) -> Result<Bounds, MilpError> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
@@ -218,6 +241,32 @@ pub fn bounds_capped(
                 &r.boxes,
                 (d_lower, d_upper),
             )?);
+        }
+        if !basic {
+            let tube = Tube {
+                start: xy(scenario.leader.start),
+                goal: xy(scenario.leader.goal),
+                boxes: &r.boxes,
+                segment_slack,
+            };
+            match walls::bound(obstacles, &tube, (d_lower, d_upper)) {
+                Separation::Bound(d) => d_upper = d_upper.min(d),
+                Separation::Walled(wall) => {
+                    let names: Vec<String> =
+                        wall.iter().map(|k| format!("obstacles[{k}]")).collect();
+                    return Err(MilpError::Infeasible {
+                        likely_cause: format!(
+                            "inflated {} wall the way off: grown by the least margin, \
+                             {d_lower:.3} m, they join from side to side of everything the \
+                             leader can reach within v_max = {} m/s and a_max = {} m/s²; widen \
+                             a gap between them or raise the limits",
+                            names.join(", "),
+                            lim.v_max,
+                            lim.a_max
+                        ),
+                    });
+                }
+            }
         }
         let cells = cells::decompose(obstacles, d_lower, d_upper);
         if let (false, Some(c)) = (basic, &cells) {

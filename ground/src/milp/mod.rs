@@ -14,6 +14,7 @@ pub mod lattice;
 mod passes;
 pub mod polytope;
 pub mod reach;
+mod walls;
 pub mod window;
 
 mod highs_ffi;
@@ -798,7 +799,10 @@ fn solve_with_guard(
         options.basic,
         (d_lower, hints.d_safe_cap),
         None,
-        hints.tolerance_slack,
+        (
+            hints.tolerance_slack,
+            bounds::segment_slack(scenario, guard),
+        ),
     )?;
     // `costs` is the scenario whose weights the objective takes: the
     // scenario itself, or the plain feasibility model's, all weights zero.
@@ -944,7 +948,10 @@ fn solve_with_guard(
             false,
             (d_lower, hints.d_safe_cap),
             Some(u),
-            hints.tolerance_slack,
+            (
+                hints.tolerance_slack,
+                bounds::segment_slack(scenario, guard),
+            ),
         )
     };
     if hints.first_only {
