@@ -287,7 +287,8 @@ fn other_corridors_reach_the_same_optimum_either_way() {
 }
 
 /// Solves `s` by default and by the paper's sides without the incumbent's
-/// bounds: both proven optimal, the same objective (within the relative
+/// bounds and without the bounds from grown obstacles that wall the way
+/// off (nor the pair rows that come with them): both proven optimal, the same objective (within the relative
 /// gap) and arrival step, and the default's plan clear by the test's own
 /// distances. Returns the default's trajectory and report, and the
 /// sides' report.
@@ -303,6 +304,7 @@ fn same_optimum_as_sides(
     let old = MilpOptions {
         sides: true,
         no_cutoff: true,
+        no_walls: true,
         ..MilpOptions::default()
     };
     let (b, rb) = solve(s, &old).expect("old formulation solves");
@@ -433,5 +435,47 @@ fn a_dense_pillar_field_plans_within_the_default_budget() {
         wp >= t.d_safe - 1e-6 && seg >= -1e-9,
         "{wp} {seg} {}",
         t.d_safe
+    );
+}
+
+/// Two pairs of pillars across the path under the shared-sides guard,
+/// where the default ties d_safe to the sides each pair is passed on and
+/// bounds it by where grown pillars wall the way off: the same optimum as
+/// the paper's sides without either, by the test's own distances.
+#[test]
+fn pillar_pairs_under_shared_sides_keep_the_sides_optimum() {
+    let pillar = |x: f64, y: f64| {
+        format!("[[obstacles]]\ncenter = [{x}, {y}]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n")
+    };
+    let mut s = paper_limits_with(
+        &[(-1.5, 12.0), (1.2, 12.3), (1.0, 26.0), (3.8, 26.0)]
+            .map(|(x, y)| pillar(x, y))
+            .concat(),
+    );
+    s.milp.time_limit_s = TEST_BUDGET_S;
+    let shared = MilpOptions {
+        guard: SegmentGuard::SharedSides,
+        ..MilpOptions::default()
+    };
+    let (a, ra) = solve(&s, &shared).expect("default solves");
+    let reference = MilpOptions {
+        guard: SegmentGuard::SharedSides,
+        sides: true,
+        no_cutoff: true,
+        no_walls: true,
+        ..MilpOptions::default()
+    };
+    let (b, rb) = solve(&s, &reference).expect("reference solves");
+    assert_eq!(
+        (ra.status, rb.status),
+        (MilpStatus::Optimal, MilpStatus::Optimal)
+    );
+    assert_eq!(ra.obstacle_form, "passes");
+    assert_within_gap(&s, rb.objective, ra.objective, "pillar pairs");
+    assert_eq!(a.arrival_step, b.arrival_step);
+    let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
+    assert!(
+        min_wp >= a.d_safe - 1e-6 && min_seg >= a.d_safe - 1e-6,
+        "{min_wp} {min_seg}"
     );
 }

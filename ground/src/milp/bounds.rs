@@ -57,11 +57,11 @@ pub fn bounds(
 ) -> Result<Bounds, MilpError> {
     // A positive least margin is the step margin's; its segment slack is
     // also valid (only looser) under shared sides.
-    let slack = if d_lower > 0.0 {
+    let slack = Some(if d_lower > 0.0 {
         segment_slack(scenario, SegmentGuard::StepMargin)
     } else {
         0.0
-    };
+    });
     bounds_capped(
         scenario,
         obstacles,
@@ -88,9 +88,9 @@ pub fn segment_slack(scenario: &Scenario, guard: SegmentGuard) -> f64 {
 /// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
 /// (the long-horizon decomposition's bound from the whole horizon), and,
 /// with `tolerance_slack`, the cutoff widened by the solver's tolerance on
-/// every smoothness row as well. `segment_slack` ([`segment_slack`]) is
-/// what the guard's segments may lose of d_safe, for the wall bound
-/// ([`walls`](super::walls)).
+/// every smoothness row as well. `walls` ([`segment_slack`]) is what the
+/// guard's segments may lose of d_safe, for the bound from grown obstacles
+/// that wall the way off ([`walls`](super::walls)); `None` skips that bound.
 ///
 /// The solver may leave each of the 3(N − 1) rows s ≥ ±Δu/t_s short by its
 /// feasibility tolerance, so an incumbent's Σ|Δu| can exceed what its
@@ -107,7 +107,7 @@ pub fn bounds_capped(
     basic: bool,
     (d_lower, d_cap): (f64, f64),
     cutoff: Option<f64>,
-    (tolerance_slack, segment_slack): (bool, f64),
+    (tolerance_slack, walls_slack): (bool, Option<f64>),
 ) -> Result<Bounds, MilpError> {
     let n = scenario.horizon.steps;
     let dt = scenario.horizon.dt;
@@ -242,7 +242,7 @@ pub fn bounds_capped(
                 (d_lower, d_upper),
             )?);
         }
-        if !basic {
+        if let (false, Some(segment_slack)) = (basic, walls_slack) {
             let tube = Tube {
                 start: xy(scenario.leader.start),
                 goal: xy(scenario.leader.goal),

@@ -72,6 +72,10 @@ pub struct MilpOptions {
     /// Per-obstacle side binaries instead of free-space cells (for
     /// benchmarking, and as a cross-check of the two formulations).
     pub sides: bool,
+    /// Do not bound d_safe by where grown obstacles wall the way off, nor
+    /// tie it to the sides two obstacles are passed on (a cross-check of
+    /// both).
+    pub no_walls: bool,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -793,16 +797,14 @@ fn solve_with_guard(
     } else {
         Form::Exact
     };
+    let walls_slack = (!options.no_walls).then(|| bounds::segment_slack(scenario, guard));
     let b0 = bounds::bounds_capped(
         scenario,
         &obstacles,
         options.basic,
         (d_lower, hints.d_safe_cap),
         None,
-        (
-            hints.tolerance_slack,
-            bounds::segment_slack(scenario, guard),
-        ),
+        (hints.tolerance_slack, walls_slack),
     )?;
     // `costs` is the scenario whose weights the objective takes: the
     // scenario itself, or the plain feasibility model's, all weights zero.
@@ -832,8 +834,16 @@ fn solve_with_guard(
         );
         add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
         add_arrival(&mut pb, scenario, &cols, &b.boxes);
-        let (obstacle_binaries, form_used) =
-            add_clearance(&mut pb, &cols, scenario, &obstacles, b, shared, form, guide)?;
+        let (obstacle_binaries, form_used) = add_clearance(
+            &mut pb,
+            &cols,
+            scenario,
+            &obstacles,
+            b,
+            (shared, !options.no_walls),
+            form,
+            guide,
+        )?;
         Ok((pb, cols, obstacle_binaries, form_used))
     };
     // A feasible incumbent from a cheap guide path lets HiGHS prune from the
@@ -948,10 +958,7 @@ fn solve_with_guard(
             false,
             (d_lower, hints.d_safe_cap),
             Some(u),
-            (
-                hints.tolerance_slack,
-                bounds::segment_slack(scenario, guard),
-            ),
+            (hints.tolerance_slack, walls_slack),
         )
     };
     if hints.first_only {
@@ -1464,7 +1471,7 @@ fn add_clearance(
     scenario: &Scenario,
     obstacles: &[Rect],
     b: &Bounds,
-    shared: bool,
+    (shared, pair_rows): (bool, bool),
     form: Form,
     guide: Option<&Guide>,
 ) -> Result<(usize, &'static str), MilpError> {
@@ -1510,19 +1517,28 @@ fn add_clearance(
     }
     let force = form == Form::Restricted;
     let (mut binaries, mut passed, mut sided) = (0, 0, 0);
+    let mut passing = Vec::with_capacity(obstacles.len());
     for (k, o) in obstacles.iter().enumerate() {
         match passes::add_pass(pb, cols, o, &b.boxes, b.d_range, shared, force, guide) {
-            Some(z) => {
+            Some((z, pass)) => {
                 binaries += z;
                 passed += 1;
+                passing.push(pass);
             }
             None => {
+                passing.push(None);
                 let one = std::slice::from_ref(o);
                 binaries += add_obstacles(pb, cols, one, &b.boxes, b.d_range.1, shared, guide)
                     .map_err(|(_, i)| blocked(k, i))?;
                 sided += 1;
             }
         }
+    }
+    // Under the step margin the rows' bound is half a step looser and they
+    // slowed the one field measured (8/2: 6.0 → 7.1 s); under shared sides
+    // they sped up four of five (docs/method.md, "Cluttered maps").
+    if shared && pair_rows {
+        passes::add_pair_rows(pb, cols, obstacles, &passing, &b.boxes, b.d_range.1, 0.0);
     }
     let used = match (passed, sided) {
         (_, 0) => "passes",

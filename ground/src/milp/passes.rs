@@ -50,7 +50,7 @@ const AXES: [(usize, f64); 4] = [(1, 1.0), (1, -1.0), (0, 1.0), (0, -1.0)];
 
 /// A term of a row that is a binary column or a constant 0/1.
 #[derive(Clone, Copy)]
-enum Z {
+pub(super) enum Z {
     Const(f64),
     Var(Col),
 }
@@ -64,6 +64,9 @@ enum Z {
 /// With `force`, the first axis is used unproven: the model is then a
 /// restriction of the sides form (every solution keeps clear; trajectories
 /// that turn back are lost), good for finding a first trajectory.
+///
+/// With the binaries, the pass itself: the axis and the lateral side, for
+/// [`add_pair_rows`]; `None` when no waypoint is ever beside the obstacle.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn add_pass(
     pb: &mut RowProblem,
@@ -74,7 +77,7 @@ pub(super) fn add_pass(
     shared: bool,
     force: bool,
     guide: Option<&Guide>,
-) -> Option<usize> {
+) -> Option<(usize, Option<Pass>)> {
     let n = boxes.len();
     let mut binaries = 0;
     let all = sides(o);
@@ -111,7 +114,7 @@ pub(super) fn add_pass(
         (force || advances(boxes, span, (axis, sign))).then_some(((axis, sign), units))
     })?;
     if units.is_empty() {
-        return Some(0);
+        return Some((0, None));
     }
     let before = find(axis, -sign);
     let after = find(axis, sign);
@@ -182,6 +185,10 @@ pub(super) fn add_pass(
             var(pb, chosen)
         }
     };
+    let pass = Pass {
+        axis: (axis, sign),
+        low_side: h,
+    };
     let at = |w: usize| waypoints.binary_search(&w).expect("listed");
     // Rows of before / after themselves, at most one of the two, and
     // monotone along the horizon.
@@ -233,7 +240,107 @@ pub(super) fn add_pass(
             }
         }
     }
-    Some(binaries)
+    Some((binaries, Some(pass)))
+}
+
+/// How a trajectory passes one obstacle in the passing form.
+#[derive(Clone, Copy)]
+pub(super) struct Pass {
+    /// The progress axis and its sign.
+    axis: (usize, f64),
+    /// 1 when the trajectory passes on the low side of the lateral axis.
+    low_side: Z,
+}
+
+/// Rows that tie d_safe to the sides on which two obstacles are passed.
+///
+/// Every trajectory's path stays out of each inflated obstacle grown by
+/// r = d − `segment_slack` (see [`separation`](super::separation)). Two
+/// obstacles at a (Chebyshev) gap g grown by more than g/2 overlap into one
+/// connected blob; where the path crosses the blob's whole progress range
+/// advancing along the axis, it splits that strip into two sides, and the
+/// blob lies on one of them. The lateral row of a waypoint beside an
+/// obstacle keeps the side the path passes it on (a segment cannot switch
+/// sides beside it: under the step margin it is at most 2·d long, under
+/// shared sides both ends keep one side), so passing the two on opposite
+/// sides needs d ≤ g/2 + `segment_slack`:
+/// d + (d_hi − t)(h_a − h_b) ≤ d_hi and the same with a and b swapped.
+/// The relaxation barely sees them, but once branching has fixed one side
+/// they bound d_safe at once, which the per-waypoint rows cannot.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn add_pair_rows(
+    pb: &mut RowProblem,
+    c: &Columns,
+    obstacles: &[Rect],
+    passes: &[Option<Pass>],
+    boxes: &[StateBox],
+    d_hi: f64,
+    segment_slack: f64,
+) -> usize {
+    let r_hi = d_hi - segment_slack;
+    let mut rows = 0;
+    for a in 0..obstacles.len() {
+        for b in a + 1..obstacles.len() {
+            let (Some(pa), Some(pb_)) = (passes[a], passes[b]) else {
+                continue;
+            };
+            if pa.axis != pb_.axis {
+                continue;
+            }
+            let (axis, sign) = pa.axis;
+            let range = |o: &Rect, ax: usize| {
+                let (lo, hi) = if ax == 0 {
+                    (o.x_min, o.x_max)
+                } else {
+                    (o.y_min, o.y_max)
+                };
+                if ax == axis && sign < 0.0 {
+                    (-hi, -lo)
+                } else {
+                    (lo, hi)
+                }
+            };
+            let gap = |ax: usize| {
+                let (p, q) = (range(&obstacles[a], ax), range(&obstacles[b], ax));
+                (q.0 - p.1).max(p.0 - q.1).max(0.0)
+            };
+            let t = 0.5 * gap(0).max(gap(1)) + segment_slack;
+            if t >= d_hi {
+                continue;
+            }
+            // The blob's progress range at the largest margin, and a run of
+            // waypoints that advances from wholly before it to wholly
+            // beyond it.
+            let (pa_r, pb_r) = (range(&obstacles[a], axis), range(&obstacles[b], axis));
+            let (y0, y1) = (pa_r.0.min(pb_r.0) - r_hi, pa_r.1.max(pb_r.1) + r_hi);
+            let q = |w: usize| {
+                let iv = boxes[w].p[axis];
+                if sign > 0.0 {
+                    (iv.lo, iv.hi)
+                } else {
+                    (-iv.hi, -iv.lo)
+                }
+            };
+            let Some(last) = (0..boxes.len()).find(|&w| q(w).0 > y1) else {
+                continue;
+            };
+            let Some(first) = (0..last).rev().find(|&w| q(w).1 < y0) else {
+                continue;
+            };
+            if !advances(boxes, first..=last, (axis, sign)) {
+                continue;
+            }
+            for (x, y) in [(pa.low_side, pb_.low_side), (pb_.low_side, pa.low_side)] {
+                let k = d_hi - t;
+                let (terms, constant) = linear(&[(x, k), (y, -k)]);
+                let mut terms = terms;
+                terms.push((c.d_safe, 1.0));
+                pb.add_row(..=d_hi - constant, terms);
+                rows += 1;
+            }
+        }
+    }
+    rows
 }
 
 /// The binaries' terms of Σ coef·z, and the constants' part of the sum.
