@@ -345,19 +345,30 @@ mod tests {
         }
     }
 
-    /// A trajectory at the edge of its boxes: y drops by 0.16 m/s at once
-    /// and holds, so it spends little more than its displacement needs; x
-    /// ramps to 1 m/s and back. x's velocity box must still reach 1 m/s with
-    /// the budget both spend, which it does by only 0.16/30 m/s.
+    /// Trajectories at the edge of their boxes: y drops (or rises) by
+    /// 0.16 m/s at once and holds, so it spends little more than its
+    /// displacement needs; x ramps to 1 m/s and back. x's velocity box must
+    /// still reach 1 m/s with the budget both spend, which it does by only
+    /// 0.16/30 m/s.
     #[test]
     fn a_trajectory_at_the_edge_of_its_budget_stays_inside() {
+        for sign in [-1.0, 1.0] {
+            edge_of_budget(sign);
+        }
+    }
+
+    fn edge_of_budget(sign: f64) {
         let base = input();
         let (j, dv) = (30usize, base.a_max * base.dt);
         let ramp = (1.0 / dv).ceil() as usize;
         let u: Vec<[f64; 3]> = (0..=j)
             .map(|i| {
                 let x = (i.min(j - i) as f64 * dv).min(1.0);
-                let y = if i == 0 || i == j { 3.5 } else { 3.5 - dv };
+                let y = if i == 0 || i == j {
+                    3.5
+                } else {
+                    3.5 + sign * dv
+                };
                 [x, y, 0.0]
             })
             .collect();
@@ -377,12 +388,16 @@ mod tests {
         let r = reach_within(&inp, &[j], &|_| spent * (1.0 + 1e-12), &|_, _| false)
             .expect("its own budget fits");
         for (i, (b, w)) in r.boxes.iter().zip(&u).enumerate() {
-            assert!(b.u[0].hi >= w[0] - 1e-12, "waypoint {i}: {:?}", b.u[0]);
+            assert!(
+                b.u[0].hi >= w[0] - 1e-12,
+                "y {sign:+}, waypoint {i}: {:?}",
+                b.u[0]
+            );
         }
         let widest = r.boxes.iter().map(|b| b.u[0].hi).fold(0.0, f64::max);
         assert!(
             widest - 1.0 < dv / j as f64 + 1e-9,
-            "x speed up to {widest}"
+            "y {sign:+}: x speed up to {widest}"
         );
     }
 
