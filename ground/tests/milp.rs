@@ -479,3 +479,29 @@ fn pillar_pairs_under_shared_sides_keep_the_sides_optimum() {
         "{min_wp} {min_seg}"
     );
 }
+
+/// A wall drawn as overlapping rectangles across everything the leader can
+/// reach: infeasible at once, and the message names the rectangles.
+#[test]
+fn a_wall_of_overlapping_rectangles_is_proven_infeasible_and_named() {
+    let wall: String = [-24.0, -12.0, 0.0, 12.0, 24.0]
+        .map(|x| {
+            format!(
+                "[[obstacles]]\ncenter = [{x}, 20.0]\nhalf_size = [6.5, 0.5]\ninflation = 0.2\n"
+            )
+        })
+        .concat();
+    let s = paper_limits_with(&wall);
+    match solve(&s, &MilpOptions::default()) {
+        Err(ground::milp::MilpError::Infeasible { likely_cause }) => {
+            for k in 0..5 {
+                assert!(
+                    likely_cause.contains(&format!("obstacles[{k}]")),
+                    "{likely_cause}"
+                );
+            }
+            assert!(likely_cause.contains("wall the way off"), "{likely_cause}");
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+}

@@ -4,9 +4,9 @@
 //! Every trajectory's path (its waypoints and the segments between them)
 //! stays out of each inflated obstacle grown by a margin r(d): r = d under
 //! the shared-sides guard, which keeps whole segments d beyond a side, and
-//! r = d − L/2 under the step margin, whose waypoints keep d and whose
-//! segments are at most L = v_max·t_s long (a segment's points lie within
-//! L/2 of an end, and the side clearance is 1-Lipschitz). The path also
+//! r = max(d − L/2, 0) under the step margin, whose waypoints keep d and
+//! whose segments are at most L = v_max·t_s long (a segment's points lie
+//! within L/2 of an end, and the side clearance is 1-Lipschitz). The path also
 //! stays inside the tube the reach boxes allow: at a progress coordinate y
 //! its lateral coordinate lies within the hull of the boxes of some pair of
 //! consecutive waypoints whose progress ranges contain y.
@@ -15,7 +15,8 @@
 //! blob that overlaps the tube's left edge and its right edge, lying wholly
 //! between the start's and the goal's progress, cuts the tube from side to
 //! side, and a path from the start to the goal would have to cross it. So
-//! every margin d at which such a blob exists is infeasible; joins and
+//! every margin d at which such a blob exists is infeasible (at r = 0 only
+//! obstacles that overlap join: a wall drawn from several rectangles); joins and
 //! contacts only grow with r, and the least such d, found by bisection, is
 //! an upper bound on d_safe. It is exact geometry, so it changes no optimum;
 //! it tightens d_safe's range where the dynamics, not the map, forbid going
@@ -103,14 +104,16 @@ pub(super) fn bound(obstacles: &[Rect], tube: &Tube, (d_lo, d_hi): (f64, f64)) -
         })
         .collect();
     let (p_start, p_goal) = (sign * tube.start[prog_axis], sign * tube.goal[prog_axis]);
-    let r = |d: f64| d - tube.segment_slack;
+    // Under the step margin a segment keeps at least the inflated
+    // obstacle itself clear (d_safe ≥ L/2), so r never drops below 0.
+    let r = |d: f64| (d - tube.segment_slack).max(0.0);
     // Only obstacles wholly between the start and the goal at every margin
     // of the range can be part of a cut.
     let r_hi = r(d_hi);
     let eligible: Vec<usize> = (0..frames.len())
         .filter(|&k| frames[k].prog.0 - r_hi > p_start && frames[k].prog.1 + r_hi < p_goal)
         .collect();
-    if r_hi <= 0.0 || eligible.is_empty() {
+    if eligible.is_empty() {
         return Separation::Bound(d_hi);
     }
     let walled = |d: f64| walled_at(&frames, &eligible, &pairs, r(d));
@@ -135,9 +138,6 @@ pub(super) fn bound(obstacles: &[Rect], tube: &Tube, (d_lo, d_hi): (f64, f64)) -
 /// The members of a blob of `eligible` obstacles grown by `r` that overlaps
 /// both edges of the tube, if there is one.
 fn walled_at(frames: &[Frame], eligible: &[usize], pairs: &[Frame], r: f64) -> Option<Vec<usize>> {
-    if r <= 0.0 {
-        return None;
-    }
     let m = eligible.len();
     let mut parent: Vec<usize> = (0..m).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -147,7 +147,10 @@ fn walled_at(frames: &[Frame], eligible: &[usize], pairs: &[Frame], r: f64) -> O
         }
         i
     }
-    let gap = |a: (f64, f64), b: (f64, f64)| (b.0 - a.1).max(a.0 - b.1).max(0.0);
+    // Signed: negative where the two overlap, so that overlapping
+    // obstacles join even at r = 0 (touching ones do not: a path may pass
+    // through the point they share).
+    let gap = |a: (f64, f64), b: (f64, f64)| (b.0 - a.1).max(a.0 - b.1);
     for i in 0..m {
         for j in i + 1..m {
             let (a, b) = (&frames[eligible[i]], &frames[eligible[j]]);
@@ -355,5 +358,34 @@ mod tests {
             bound(&near, &tube(&boxes, 0.0), (0.0, 1.0)),
             Separation::Bound(1.0)
         );
+    }
+
+    #[test]
+    fn overlapping_rectangles_across_the_strip_wall_it_off_at_any_margin() {
+        let boxes = strip();
+        // A wall drawn as three overlapping rectangles from edge to edge.
+        let wall = [
+            Rect::new([-3.5, 20.0], [2.0, 0.5]),
+            Rect::new([0.0, 20.2], [2.0, 0.5]),
+            Rect::new([3.5, 20.0], [2.0, 0.5]),
+        ];
+        for slack in [0.0, 0.8] {
+            assert_eq!(
+                bound(&wall, &tube(&boxes, slack), (0.0, 1.0)),
+                Separation::Walled(vec![0, 1, 2])
+            );
+        }
+        assert!(!grid_connected(&wall, 0.0, 0.02));
+        // The same rectangles only touching leave a point to pass through
+        // at d = 0, and wall the way off at any positive margin.
+        let touching = [
+            Rect::new([-3.0, 20.0], [2.0, 0.5]),
+            Rect::new([1.0, 20.0], [2.0, 0.5]),
+            Rect::new([4.0, 20.0], [1.0, 0.5]),
+        ];
+        match bound(&touching, &tube(&boxes, 0.0), (0.0, 1.0)) {
+            Separation::Bound(d) => assert!(d < 1e-9, "bound {d}"),
+            other => panic!("expected a bound, got {other:?}"),
+        }
     }
 }
