@@ -613,7 +613,9 @@ impl std::fmt::Display for MilpError {
             }
             MilpError::NoSolution { status } => write!(
                 f,
-                "HiGHS stopped ({status}) without a feasible trajectory; raise milp.time_limit_s"
+                "HiGHS stopped ({status}) without a feasible trajectory, and without proving \
+                 that none exists; raise milp.time_limit_s to search longer, or give the leader \
+                 more room (wider gaps, higher limits, a longer horizon)"
             ),
             MilpError::Solver(m) => write!(f, "HiGHS error: {m}"),
             MilpError::WriteModel(m) => write!(f, "cannot write the model: {m}"),
