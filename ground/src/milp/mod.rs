@@ -1540,7 +1540,7 @@ fn add_clearance(
     // slowed the one field measured (8/2: 6.0 → 7.1 s); under shared sides
     // they sped up four of five (docs/method.md, "Cluttered maps").
     if shared && pair_rows {
-        passes::add_pair_rows(pb, cols, obstacles, &passing, &b.boxes, b.d_range.1, 0.0);
+        passes::add_pair_rows(pb, cols, obstacles, &passing, &b.boxes, b.d_range.1);
     }
     let used = match (passed, sided) {
         (_, 0) => "passes",

@@ -252,22 +252,22 @@ pub(super) struct Pass {
     low_side: Z,
 }
 
-/// Rows that tie d_safe to the sides on which two obstacles are passed.
+/// Rows that tie d_safe to the sides on which two obstacles are passed,
+/// under the shared-sides guard.
 ///
 /// Every trajectory's path stays out of each inflated obstacle grown by
-/// r = d − `segment_slack` (see [`separation`](super::separation)). Two
-/// obstacles at a (Chebyshev) gap g grown by more than g/2 overlap into one
-/// connected blob; where the path crosses the blob's whole progress range
-/// advancing along the axis, it splits that strip into two sides, and the
-/// blob lies on one of them. The lateral row of a waypoint beside an
-/// obstacle keeps the side the path passes it on (a segment cannot switch
-/// sides beside it: under the step margin it is at most 2·d long, under
-/// shared sides both ends keep one side), so passing the two on opposite
-/// sides needs d ≤ g/2 + `segment_slack`:
+/// d_safe, since whole segments keep d_safe beyond a side (see
+/// [`walls`](super::walls)). Two obstacles at a (Chebyshev) gap g grown by
+/// more than g/2 overlap into one connected blob; where the path crosses
+/// the blob's whole progress range advancing along the axis, it splits that
+/// strip into two sides, and the blob lies on one of them. The lateral row
+/// of a waypoint beside an obstacle keeps the side the path passes it on (a
+/// segment cannot switch sides beside it: both ends keep one side), so
+/// passing the two on opposite sides needs d ≤ t = g/2:
 /// d + (d_hi − t)(h_a − h_b) ≤ d_hi and the same with a and b swapped.
 /// The relaxation barely sees them, but once branching has fixed one side
-/// they bound d_safe at once, which the per-waypoint rows cannot.
-#[allow(clippy::too_many_arguments)]
+/// they bound d_safe at once, which the per-waypoint rows cannot. Returns
+/// the number of rows.
 pub(super) fn add_pair_rows(
     pb: &mut RowProblem,
     c: &Columns,
@@ -275,9 +275,7 @@ pub(super) fn add_pair_rows(
     passes: &[Option<Pass>],
     boxes: &[StateBox],
     d_hi: f64,
-    segment_slack: f64,
 ) -> usize {
-    let r_hi = d_hi - segment_slack;
     let mut rows = 0;
     for a in 0..obstacles.len() {
         for b in a + 1..obstacles.len() {
@@ -304,7 +302,7 @@ pub(super) fn add_pair_rows(
                 let (p, q) = (range(&obstacles[a], ax), range(&obstacles[b], ax));
                 (q.0 - p.1).max(p.0 - q.1).max(0.0)
             };
-            let t = 0.5 * gap(0).max(gap(1)) + segment_slack;
+            let t = 0.5 * gap(0).max(gap(1));
             if t >= d_hi {
                 continue;
             }
@@ -312,7 +310,7 @@ pub(super) fn add_pair_rows(
             // waypoints that advances from wholly before it to wholly
             // beyond it.
             let (pa_r, pb_r) = (range(&obstacles[a], axis), range(&obstacles[b], axis));
-            let (y0, y1) = (pa_r.0.min(pb_r.0) - r_hi, pa_r.1.max(pb_r.1) + r_hi);
+            let (y0, y1) = (pa_r.0.min(pb_r.0) - d_hi, pa_r.1.max(pb_r.1) + d_hi);
             let q = |w: usize| {
                 let iv = boxes[w].p[axis];
                 if sign > 0.0 {
