@@ -59,6 +59,15 @@ impl Rect {
             .max(p[1] - self.y_max)
     }
 
+    /// The gaps to `other` along x and along y, negative where the two
+    /// overlap on that axis.
+    pub fn gaps(&self, other: &Rect) -> [f64; 2] {
+        [
+            (other.x_min - self.x_max).max(self.x_min - other.x_max),
+            (other.y_min - self.y_max).max(self.y_min - other.y_max),
+        ]
+    }
+
     /// The largest margin by which both `a` and `b` are beyond one common
     /// side (the shared-sides guard: then the whole segment is).
     pub fn shared_side_clearance(&self, a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -146,6 +155,10 @@ mod tests {
         assert!((r.shared_side_clearance([4.0, 6.0], [4.0, -6.0]) - 3.0).abs() < 1e-12);
         // Left and right of it: no common side keeps either end clear.
         assert!(r.shared_side_clearance([-2.0, 0.0], [2.0, 0.0]) < 0.0);
+        // 2 m to the right of it, overlapping it by 2 m in y.
+        let other = Rect::new([4.0, 1.0], [1.0, 1.0]);
+        assert_eq!(r.gaps(&other), [2.0, -2.0]);
+        assert_eq!(other.gaps(&r), [2.0, -2.0]);
     }
 
     #[test]

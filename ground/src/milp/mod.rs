@@ -1667,8 +1667,7 @@ pub fn likely_infeasibility_cause(scenario: &Scenario) -> String {
 
 /// Euclidean gap between two rectangles (0 if they touch or overlap).
 fn rect_gap(a: &Rect, b: &Rect) -> f64 {
-    let dx = (a.x_min - b.x_max).max(b.x_min - a.x_max).max(0.0);
-    let dy = (a.y_min - b.y_max).max(b.y_min - a.y_max).max(0.0);
+    let [dx, dy] = a.gaps(b).map(|g| g.max(0.0));
     dx.hypot(dy)
 }
 

@@ -50,7 +50,7 @@ const AXES: [(usize, f64); 4] = [(1, 1.0), (1, -1.0), (0, 1.0), (0, -1.0)];
 
 /// A term of a row that is a binary column or a constant 0/1.
 #[derive(Clone, Copy)]
-pub(super) enum Z {
+enum Z {
     Const(f64),
     Var(Col),
 }
@@ -266,8 +266,7 @@ pub(super) struct Pass {
 /// passing the two on opposite sides needs d ≤ t = g/2:
 /// d + (d_hi − t)(h_a − h_b) ≤ d_hi and the same with a and b swapped.
 /// The relaxation barely sees them, but once branching has fixed one side
-/// they bound d_safe at once, which the per-waypoint rows cannot. Returns
-/// the number of rows.
+/// they bound d_safe at once, which the per-waypoint rows cannot.
 pub(super) fn add_pair_rows(
     pb: &mut RowProblem,
     c: &Columns,
@@ -275,8 +274,7 @@ pub(super) fn add_pair_rows(
     passes: &[Option<Pass>],
     boxes: &[StateBox],
     d_hi: f64,
-) -> usize {
-    let mut rows = 0;
+) {
     for a in 0..obstacles.len() {
         for b in a + 1..obstacles.len() {
             let (Some(pa), Some(pb_)) = (passes[a], passes[b]) else {
@@ -286,30 +284,30 @@ pub(super) fn add_pair_rows(
                 continue;
             }
             let (axis, sign) = pa.axis;
-            let range = |o: &Rect, ax: usize| {
-                let (lo, hi) = if ax == 0 {
-                    (o.x_min, o.x_max)
-                } else {
-                    (o.y_min, o.y_max)
-                };
-                if ax == axis && sign < 0.0 {
-                    (-hi, -lo)
-                } else {
-                    (lo, hi)
-                }
-            };
-            let gap = |ax: usize| {
-                let (p, q) = (range(&obstacles[a], ax), range(&obstacles[b], ax));
-                (q.0 - p.1).max(p.0 - q.1).max(0.0)
-            };
-            let t = 0.5 * gap(0).max(gap(1));
+            let t = 0.5
+                * obstacles[a]
+                    .gaps(&obstacles[b])
+                    .into_iter()
+                    .fold(0.0, f64::max);
             if t >= d_hi {
                 continue;
             }
             // The blob's progress range at the largest margin, and a run of
             // waypoints that advances from wholly before it to wholly
             // beyond it.
-            let (pa_r, pb_r) = (range(&obstacles[a], axis), range(&obstacles[b], axis));
+            let prog = |o: &Rect| {
+                let (lo, hi) = if axis == 0 {
+                    (o.x_min, o.x_max)
+                } else {
+                    (o.y_min, o.y_max)
+                };
+                if sign > 0.0 {
+                    (lo, hi)
+                } else {
+                    (-hi, -lo)
+                }
+            };
+            let (pa_r, pb_r) = (prog(&obstacles[a]), prog(&obstacles[b]));
             let (y0, y1) = (pa_r.0.min(pb_r.0) - d_hi, pa_r.1.max(pb_r.1) + d_hi);
             let q = |w: usize| {
                 let iv = boxes[w].p[axis];
@@ -328,17 +326,14 @@ pub(super) fn add_pair_rows(
             if !advances(boxes, first..=last, (axis, sign)) {
                 continue;
             }
+            let k = d_hi - t;
             for (x, y) in [(pa.low_side, pb_.low_side), (pb_.low_side, pa.low_side)] {
-                let k = d_hi - t;
-                let (terms, constant) = linear(&[(x, k), (y, -k)]);
-                let mut terms = terms;
+                let (mut terms, constant) = linear(&[(x, k), (y, -k)]);
                 terms.push((c.d_safe, 1.0));
                 pb.add_row(..=d_hi - constant, terms);
-                rows += 1;
             }
         }
     }
-    rows
 }
 
 /// The binaries' terms of Σ coef·z, and the constants' part of the sum.

@@ -116,7 +116,7 @@ pub(super) fn bound(obstacles: &[Rect], tube: &Tube, (d_lo, d_hi): (f64, f64)) -
     if eligible.is_empty() {
         return Separation::Bound(d_hi);
     }
-    let walled = |d: f64| walled_at(&frames, &eligible, &pairs, r(d));
+    let walled = |d: f64| walled_at(obstacles, &frames, &eligible, &pairs, r(d));
     if let Some(wall) = walled(d_lo) {
         return Separation::Walled(wall);
     }
@@ -137,7 +137,13 @@ pub(super) fn bound(obstacles: &[Rect], tube: &Tube, (d_lo, d_hi): (f64, f64)) -
 
 /// The members of a blob of `eligible` obstacles grown by `r` that overlaps
 /// both edges of the tube, if there is one.
-fn walled_at(frames: &[Frame], eligible: &[usize], pairs: &[Frame], r: f64) -> Option<Vec<usize>> {
+fn walled_at(
+    obstacles: &[Rect],
+    frames: &[Frame],
+    eligible: &[usize],
+    pairs: &[Frame],
+    r: f64,
+) -> Option<Vec<usize>> {
     let m = eligible.len();
     let mut parent: Vec<usize> = (0..m).collect();
     fn root(parent: &mut [usize], mut i: usize) -> usize {
@@ -147,14 +153,13 @@ fn walled_at(frames: &[Frame], eligible: &[usize], pairs: &[Frame], r: f64) -> O
         }
         i
     }
-    // Signed: negative where the two overlap, so that overlapping
-    // obstacles join even at r = 0 (touching ones do not: a path may pass
-    // through the point they share).
-    let gap = |a: (f64, f64), b: (f64, f64)| (b.0 - a.1).max(a.0 - b.1);
     for i in 0..m {
         for j in i + 1..m {
-            let (a, b) = (&frames[eligible[i]], &frames[eligible[j]]);
-            if gap(a.lat, b.lat) < 2.0 * r && gap(a.prog, b.prog) < 2.0 * r {
+            // Signed gaps, negative where the two overlap, so that
+            // overlapping obstacles join even at r = 0 (touching ones do
+            // not: a path may pass through the point they share).
+            let gaps = obstacles[eligible[i]].gaps(&obstacles[eligible[j]]);
+            if gaps.iter().all(|&g| g < 2.0 * r) {
                 let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
                 parent[ri] = rj;
             }
