@@ -79,10 +79,14 @@ pub fn bounds(
 pub fn segment_slack(scenario: &Scenario, guard: SegmentGuard) -> f64 {
     match guard {
         SegmentGuard::SharedSides => 0.0,
-        SegmentGuard::StepMargin => {
-            0.5 * (scenario.limits.v_max * scenario.horizon.dt * (1.0 + 1e-6) + 1e-6)
-        }
+        SegmentGuard::StepMargin => 0.5 * longest_step(scenario),
     }
+}
+
+/// The longest a step between two waypoints can be, v_max·t_s, widened to
+/// cover the facets' shrink and the solver's tolerance.
+fn longest_step(scenario: &Scenario) -> f64 {
+    scenario.limits.v_max * scenario.horizon.dt * (1.0 + 1e-6) + 1e-6
 }
 
 /// [`bounds`] with d_safe at most `d_cap` on top of what the model implies
@@ -338,9 +342,7 @@ fn crossing_bound(
     boxes: &[StateBox],
     (d_lo, d_hi): (f64, f64),
 ) -> f64 {
-    // A step is at most v_max·t_s long; the margin covers the facets'
-    // shrink and the solver's tolerance.
-    let step = scenario.limits.v_max * scenario.horizon.dt * (1.0 + 1e-6) + 1e-6;
+    let step = longest_step(scenario);
     let (y_start, y_goal) = (scenario.leader.start[1], scenario.leader.goal[1]);
     let mut bound = d_hi;
     let mut bands: Vec<(cells::Edge, cells::Edge)> = cells
