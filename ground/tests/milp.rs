@@ -272,7 +272,7 @@ fn other_corridors_reach_the_same_optimum_either_way() {
         ([7.0, 15.0], [4.0, 5.0]),
     ]);
     for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "passes")] {
-        let (a, ra, _) = same_optimum_as_sides(&s, name);
+        let (a, ra, _) = same_optimum_as_sides(&s, name, SegmentGuard::StepMargin);
         assert_eq!(ra.obstacle_form, form, "{name}");
         assert!(a.d_safe <= ra.d_safe_upper + 1e-9, "{name}");
         if name == "narrow" {
@@ -286,22 +286,28 @@ fn other_corridors_reach_the_same_optimum_either_way() {
     }
 }
 
-/// Solves `s` by default and by the paper's sides without the incumbent's
-/// bounds and without the bounds from grown obstacles that wall the way
-/// off (nor the pair rows that come with them): both proven optimal, the same objective (within the relative
-/// gap) and arrival step, and the default's plan clear by the test's own
-/// distances. Returns the default's trajectory and report, and the
-/// sides' report.
+/// Solves `s` with `guard` by default and by the paper's sides without the
+/// incumbent's bounds and without the bounds from grown obstacles that
+/// wall the way off (nor the pair rows that come with them): both proven
+/// optimal, the same objective (within the relative gap) and arrival step,
+/// and the default's plan clear by the test's own distances. Returns the
+/// default's trajectory and report, and the sides' report.
 fn same_optimum_as_sides(
     s: &Scenario,
     name: &str,
+    guard: SegmentGuard,
 ) -> (
     ground::milp::LeaderTrajectory,
     ground::milp::MilpReport,
     ground::milp::MilpReport,
 ) {
-    let (a, ra) = solve(s, &MilpOptions::default()).expect("default solves");
+    let default = MilpOptions {
+        guard,
+        ..MilpOptions::default()
+    };
+    let (a, ra) = solve(s, &default).expect("default solves");
     let old = MilpOptions {
+        guard,
         sides: true,
         no_cutoff: true,
         no_walls: true,
@@ -401,7 +407,7 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
         let (_, mut s) = ground::pillars::pillar_field(count, seed, false).expect("a field");
         s.milp.time_limit_s = TEST_BUDGET_S;
         let name = format!("{count} pillars, seed {seed}");
-        let (_, ra, rb) = same_optimum_as_sides(&s, &name);
+        let (_, ra, rb) = same_optimum_as_sides(&s, &name, SegmentGuard::StepMargin);
         assert_eq!((ra.guard, rb.guard), (guard, guard), "{name}");
         assert_eq!(ra.obstacle_form, "passes", "{name}");
         assert!(
@@ -447,32 +453,13 @@ fn pillar_pairs_under_shared_sides_keep_the_sides_optimum() {
     let pillar = |x: f64, y: f64| {
         format!("[[obstacles]]\ncenter = [{x}, {y}]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n")
     };
-    let mut s = paper_limits_with(
+    let s = paper_limits_with(
         &[(-1.5, 12.0), (1.2, 12.3), (1.0, 26.0), (3.8, 26.0)]
             .map(|(x, y)| pillar(x, y))
             .concat(),
     );
-    s.milp.time_limit_s = TEST_BUDGET_S;
-    let shared = MilpOptions {
-        guard: SegmentGuard::SharedSides,
-        ..MilpOptions::default()
-    };
-    let (a, ra) = solve(&s, &shared).expect("default solves");
-    let reference = MilpOptions {
-        guard: SegmentGuard::SharedSides,
-        sides: true,
-        no_cutoff: true,
-        no_walls: true,
-        ..MilpOptions::default()
-    };
-    let (b, rb) = solve(&s, &reference).expect("reference solves");
-    assert_eq!(
-        (ra.status, rb.status),
-        (MilpStatus::Optimal, MilpStatus::Optimal)
-    );
+    let (a, ra, _) = same_optimum_as_sides(&s, "pillar pairs", SegmentGuard::SharedSides);
     assert_eq!(ra.obstacle_form, "passes");
-    assert_within_gap(&s, rb.objective, ra.objective, "pillar pairs");
-    assert_eq!(a.arrival_step, b.arrival_step);
     let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
     assert!(
         min_wp >= a.d_safe - 1e-6 && min_seg >= a.d_safe - 1e-6,
