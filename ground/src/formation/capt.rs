@@ -14,7 +14,7 @@
 use std::fmt;
 use std::time::Instant;
 
-use onboard::geometry::{distance_2d, point_segment_distance_2d};
+use onboard::geometry::{distance_2d, point_segment_distance_2d, segment_segment_distance_2d};
 use serde::Serialize;
 
 use super::assignment;
@@ -312,7 +312,8 @@ impl Space<'_> {
             };
             solved += 1;
             if best.as_ref().is_none_or(|b| a.cost < b.0) {
-                let g = a.column.iter().map(|&j| points[j]).collect();
+                let column = untangle(slots, points, a.column, a.cost);
+                let g = column.iter().map(|&j| points[j]).collect();
                 best = Some((a.cost, g, *layout));
             }
         }
@@ -320,6 +321,71 @@ impl Space<'_> {
             best.expect("candidates() returns at least one set holding every drone");
         (cost, g, layout, solved)
     }
+}
+
+/// Relative tolerance within which two assignments' Σ‖G − S‖² count as
+/// equal (the ties of symmetric layouts differ by rounding, ~1e-15).
+const TIE_TOL: f64 = 1e-9;
+
+/// Among the assignments as cheap as `column` (within [`TIE_TOL`]), one
+/// whose segments S_k → G_k keep apart: swaps of two drones' targets that
+/// leave Σ‖G − S‖² unchanged are made while they raise Σ over pairs of
+/// min(segment distance, c_ref), c_ref the largest segment distance of the
+/// start (a strict rise each time, so the search ends).
+///
+/// Symmetric formations make such ties exact: six abreast folding into two
+/// columns of three pay the same Σ‖G − S‖² whichever of a column's rows each
+/// of its three drones takes, and rounding used to decide. The order
+/// matters downstream, though it does not for the guarantee (any optimal
+/// assignment keeps c in step): crossing segments make the onboard QP
+/// separate the two drones by the line between their targets, and on
+/// six-line a crossing pair, chosen by a 2e-12 m change of the lateral
+/// limit, made the flight take 19.31 s instead of 12.38 s
+/// (docs/method.md, "Formation schedule").
+fn untangle(slots: &[[f64; 2]], points: &[[f64; 2]], mut column: Vec<usize>, cost: f64) -> Vec<usize> {
+    let k = slots.len();
+    let seg = |a: usize, ja: usize, b: usize, jb: usize| {
+        segment_segment_distance_2d(slots[a], points[ja], slots[b], points[jb])
+    };
+    let cap = (0..k)
+        .flat_map(|a| (a + 1..k).map(move |b| (a, b)))
+        .map(|(a, b)| seg(a, column[a], b, column[b]))
+        .fold(0.0, f64::max);
+    if cap <= 0.0 {
+        return column;
+    }
+    let tol = TIE_TOL * cost.abs().max(1.0);
+    // The part of Σ min(λ, cap) that involves drone a or b, with targets ja
+    // and jb.
+    let share = |column: &[usize], a: usize, ja: usize, b: usize, jb: usize| {
+        let mut sum = seg(a, ja, b, jb).min(cap);
+        for o in (0..k).filter(|&o| o != a && o != b) {
+            sum += seg(a, ja, o, column[o]).min(cap) + seg(b, jb, o, column[o]).min(cap);
+        }
+        sum
+    };
+    for _ in 0..k * k {
+        let mut swapped = false;
+        for a in 0..k {
+            for b in a + 1..k {
+                let (ja, jb) = (column[a], column[b]);
+                let delta = squared(slots[a], points[jb]) + squared(slots[b], points[ja])
+                    - squared(slots[a], points[ja])
+                    - squared(slots[b], points[jb]);
+                if delta.abs() > tol {
+                    continue;
+                }
+                if share(&column, a, jb, b, ja) > share(&column, a, ja, b, jb) + 1e-9 {
+                    column.swap(a, b);
+                    swapped = true;
+                }
+            }
+        }
+        if !swapped {
+            break;
+        }
+    }
+    column
 }
 
 /// The exact smallest distance of two drones moving in step from their
@@ -492,6 +558,30 @@ mod tests {
         rows.iter()
             .flat_map(|&l| columns.iter().map(move |&h| [h, l]))
             .collect()
+    }
+
+    /// Six abreast 1.5 m apart fold into two columns of three, where every
+    /// order within a column costs the same Σ‖G − S‖². Rounding used to pick
+    /// the order, and a change of the lateral limit by 1e-12 m made two
+    /// segments cross; now no two segments cross at any of these limits.
+    #[test]
+    fn tied_assignments_take_segments_that_do_not_cross() {
+        let slots: Vec<[f64; 2]> = (0..6).map(|k| [-3.75 + 1.5 * k as f64, 0.0]).collect();
+        for step in -20..=20 {
+            let d = 0.97 - 1.3333e-7 + step as f64 * 1e-12;
+            let t = search(&problem(&slots, d, 8.0), 1.0).expect("two columns fit");
+            for a in 0..6 {
+                for b in a + 1..6 {
+                    let gap = segment_segment_distance_2d(
+                        slots[a],
+                        t.narrowest[a],
+                        slots[b],
+                        t.narrowest[b],
+                    );
+                    assert!(gap > 0.1, "lateral limit {d}: drones {a} and {b} cross ({gap} m)");
+                }
+            }
+        }
     }
 
     #[test]
