@@ -37,6 +37,14 @@ use crate::{MAX_DRONES, MAX_WAYPOINTS};
 /// Segments closer than this (m) give no separating direction.
 pub const MIN_SEPARATING_DISTANCE: f64 = 1e-9;
 
+/// What the half-planes keep beyond c_d (m), for the flown path: the
+/// waypoints keep min(c_d + this, D), and between waypoints the drones fly
+/// chords and blends that the QP does not see. Two chords whose ends keep
+/// c_d dip below it by about L²/(8·c_d) for a relative move L per interval
+/// (1.6 mm seen on the 4 × 8 grid, L ≈ 0.11 m); 1 cm covers L up to
+/// 0.28 m.
+pub const FLOWN_MARGIN: f64 = 0.01;
+
 /// The plan data one drone's QP needs, in f64 (the protocol's `DronePlan`
 /// converts field by field).
 #[derive(Debug, Clone, Copy)]
@@ -381,7 +389,7 @@ fn neighbour_half_planes<'c>(
             report.relaxed += 1;
         }
         let u = [ux / dist, uy / dist];
-        let rho = 0.5 * c_d.min(dist);
+        let rho = 0.5 * (c_d + FLOWN_MARGIN).min(dist);
         let mid = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
         let offset = u[0] * mid[0] + u[1] * mid[1] + rho;
         let tw = wide(out.target[w]);
