@@ -166,7 +166,26 @@ fn arrival_boxes(
     let n = input.steps;
     let (p0, u0) = input.start;
     let (pg, ug) = input.goal;
-    if b < spread {
+    // What each axis must spend before arrival: the displacement fixes the
+    // trapezoidal average of its velocities, which the largest (or least)
+    // of them reaches, so the velocity runs from u0 to beyond that average
+    // and back to ug unless the average lies between the two.
+    let must: [f64; 3] = [0, 1, 2].map(|a| {
+        let (lo, hi) = (u0[a].min(ug[a]), u0[a].max(ug[a]));
+        if j == 0 {
+            return hi - lo;
+        }
+        let mean = (pg[a] - p0[a]) / (j as f64 * input.dt);
+        if mean > hi {
+            2.0 * mean - u0[a] - ug[a]
+        } else if mean < lo {
+            u0[a] + ug[a] - 2.0 * mean
+        } else {
+            hi - lo
+        }
+    });
+    let spent: f64 = must.iter().sum();
+    if b < spread.max(spent) {
         return None;
     }
     let vlim = Interval::new(-input.v_max, input.v_max);
@@ -179,12 +198,14 @@ fn arrival_boxes(
             let rampg = Interval::new(ug[a] - k * dv, ug[a] + k * dv);
             // Before arrival the velocity goes u0 → u_i → ug, so on this axis
             // |u_i − u0| + |ug − u_i| ≤ b − (what the other axes must spend);
-            // after it, |u0 − ug| is already spent.
+            // after it, every axis has spent its share already.
             let spend = if i <= j {
-                let slack = (b - spread) / 2.0;
+                let others = spent - must[a];
+                let slack = ((b - others - (u0[a] - ug[a]).abs()) / 2.0).max(0.0);
                 Interval::new(u0[a].min(ug[a]) - slack, u0[a].max(ug[a]) + slack)
             } else {
-                Interval::new(ug[a] - (b - spread), ug[a] + (b - spread))
+                let slack = (b - spent).max(0.0);
+                Interval::new(ug[a] - slack, ug[a] + slack)
             };
             *ua = meet(meet(meet(ramp0, rampg)?, spend)?, vlim)?;
         }
@@ -261,5 +282,128 @@ mod tests {
         let r = reach(&input(), &(0..60).collect::<Vec<_>>()).expect("reachable");
         assert!(r.arrival_steps.iter().all(|&j| j >= 25));
         assert!(reach(&input(), &[3, 4, 5]).is_none());
+    }
+
+    /// Random trajectories within the limits, each with the goal where it
+    /// ends and the budget it spends: every state lies in its boxes.
+    #[test]
+    fn trajectories_spending_the_budget_lie_in_their_boxes() {
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let base = input();
+        let dv = base.a_max * base.dt;
+        for case in 0..200 {
+            let j = 25 + (next() * 30.0) as usize;
+            let mut u = vec![base.start.1];
+            for _ in 0..j {
+                let last = *u.last().expect("start");
+                let mut w = [0, 1, 2].map(|a| last[a] + dv * (2.0 * next() - 1.0) / 1.8);
+                let speed = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                if speed > base.v_max {
+                    w = w.map(|c| c * base.v_max / speed);
+                }
+                u.push(w);
+            }
+            let mut p = vec![base.start.0];
+            for i in 1..=j {
+                let q = p[i - 1];
+                p.push([0, 1, 2].map(|a| q[a] + (u[i - 1][a] + u[i][a]) * base.dt / 2.0));
+            }
+            let spent: f64 = u
+                .windows(2)
+                .map(|w| (0..3).map(|a| (w[1][a] - w[0][a]).abs()).sum::<f64>())
+                .sum();
+            let inp = ReachInput {
+                goal: (p[j], u[j]),
+                steps: j + 1,
+                ..base
+            };
+            let budget = spent * (1.0 + 1e-9) + 1e-9;
+            let r = reach_within(&inp, &[j], &|_| budget, &|_, _| false)
+                .unwrap_or_else(|| panic!("case {case}: its own budget rules it out"));
+            for i in 0..=j {
+                for a in 0..3 {
+                    let (bp, bu) = (r.boxes[i].p[a], r.boxes[i].u[a]);
+                    let tol = 1e-7;
+                    assert!(
+                        bp.lo - tol <= p[i][a] && p[i][a] <= bp.hi + tol,
+                        "case {case}, waypoint {i}, axis {a}: p {} outside {bp:?}",
+                        p[i][a]
+                    );
+                    assert!(
+                        bu.lo - tol <= u[i][a] && u[i][a] <= bu.hi + tol,
+                        "case {case}, waypoint {i}, axis {a}: u {} outside {bu:?}",
+                        u[i][a]
+                    );
+                }
+            }
+        }
+    }
+
+    /// A trajectory at the edge of its boxes: y drops by 0.16 m/s at once
+    /// and holds, so it spends little more than its displacement needs; x
+    /// ramps to 1 m/s and back. x's velocity box must still reach 1 m/s with
+    /// the budget both spend, which it does by only 0.16/30 m/s.
+    #[test]
+    fn a_trajectory_at_the_edge_of_its_budget_stays_inside() {
+        let base = input();
+        let (j, dv) = (30usize, base.a_max * base.dt);
+        let ramp = (1.0 / dv).ceil() as usize;
+        let u: Vec<[f64; 3]> = (0..=j)
+            .map(|i| {
+                let x = (i.min(j - i) as f64 * dv).min(1.0);
+                let y = if i == 0 || i == j { 3.5 } else { 3.5 - dv };
+                [x, y, 0.0]
+            })
+            .collect();
+        assert!(u.iter().any(|w| w[0] == 1.0) && ramp < j / 2);
+        let mut p = vec![[0.0, 0.0, 2.0]];
+        for i in 1..=j {
+            let q = p[i - 1];
+            p.push([0, 1, 2].map(|a| q[a] + (u[i - 1][a] + u[i][a]) * base.dt / 2.0));
+        }
+        let spent = 2.0 * 1.0 + 2.0 * dv;
+        let inp = ReachInput {
+            start: (p[0], u[0]),
+            goal: (p[j], u[j]),
+            steps: j + 1,
+            ..base
+        };
+        let r = reach_within(&inp, &[j], &|_| spent * (1.0 + 1e-12), &|_, _| false)
+            .expect("its own budget fits");
+        for i in 0..=j {
+            assert!(r.boxes[i].u[0].hi >= u[i][0] - 1e-12, "waypoint {i}: {:?}", r.boxes[i].u[0]);
+        }
+        let widest = r.boxes.iter().map(|b| b.u[0].hi).fold(0.0, f64::max);
+        assert!(widest - 1.0 < dv / j as f64 + 1e-9, "x speed up to {widest}");
+    }
+
+    #[test]
+    fn a_budget_below_what_the_displacement_needs_rules_the_step_out() {
+        // 40 m in 31 steps of 0.4 s averages 3.226 m/s from and back to
+        // 3.5 m/s: y alone must change its velocity by 2·(3.5 − 3.226);
+        // z climbs 3 m and x moves 3 m, each at least 2·0.242 m/s.
+        let inp = ReachInput {
+            steps: 32,
+            ..input()
+        };
+        let need = 2.0 * (3.5 - 40.0 / 12.4) + 2.0 * 2.0 * 3.0 / 12.4;
+        assert!(reach_within(&inp, &[31], &|_| need * 0.99, &|_, _| false).is_none());
+        let r = reach_within(&inp, &[31], &|_| need * 1.5, &|_, _| false).expect("reachable");
+        // x must spend 2·0.242 m/s itself, the others the rest of the need:
+        // before arrival its velocity strays from zero by at most half of
+        // its own share plus the spare, not half of the whole budget.
+        let (spare, own) = (need * 0.5, 2.0 * 3.0 / 12.4);
+        let widest = r.boxes[..31]
+            .iter()
+            .map(|b| b.u[0].hi)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((widest - (own + spare) / 2.0).abs() < 1e-9, "x speed up to {widest}");
+        assert!(widest < 0.5 * need * 1.5 - 0.1);
     }
 }
