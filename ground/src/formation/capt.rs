@@ -342,7 +342,12 @@ const TIE_TOL: f64 = 1e-9;
 /// six-line a crossing pair, chosen by a 2e-12 m change of the lateral
 /// limit, made the flight take 19.31 s instead of 12.38 s
 /// (docs/method.md, "Formation schedule").
-fn untangle(slots: &[[f64; 2]], points: &[[f64; 2]], mut column: Vec<usize>, cost: f64) -> Vec<usize> {
+fn untangle(
+    slots: &[[f64; 2]],
+    points: &[[f64; 2]],
+    mut column: Vec<usize>,
+    cost: f64,
+) -> Vec<usize> {
     let k = slots.len();
     let seg = |a: usize, ja: usize, b: usize, jb: usize| {
         segment_segment_distance_2d(slots[a], points[ja], slots[b], points[jb])
@@ -578,7 +583,10 @@ mod tests {
                         slots[b],
                         t.narrowest[b],
                     );
-                    assert!(gap > 0.1, "lateral limit {d}: drones {a} and {b} cross ({gap} m)");
+                    assert!(
+                        gap > 0.1,
+                        "lateral limit {d}: drones {a} and {b} cross ({gap} m)"
+                    );
                 }
             }
         }

@@ -377,10 +377,17 @@ mod tests {
         let r = reach_within(&inp, &[j], &|_| spent * (1.0 + 1e-12), &|_, _| false)
             .expect("its own budget fits");
         for i in 0..=j {
-            assert!(r.boxes[i].u[0].hi >= u[i][0] - 1e-12, "waypoint {i}: {:?}", r.boxes[i].u[0]);
+            assert!(
+                r.boxes[i].u[0].hi >= u[i][0] - 1e-12,
+                "waypoint {i}: {:?}",
+                r.boxes[i].u[0]
+            );
         }
         let widest = r.boxes.iter().map(|b| b.u[0].hi).fold(0.0, f64::max);
-        assert!(widest - 1.0 < dv / j as f64 + 1e-9, "x speed up to {widest}");
+        assert!(
+            widest - 1.0 < dv / j as f64 + 1e-9,
+            "x speed up to {widest}"
+        );
     }
 
     #[test]
@@ -403,7 +410,10 @@ mod tests {
             .iter()
             .map(|b| b.u[0].hi)
             .fold(f64::NEG_INFINITY, f64::max);
-        assert!((widest - (own + spare) / 2.0).abs() < 1e-9, "x speed up to {widest}");
+        assert!(
+            (widest - (own + spare) / 2.0).abs() < 1e-9,
+            "x speed up to {widest}"
+        );
         assert!(widest < 0.5 * need * 1.5 - 0.1);
     }
 }
