@@ -376,12 +376,8 @@ mod tests {
         };
         let r = reach_within(&inp, &[j], &|_| spent * (1.0 + 1e-12), &|_, _| false)
             .expect("its own budget fits");
-        for i in 0..=j {
-            assert!(
-                r.boxes[i].u[0].hi >= u[i][0] - 1e-12,
-                "waypoint {i}: {:?}",
-                r.boxes[i].u[0]
-            );
+        for (i, (b, w)) in r.boxes.iter().zip(&u).enumerate() {
+            assert!(b.u[0].hi >= w[0] - 1e-12, "waypoint {i}: {:?}", b.u[0]);
         }
         let widest = r.boxes.iter().map(|b| b.u[0].hi).fold(0.0, f64::max);
         assert!(
