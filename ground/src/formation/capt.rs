@@ -293,7 +293,8 @@ impl Space<'_> {
     /// bound (each drone to its nearest point) and keeps the cheapest.
     fn best_assignment(&self, sets: &[TargetSet]) -> (f64, Vec<[f64; 2]>, Layout, usize) {
         let slots = self.slots;
-        let mut best: Option<(f64, Vec<[f64; 2]>, Layout)> = None;
+        // (cost, set, column) of the cheapest so far.
+        let mut best: Option<(f64, usize, Vec<usize>)> = None;
         let mut solved = 0;
         let mut order: Vec<(f64, usize)> = sets
             .iter()
@@ -305,21 +306,22 @@ impl Space<'_> {
             if best.as_ref().is_some_and(|b| bound >= b.0) {
                 break;
             }
-            let (points, layout) = &sets[n];
+            let points = &sets[n].0;
             let cost = |i: usize, j: usize| squared(slots[i], points[j]);
             let Some(a) = assignment::solve(slots.len(), points.len(), cost) else {
                 continue;
             };
             solved += 1;
             if best.as_ref().is_none_or(|b| a.cost < b.0) {
-                let column = untangle(slots, points, a.column, a.cost);
-                let g = column.iter().map(|&j| points[j]).collect();
-                best = Some((a.cost, g, *layout));
+                best = Some((a.cost, n, a.column));
             }
         }
-        let (cost, g, layout) =
+        let (cost, n, column) =
             best.expect("candidates() returns at least one set holding every drone");
-        (cost, g, layout, solved)
+        let (points, layout) = &sets[n];
+        let column = untangle(slots, points, column, cost);
+        let g = column.iter().map(|&j| points[j]).collect();
+        (cost, g, *layout, solved)
     }
 }
 
@@ -341,7 +343,7 @@ const TIE_TOL: f64 = 1e-9;
 /// separate the two drones by the line between their targets, and on
 /// six-line a crossing pair, chosen by a 2e-12 m change of the lateral
 /// limit, made the flight take 19.31 s instead of 12.38 s
-/// (docs/method.md, "Formation schedule").
+/// (docs/method.md, "Ties" in "Assignment-based formation change").
 fn untangle(
     slots: &[[f64; 2]],
     points: &[[f64; 2]],
@@ -352,23 +354,22 @@ fn untangle(
     let seg = |a: usize, ja: usize, b: usize, jb: usize| {
         segment_segment_distance_2d(slots[a], points[ja], slots[b], points[jb])
     };
-    let cap = (0..k)
-        .flat_map(|a| (a + 1..k).map(move |b| (a, b)))
-        .map(|(a, b)| seg(a, column[a], b, column[b]))
-        .fold(0.0, f64::max);
+    // The pairs' segment distances for the current column.
+    let mut dist = vec![vec![0.0; k]; k];
+    for a in 0..k {
+        for b in a + 1..k {
+            dist[a][b] = seg(a, column[a], b, column[b]);
+            dist[b][a] = dist[a][b];
+        }
+    }
+    let cap = dist.iter().flatten().copied().fold(0.0, f64::max);
     if cap <= 0.0 {
         return column;
     }
     let tol = TIE_TOL * cost.abs().max(1.0);
-    // The part of Σ min(λ, cap) that involves drone a or b, with targets ja
-    // and jb.
-    let share = |column: &[usize], a: usize, ja: usize, b: usize, jb: usize| {
-        let mut sum = seg(a, ja, b, jb).min(cap);
-        for o in (0..k).filter(|&o| o != a && o != b) {
-            sum += seg(a, ja, o, column[o]).min(cap) + seg(b, jb, o, column[o]).min(cap);
-        }
-        sum
-    };
+    // After a swap of a's and b's targets, their distances to every drone
+    // (a's row, b's row).
+    let (mut row_a, mut row_b) = (vec![0.0; k], vec![0.0; k]);
     for _ in 0..k * k {
         let mut swapped = false;
         for a in 0..k {
@@ -380,8 +381,24 @@ fn untangle(
                 if delta.abs() > tol {
                     continue;
                 }
-                if share(&column, a, jb, b, ja) > share(&column, a, ja, b, jb) + 1e-9 {
+                // The change of Σ min(λ, cap) over the pairs involving a or b.
+                row_a[b] = seg(a, jb, b, ja);
+                row_b[a] = row_a[b];
+                let mut gain = row_a[b].min(cap) - dist[a][b].min(cap);
+                for o in (0..k).filter(|&o| o != a && o != b) {
+                    row_a[o] = seg(a, jb, o, column[o]);
+                    row_b[o] = seg(b, ja, o, column[o]);
+                    gain += row_a[o].min(cap) + row_b[o].min(cap)
+                        - dist[a][o].min(cap)
+                        - dist[b][o].min(cap);
+                }
+                if gain > 1e-9 {
                     column.swap(a, b);
+                    for o in (0..k).filter(|&o| o != a && o != b) {
+                        (dist[a][o], dist[o][a]) = (row_a[o], row_a[o]);
+                        (dist[b][o], dist[o][b]) = (row_b[o], row_b[o]);
+                    }
+                    (dist[a][b], dist[b][a]) = (row_a[b], row_a[b]);
                     swapped = true;
                 }
             }
