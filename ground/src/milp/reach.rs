@@ -121,15 +121,13 @@ pub fn reach_within(
 ) -> Option<Reach> {
     let n = input.steps;
     let dv = input.a_max * input.dt;
-    let (u0, ug) = (input.start.1, input.goal.1);
-    let spread: f64 = (0..3).map(|a| (u0[a] - ug[a]).abs()).sum();
     let mut arrival_steps = Vec::new();
     let mut hull: Option<Vec<StateBox>> = None;
     for &j in candidates {
         if j >= n {
             continue;
         }
-        let Some(boxes) = arrival_boxes(input, j, budget(j), spread, dv) else {
+        let Some(boxes) = arrival_boxes(input, j, budget(j), dv) else {
             continue;
         };
         if boxes.iter().enumerate().any(|(i, b)| blocked(i, b)) {
@@ -156,13 +154,7 @@ pub fn reach_within(
 
 /// The boxes for arrival at step `j` with velocity-change budget `b`, or
 /// `None` if no trajectory fits.
-fn arrival_boxes(
-    input: &ReachInput,
-    j: usize,
-    b: f64,
-    spread: f64,
-    dv: f64,
-) -> Option<Vec<StateBox>> {
+fn arrival_boxes(input: &ReachInput, j: usize, b: f64, dv: f64) -> Option<Vec<StateBox>> {
     let n = input.steps;
     let (p0, u0) = input.start;
     let (pg, ug) = input.goal;
@@ -184,8 +176,9 @@ fn arrival_boxes(
             hi - lo
         }
     });
+    // Each axis's share is at least |u_g − u₀|, so this covers Σ|u_g − u₀|.
     let spent: f64 = must.iter().sum();
-    if b < spread.max(spent) {
+    if b < spent {
         return None;
     }
     let vlim = Interval::new(-input.v_max, input.v_max);
