@@ -117,6 +117,36 @@ fn improved_milp_on_paper_corridor() {
     assert_eq!(report.guard, SegmentGuard::StepMargin);
 }
 
+/// The smoothness term is costed on the acceleration polytope's vertex
+/// weights (λ_s·a_max·‖v_k‖₁ each); the objective HiGHS reports must be the
+/// paper's J recomputed here from the returned velocities, λ_s Σ‖a_i‖₁ −
+/// λ_safe d_safe + λ_f·(arrival step), on a corridor and a pillar field
+/// (shared sides, where the model's d_safe is 0.29 m).
+#[test]
+fn the_objective_is_the_l1_smoothness_of_the_returned_velocities() {
+    let (_, pillars) = ground::pillars::pillar_field(8, 5, false).expect("a field");
+    for (name, s) in [("paper-corridor", reference()), ("pillars 8/5", pillars)] {
+        let (leader, report) = solve(&s, &MilpOptions::default()).expect("solves");
+        let dt = s.horizon.dt;
+        let l1: f64 = leader
+            .v
+            .windows(2)
+            .map(|w| {
+                (0..3)
+                    .map(|a| ((w[1][a] - w[0][a]) / dt).abs())
+                    .sum::<f64>()
+            })
+            .sum();
+        let j = s.milp.smooth_weight * l1 - s.milp.safety_weight * leader.d_safe
+            + s.milp.fast_weight * leader.arrival_step as f64;
+        assert!(
+            (j - report.objective).abs() <= 1e-5 * report.objective.abs().max(1.0),
+            "{name}: J recomputed {j} against the solver's {}",
+            report.objective
+        );
+    }
+}
+
 #[test]
 fn basic_milp_arrives_last_and_keeps_less_margin() {
     // The basic model has no warm start and takes ~3.5 s alone.
@@ -288,7 +318,9 @@ fn other_corridors_reach_the_same_optimum_either_way() {
 
 /// Solves `s` with `guard` by default and by the paper's sides without the
 /// incumbent's bounds and without the bounds from grown obstacles that
-/// wall the way off (nor the pair rows that come with them): both proven
+/// wall the way off (nor the pair rows that come with them), and with the
+/// acceleration limit as facet rows and |a| rows instead of the default's
+/// vertex combinations costed by their L1 norms: both proven
 /// optimal, the same objective (within the relative gap) and arrival step,
 /// and the default's plan clear by the test's own distances. Returns the
 /// default's trajectory and report, and the sides' report.
@@ -311,6 +343,7 @@ fn same_optimum_as_sides(
         sides: true,
         no_cutoff: true,
         no_walls: true,
+        accel_facets: true,
         ..MilpOptions::default()
     };
     let (b, rb) = solve(s, &old).expect("old formulation solves");

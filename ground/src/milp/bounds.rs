@@ -179,7 +179,14 @@ pub fn bounds_capped(
         1
     };
     let smooth_slack = if tolerance_slack {
-        3.0 * n as f64 * super::FEASIBILITY_TOL * w.smooth_weight
+        // Per interval and axis, the solver's |a| may fall short of the
+        // velocities' by its tolerance: τ on an |a| row, and on the vertex
+        // form a_max·τ for the equality row plus a_max·|v_k|·τ for each
+        // vertex weight's bound (see `super::vertex_margin`).
+        let [az, bands] = w.accel_facets;
+        let vertices = (2 + (bands - 1) * az) as f64;
+        let per_row = super::FEASIBILITY_TOL * (scenario.limits.a_max * (1.0 + vertices)).max(1.0);
+        3.0 * n as f64 * per_row * w.smooth_weight
     } else {
         0.0
     };

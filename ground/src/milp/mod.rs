@@ -30,10 +30,20 @@ use bounds::Bounds;
 use polytope::{inscribed_facets, Facet};
 use reach::StateBox;
 
-/// HiGHS's feasibility tolerances, set explicitly (these are its defaults)
-/// because the limit margin below is derived from them: a row of the final
-/// solution may be violated by up to this much in its own units.
-const FEASIBILITY_TOL: f64 = 1e-6;
+/// HiGHS's feasibility tolerances (primal and MIP), set explicitly because
+/// the limit margins below are derived from them: a row or bound of the
+/// final solution may be violated by up to this much in its own units.
+/// HiGHS's MIP default is 1e-6; at 1e-7 the acceleration polytope's vertex
+/// form ([`vertex_margin`]) needs no more margin than the facets, 1e-5, so
+/// both describe the same polytope and every optimum is that of the facet
+/// form (the bundled scenarios' objectives are unchanged to the fourth
+/// decimal).
+const FEASIBILITY_TOL: f64 = 1e-7;
+
+/// How far below the guard's margin a guided LP's waypoint may sit and
+/// still count as clear in [`keeps_clear`] (its rows hold to
+/// [`FEASIBILITY_TOL`]).
+const KEEP_CLEAR_TOL: f64 = 1e-5;
 
 /// Smallest relative margin kept between the speed and acceleration facets
 /// and the Euclidean limit. The limit rows are written in units of the limit
@@ -51,6 +61,21 @@ const LIMIT_MARGIN_MIN: f64 = 1e-5;
 pub fn limit_margin(facets: &[Facet]) -> f64 {
     let o_min = facets.iter().map(|f| f.offset).fold(1.0, f64::min);
     LIMIT_MARGIN_MIN.max(4.0 * FEASIBILITY_TOL / o_min)
+}
+
+/// The relative margin m of a polytope in vertex form, x = Σ_k μ_k v_k with
+/// μ ≥ 0 and Σ_k μ_k ≤ 1 − m. A solution may break each of the n bounds
+/// μ_k ≥ 0, the sum row and the three equality rows by τ: the positive
+/// parts of μ then sum to at most 1 − m + (n + 1)τ, and the negative parts
+/// and the rows' errors add a vector of norm at most (n + √3)τ, which lies
+/// in the polytope scaled by (n + √3)τ/o_min. So m ≥ (n + 1)τ + (n + 4)τ/o_min
+/// keeps every solution more than 2τ/o_min inside the Euclidean limit. For
+/// the 26 vertices of [8, 4] and τ = 1e-7 that is 6.2e-6, below
+/// [`LIMIT_MARGIN_MIN`].
+pub fn vertex_margin(vertices: usize, facets: &[Facet]) -> f64 {
+    let o_min = facets.iter().map(|f| f.offset).fold(1.0, f64::min);
+    let n = vertices as f64;
+    LIMIT_MARGIN_MIN.max(((n + 1.0) + (n + 4.0) / o_min) * FEASIBILITY_TOL)
 }
 
 /// Which formulation to build.
@@ -76,6 +101,11 @@ pub struct MilpOptions {
     /// tie it to the sides two obstacles are passed on (a cross-check of
     /// both).
     pub no_walls: bool,
+    /// The acceleration limit as facet rows with |a| rows for the
+    /// smoothness (the form before 2026-12-23, at the vertex form's margin,
+    /// so both describe the same polytope): a cross-check of the vertex
+    /// form.
+    pub accel_facets: bool,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -409,7 +439,7 @@ impl Guided<'_> {
 /// tolerance) beyond some side of every obstacle; with `shared`, both ends
 /// of every segment beyond one common side.
 fn keeps_clear(obstacles: &[Rect], shared: bool, path: &[[f64; 2]], d: f64) -> bool {
-    let tol = 10.0 * FEASIBILITY_TOL;
+    let tol = KEEP_CLEAR_TOL;
     obstacles.iter().all(|o| {
         if shared {
             path.windows(2)
@@ -769,7 +799,14 @@ fn solve_with_guard(
     // the limit is fine. The goal must lie in the polytope, inside its
     // margin: the model (reach boxes, arrival rows) uses the goal velocity
     // that `arrival_velocity` returns.
-    let margin = (limit_margin(&speed), limit_margin(&accel));
+    let accel_vertices =
+        polytope::clean_vertices(scenario.milp.accel_facets[0], scenario.milp.accel_facets[1]);
+    let accel_l1 = !options.accel_facets
+        && polytope::orthant_aligned(scenario.milp.accel_facets[0], scenario.milp.accel_facets[1]);
+    let margin = (
+        limit_margin(&speed),
+        vertex_margin(accel_vertices.len(), &accel),
+    );
     let goal_velocity = arrival_velocity(
         &speed,
         scenario.limits.v_max,
@@ -826,15 +863,25 @@ fn solve_with_guard(
             guide,
         );
         add_kinematics(&mut pb, &cols, dt);
+        let accel_form = if options.accel_facets {
+            AccelForm::Facets(&accel)
+        } else {
+            AccelForm::Vertices {
+                vertices: &accel_vertices,
+                l1_cost: accel_l1.then_some(costs.milp.smooth_weight),
+            }
+        };
         add_limits(
             &mut pb,
             &cols,
-            (&speed, &accel),
+            (&speed, accel_form),
             margin,
             (lim.v_max, lim.a_max),
             dt,
         );
-        add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
+        if !accel_l1 {
+            add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
+        }
         add_arrival(&mut pb, scenario, &cols, &b.boxes);
         let (obstacle_binaries, form_used) = add_clearance(
             &mut pb,
@@ -1038,11 +1085,7 @@ fn solve_with_guard(
         set(&mut model, "log_to_console", true)?;
     }
     set(&mut model, "time_limit", left())?;
-    set(
-        &mut model,
-        "primal_feasibility_tolerance",
-        FEASIBILITY_TOL.min(1e-7),
-    )?;
+    set(&mut model, "primal_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
     set(&mut model, "threads", params.threads as i32)?;
@@ -1317,15 +1360,34 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
     }
 }
 
-/// Speed facets at every waypoint after the first (fixed), acceleration
-/// facets on every interval including the first. Each row is in units of its
-/// limit (n·u/v_max ≤ o(1 − m), n·Δu/(t_s a_max) ≤ o(1 − m)), so that the
-/// solver's absolute tolerance is relative to the limit; see
-/// [`limit_margin`].
+/// How the acceleration polytope enters the model.
+#[derive(Clone, Copy)]
+enum AccelForm<'a> {
+    /// n·Δu/(t_s a_max) ≤ o(1 − m) per facet: 32 rows per interval for
+    /// [8, 4], none of them redundant (each interval's ±a_max·t_s box cuts
+    /// every facet).
+    Facets(&'a [Facet]),
+    /// Δu/(t_s a_max) = Σ_k μ_k v_k, μ ≥ 0, Σ_k μ_k ≤ 1 − m: three equality
+    /// rows and one sum row per interval, and a column per vertex. The same
+    /// polytope, so the same LP relaxation in a third of the rows. With
+    /// `l1_cost` (the mesh is orthant-aligned, [`polytope::orthant_aligned`])
+    /// μ_k costs λ_s·a_max·‖v_k‖₁, which is exactly λ_s·‖a‖₁ at the optimum,
+    /// and the |a| rows of [`add_smoothness`] are not needed.
+    Vertices {
+        vertices: &'a [[f64; 3]],
+        l1_cost: Option<f64>,
+    },
+}
+
+/// Speed facets at every waypoint after the first (fixed), the acceleration
+/// polytope on every interval including the first. Each row is in units of
+/// its limit (n·u/v_max ≤ o(1 − m), Δu/(t_s a_max)), so that the solver's
+/// absolute tolerance is relative to the limit; see [`limit_margin`] and
+/// [`vertex_margin`].
 fn add_limits(
     pb: &mut RowProblem,
     c: &Columns,
-    (speed, accel): (&[Facet], &[Facet]),
+    (speed, accel): (&[Facet], AccelForm),
     (speed_margin, accel_margin): (f64, f64),
     (v_max, a_max): (f64, f64),
     dt: f64,
@@ -1342,15 +1404,40 @@ fn add_limits(
     }
     let scale = dt * a_max;
     for i in 0..n - 1 {
-        for f in accel {
-            let mut terms = Vec::with_capacity(6);
-            for a in 0..3 {
-                if f.normal[a] != 0.0 {
-                    terms.push((c.u[i + 1][a], f.normal[a] / scale));
-                    terms.push((c.u[i][a], -f.normal[a] / scale));
+        match accel {
+            AccelForm::Facets(facets) => {
+                for f in facets {
+                    let mut terms = Vec::with_capacity(6);
+                    for a in 0..3 {
+                        if f.normal[a] != 0.0 {
+                            terms.push((c.u[i + 1][a], f.normal[a] / scale));
+                            terms.push((c.u[i][a], -f.normal[a] / scale));
+                        }
+                    }
+                    pb.add_row(..=f.offset * (1.0 - accel_margin), terms);
                 }
             }
-            pb.add_row(..=f.offset * (1.0 - accel_margin), terms);
+            AccelForm::Vertices { vertices, l1_cost } => {
+                let mu: Vec<_> = vertices
+                    .iter()
+                    .map(|v| {
+                        let l1 = v[0].abs() + v[1].abs() + v[2].abs();
+                        pb.add_column(l1_cost.map_or(0.0, |w| w * a_max * l1), 0.0..)
+                    })
+                    .collect();
+                for a in 0..3 {
+                    let mut terms = vec![(c.u[i + 1][a], 1.0 / scale), (c.u[i][a], -1.0 / scale)];
+                    terms.extend(
+                        vertices
+                            .iter()
+                            .zip(&mu)
+                            .filter(|(v, _)| v[a] != 0.0)
+                            .map(|(v, &m)| (m, -v[a])),
+                    );
+                    pb.add_row(0.0..=0.0, terms);
+                }
+                pb.add_row(..=1.0 - accel_margin, mu.iter().map(|&m| (m, 1.0)));
+            }
         }
     }
 }

@@ -106,6 +106,26 @@ pub fn inscribed_facets(azimuth_segments: usize, elevation_bands: usize) -> Vec<
     facets
 }
 
+/// True if every facet of the mesh lies in one closed orthant: the
+/// coordinate planes x = 0 and y = 0 run along vertex meridians (azimuth
+/// segments a multiple of 4, the first vertex north) and z = 0 along a
+/// vertex ring (an even number of bands). Then ‖·‖₁ is linear on each
+/// facet's cone, so a point of the polytope written on the vertices of the
+/// facet its ray crosses costs exactly its L1 norm, and no other
+/// combination of vertices costs less (the triangle inequality).
+pub fn orthant_aligned(azimuth_segments: usize, elevation_bands: usize) -> bool {
+    azimuth_segments.is_multiple_of(4) && elevation_bands.is_multiple_of(2)
+}
+
+/// [`vertices`] with the rounding of sines and cosines at the coordinate
+/// planes (6e-17 for cos(π/2)) set to an exact zero, for sparse rows.
+pub fn clean_vertices(azimuth_segments: usize, elevation_bands: usize) -> Vec<[f64; 3]> {
+    vertices(azimuth_segments, elevation_bands)
+        .into_iter()
+        .map(|v| v.map(|c| if c.abs() < 1e-12 { 0.0 } else { c }))
+        .collect()
+}
+
 /// How far the polytope extends along the unit direction `d` (its support
 /// function): the largest `t` with `t·d` inside.
 pub fn extent(facets: &[Facet], d: [f64; 3]) -> f64 {
@@ -168,6 +188,93 @@ mod tests {
         // Between two vertices on the equator: cos(π/8).
         let mid = sphere_point(std::f64::consts::PI / 8.0, 0.0);
         assert!((extent(&facets, mid) - (std::f64::consts::PI / 8.0).cos()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn aligned_meshes_keep_every_facet_in_one_orthant() {
+        for (nh, nv) in [(8, 4), (4, 2), (12, 6), (16, 8), (8, 3), (6, 4), (3, 2)] {
+            let facets = inscribed_facets(nh, nv);
+            let verts = clean_vertices(nh, nv);
+            let mut all_in_one = true;
+            for f in &facets {
+                let on: Vec<_> = verts
+                    .iter()
+                    .filter(|v| (dot(f.normal, **v) - f.offset).abs() < 1e-9)
+                    .collect();
+                assert!(
+                    on.len() >= 3,
+                    "{nh}x{nv}: a facet with {} vertices",
+                    on.len()
+                );
+                for a in 0..3 {
+                    let pos = on.iter().any(|v| v[a] > 0.0);
+                    let neg = on.iter().any(|v| v[a] < 0.0);
+                    all_in_one &= !(pos && neg);
+                }
+            }
+            assert_eq!(all_in_one, orthant_aligned(nh, nv), "{nh}x{nv}");
+        }
+    }
+
+    /// The largest excess, over `cases` points of the (nh, nv) polytope, of
+    /// the cheapest vertex combination's L1 cost over ‖a‖₁. Brute force over
+    /// the vertex triples (Cramer's rule, no LP): a point inside the
+    /// polytope lies in the cone of some facet's triangle, so a triple with
+    /// weights summing to at most 1 exists.
+    fn worst_l1_excess(nh: usize, nv: usize, cases: usize) -> f64 {
+        let verts = clean_vertices(nh, nv);
+        let facets = inscribed_facets(nh, nv);
+        let l1 = |v: [f64; 3]| v[0].abs() + v[1].abs() + v[2].abs();
+        let det = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| dot(a, cross(b, c));
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst: f64 = 0.0;
+        for _ in 0..cases {
+            let d = [next() - 0.5, next() - 0.5, next() - 0.5];
+            let n = dot(d, d).sqrt();
+            let d = d.map(|c| c / n);
+            let t = (0.1 + 0.8 * next()) * extent(&facets, d);
+            let a = d.map(|c| c * t);
+            let mut best = f64::INFINITY;
+            for i in 0..verts.len() {
+                for j in i + 1..verts.len() {
+                    for k in j + 1..verts.len() {
+                        let (u, v, w) = (verts[i], verts[j], verts[k]);
+                        let dd = det(u, v, w);
+                        if dd.abs() < 1e-9 {
+                            continue;
+                        }
+                        let m = [det(a, v, w) / dd, det(u, a, w) / dd, det(u, v, a) / dd];
+                        if m.iter().all(|&x| x >= -1e-12) && m.iter().sum::<f64>() <= 1.0 + 1e-12 {
+                            best = best.min(m[0] * l1(u) + m[1] * l1(v) + m[2] * l1(w));
+                        }
+                    }
+                }
+            }
+            // The triangle inequality: no combination costs less than ‖a‖₁.
+            assert!(best >= l1(a) - 1e-9, "{nh}x{nv} {a:?}: {best} < {}", l1(a));
+            worst = worst.max(best - l1(a));
+        }
+        worst
+    }
+
+    #[test]
+    fn vertex_combinations_cost_the_l1_norm_on_aligned_meshes() {
+        for (nh, nv) in [(8, 4), (4, 2), (12, 6)] {
+            let worst = worst_l1_excess(nh, nv, 200);
+            assert!(
+                worst < 1e-9,
+                "{nh}x{nv}: a point costs {worst} more than its L1 norm"
+            );
+        }
+        // A mesh whose facets straddle a coordinate plane overcharges some
+        // points, which is why the model keeps |a| rows there.
+        assert!(worst_l1_excess(6, 3, 200) > 1e-3);
     }
 
     #[test]
