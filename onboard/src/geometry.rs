@@ -224,12 +224,20 @@ pub fn segment_progress(slot: [f64; 2], narrowest: [f64; 2], d_i_safe: f64) -> f
         return 1.0;
     }
     let s = (abs_sh - d_i_safe) / inward;
-    if s >= 1.0 {
+    if s >= 1.0 - PROGRESS_ROUNDING {
         1.0
     } else {
         s
     }
 }
+
+/// How close to 1 a [`segment_progress`] counts as the end of the segment:
+/// at the narrowest waypoint the limit equals |G_k,min,h| up to the
+/// rounding of the corridor's arithmetic, and the quotient then came out
+/// as 0.9999999999999982 (a drone 1e-15 m short of its narrowest slot)
+/// instead of 1. A progress of 1 − 1e-12 moves a drone at most 1e-12 of
+/// its segment, far below any tolerance that follows.
+pub const PROGRESS_ROUNDING: f64 = 1e-12;
 
 /// The schedule's shared progress σ_i at a waypoint with lateral limit
 /// `d_i_safe`: the largest [`segment_progress`] of all drones, given as
@@ -551,6 +559,18 @@ mod tests {
         assert_eq!(shared_progress(&segs, 0.1), 1.0);
         assert_eq!(slot_at_progress([1.0, 2.0], [3.0, 4.0], 1.0), [3.0, 4.0]);
         assert_eq!(segment_progress([2.0, 0.0], [2.5, 0.0], 1.0), 1.0);
+    }
+
+    #[test]
+    fn a_limit_at_the_narrowest_slot_up_to_rounding_is_the_end() {
+        // S_h = 2.0, G_h = 0.7: a limit a few ulps off 0.7 is the end, and a
+        // limit a micrometre wider is not.
+        let (s, g) = ([2.0, 0.0], [0.7, 1.0]);
+        for d in [0.7, 0.7 + 4.0 * f64::EPSILON, 0.7 - 4.0 * f64::EPSILON] {
+            assert_eq!(segment_progress(s, g, d), 1.0, "{d}");
+        }
+        let wider = segment_progress(s, g, 0.700001);
+        assert!(wider < 1.0 && wider > 1.0 - 1e-5, "{wider}");
     }
 
     #[test]
