@@ -115,6 +115,15 @@ fn improved_milp_on_paper_corridor() {
         "a segment touches an inflated obstacle: {min_seg}"
     );
     assert_eq!(report.guard, SegmentGuard::StepMargin);
+    // Nothing stands beyond the goal: after the last arrival step the
+    // incumbent leaves, the velocities are fixed at the goal's.
+    let last = report
+        .coast_after
+        .expect("the goal's continuation is clear");
+    assert!(leader.arrival_step - 1 <= last && last < s.horizon.steps - 1);
+    assert!(leader.v[last + 1..]
+        .iter()
+        .all(|v| *v == s.leader.goal_velocity));
 }
 
 /// The smoothness term is costed on the acceleration polytope's vertex
@@ -145,6 +154,40 @@ fn the_objective_is_the_l1_smoothness_of_the_returned_velocities() {
             report.objective
         );
     }
+}
+
+/// A pillar 20 m beyond the goal, on its straight continuation: the leader
+/// must swerve after arriving, so its velocities there must stay variables (a model
+/// that fixed them at the goal's would be infeasible). The plan verifies,
+/// and it does leave the straight line, so the case is exercised.
+#[test]
+fn a_pillar_beyond_the_goal_keeps_the_leader_flying_after_arrival() {
+    let mut s = paper_limits_with(
+        "[[obstacles]]\ncenter = [3.0, 60.0]\nhalf_size = [0.5, 0.5]\ninflation = 0.2\n",
+    );
+    // Early arrival pays more than the swerve after it costs (at the default
+    // weight the leader would rather arrive at the last waypoint).
+    s.milp.fast_weight *= 10.0;
+    let (leader, report) = solve(&s, &MilpOptions::default()).expect("plans");
+    // The incumbent's budget leaves 9 early arrival steps, so without the
+    // pillar the velocities after the last of them would be fixed.
+    assert!(report.arrival_steps < s.horizon.arrival_window);
+    assert_eq!(
+        report.coast_after, None,
+        "the pillar stands on the continuation"
+    );
+    let verified = ground::verify::verify(&s, &leader).expect("verifies");
+    assert!(verified.min_waypoint_clearance >= leader.d_safe - 1e-6);
+    let j = leader.arrival_step - 1;
+    let off_line = leader.p[j..]
+        .iter()
+        .map(|p| (p[0] - s.leader.goal[0]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        off_line > 0.5,
+        "after arrival the leader stays within {off_line} m of the goal's line ({:?})",
+        report.status
+    );
 }
 
 #[test]
@@ -320,7 +363,9 @@ fn other_corridors_reach_the_same_optimum_either_way() {
 /// incumbent's bounds and without the bounds from grown obstacles that
 /// wall the way off (nor the pair rows that come with them), and with the
 /// acceleration limit as facet rows and |a| rows instead of the default's
-/// vertex combinations costed by their L1 norms: both proven
+/// vertex combinations costed by their L1 norms, and with every velocity
+/// after the last arrival step a variable (the default fixes them at the
+/// goal's where the goal's continuation is clear): both proven
 /// optimal, the same objective (within the relative gap) and arrival step,
 /// and the default's plan clear by the test's own distances. Returns the
 /// default's trajectory and report, and the sides' report.
@@ -344,6 +389,7 @@ fn same_optimum_as_sides(
         no_cutoff: true,
         no_walls: true,
         accel_facets: true,
+        no_coast: true,
         ..MilpOptions::default()
     };
     let (b, rb) = solve(s, &old).expect("old formulation solves");

@@ -106,6 +106,10 @@ pub struct MilpOptions {
     /// so both describe the same polytope): a cross-check of the vertex
     /// form.
     pub accel_facets: bool,
+    /// Keep every velocity after the last arrival step a variable, as the
+    /// paper does ([`coast_after`] otherwise fixes them where that loses no
+    /// optimum): a cross-check.
+    pub no_coast: bool,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -589,6 +593,10 @@ pub struct MilpReport {
     /// (the warm start's), when there was one before HiGHS ran; `None` when
     /// HiGHS found the first itself, and for the windowed solve.
     pub first_s: Option<f64>,
+    /// The 0-based waypoint after which the final model fixed the
+    /// velocities at the goal's ([`coast_after`]), if it did (`None` for a
+    /// first trajectory returned on its own and for windows).
+    pub coast_after: Option<usize>,
 }
 
 /// Why no trajectory came out.
@@ -661,9 +669,20 @@ struct Columns {
     u: Vec<[highs::Col; 3]>,
     d_safe: highs::Col,
     arrival: Vec<(usize, highs::Col)>,
+    /// Velocities after this waypoint are fixed at the goal's
+    /// ([`coast_after`]).
+    coast: Option<usize>,
+    /// The smoothness term's columns: (column, its cost in J, interval).
+    smooth: Vec<(highs::Col, f64, usize)>,
 }
 
 impl Columns {
+    /// One past the last waypoint whose velocity is a variable: limits and
+    /// smoothness apply below it (and on the interval leaving it).
+    fn free_end(&self) -> usize {
+        self.coast.map_or(self.u.len(), |j| j + 1)
+    }
+
     /// The horizontal waypoints of solution `x`.
     fn path(&self, x: &[f64]) -> Vec<[f64; 2]> {
         self.p
@@ -853,15 +872,8 @@ fn solve_with_guard(
                  form: Form|
      -> Result<Built, MilpError> {
         let mut pb = RowProblem::default();
-        let cols = add_columns(
-            &mut pb,
-            costs,
-            &b.boxes,
-            &b.arrival_steps,
-            b.d_range,
-            options.basic,
-            guide,
-        );
+        let coast = coast_after(scenario, &obstacles, b, options.basic || options.no_coast);
+        let mut cols = add_columns(&mut pb, costs, b, coast, options.basic, guide);
         add_kinematics(&mut pb, &cols, dt);
         let accel_form = if options.accel_facets {
             AccelForm::Facets(&accel)
@@ -871,7 +883,7 @@ fn solve_with_guard(
                 l1_cost: accel_l1.then_some(costs.milp.smooth_weight),
             }
         };
-        add_limits(
+        cols.smooth = add_limits(
             &mut pb,
             &cols,
             (&speed, accel_form),
@@ -880,7 +892,7 @@ fn solve_with_guard(
             dt,
         );
         if !accel_l1 {
-            add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
+            cols.smooth = add_smoothness(&mut pb, &cols, dt, costs.milp.smooth_weight);
         }
         add_arrival(&mut pb, scenario, &cols, &b.boxes);
         let (obstacle_binaries, form_used) = add_clearance(
@@ -1133,9 +1145,23 @@ fn solve_with_guard(
             })
         }
     };
-    let solution = solved.get_solution();
-    let x = solution.columns();
-    debug_assert_eq!(x.len(), total_cols);
+    let mip_gap = solved.mip_gap();
+    let nodes = highs_ffi::node_count(&solved);
+    let found = solved.get_solution().columns().to_vec();
+    debug_assert_eq!(found.len(), total_cols);
+    let x = &found;
+    // J without the tie-break's share (see [`TIE_BREAK`]).
+    let objective = cols
+        .smooth
+        .iter()
+        .map(|&(c, w, _)| w * x[c.index()])
+        .sum::<f64>()
+        - params.safety_weight * x[cols.d_safe.index()]
+        + cols
+            .arrival
+            .iter()
+            .map(|&(j, c)| params.fast_weight * (j + 1) as f64 * x[c.index()])
+            .sum::<f64>();
     let v: Vec<[f64; 3]> = cols.u.iter().map(|c| c.map(|k| x[k.index()])).collect();
     // Re-integrate positions from the velocities so that the trapezoidal
     // kinematics hold to rounding, not to the solver's tolerance.
@@ -1151,18 +1177,18 @@ fn solve_with_guard(
     };
     let report = MilpReport {
         status,
-        objective: solved.objective_value(),
+        objective,
         mip_gap: if status == MilpStatus::Optimal && binaries == 0 {
             0.0
         } else {
-            solved.mip_gap()
+            mip_gap
         },
         solve_s,
         build_s,
         binaries,
         textbook_binaries,
         guard,
-        nodes: highs_ffi::node_count(&solved),
+        nodes,
         cols: total_cols,
         rows,
         obstacle_form,
@@ -1170,6 +1196,7 @@ fn solve_with_guard(
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
         first_s,
+        coast_after: cols.coast,
     };
     Ok((
         LeaderTrajectory {
@@ -1214,6 +1241,7 @@ fn first_trajectory(
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
         first_s: None,
+        coast_after: None,
     };
     let leader = LeaderTrajectory {
         dt,
@@ -1293,31 +1321,61 @@ fn arrival_velocity(
     })
 }
 
+/// The waypoint after which every velocity may be fixed at the goal's,
+/// when that loses no optimum: the latest arrival step still possible,
+/// provided the goal's straight continuation at its velocity, from the
+/// goal to where the earliest arrival would coast by the horizon's end,
+/// keeps every obstacle beyond one common side by the largest d_safe of
+/// the model. Then any trajectory may coast on from its arrival instead of
+/// flying on: no acceleration after arrival (no smoothness cost), the goal
+/// velocity inside the speed polytope, its waypoints and segments clear by
+/// d_max ≥ d_safe, the arrival step unchanged. So the coasting trajectories
+/// hold an optimum, and they are inside the restricted model. It drops a
+/// third of the pillar fields' intervals (arrival steps 31–41 of 60). Not
+/// for the basic MILP, which arrives at the last waypoint.
+fn coast_after(scenario: &Scenario, obstacles: &[Rect], b: &Bounds, off: bool) -> Option<usize> {
+    let (&first, &last) = (b.arrival_steps.iter().min()?, b.arrival_steps.iter().max()?);
+    let n = b.boxes.len();
+    if off || last + 1 >= n {
+        return None;
+    }
+    let (g, u) = (scenario.leader.goal, scenario.leader.goal_velocity);
+    let t = (n - 1 - first) as f64 * scenario.horizon.dt;
+    let end = [g[0] + u[0] * t, g[1] + u[1] * t];
+    let clear = obstacles
+        .iter()
+        .all(|o| o.shared_side_clearance(xy(g), end) >= b.d_range.1);
+    clear.then_some(last)
+}
+
 fn add_columns(
     pb: &mut RowProblem,
     scenario: &Scenario,
-    boxes: &[StateBox],
-    arrival_steps: &[usize],
-    (d_lower, d_upper): (f64, f64),
+    b: &Bounds,
+    coast: Option<usize>,
     basic: bool,
     guide: Option<&Guide>,
 ) -> Columns {
+    let (boxes, arrival_steps, (d_lower, d_upper)) = (&b.boxes, &b.arrival_steps, b.d_range);
     let n = boxes.len();
     let col = |pb: &mut RowProblem, cost: f64, lo: f64, hi: f64| pb.add_column(cost, lo..=hi);
     let mut p = Vec::with_capacity(n);
     let mut u = Vec::with_capacity(n);
-    for (i, b) in boxes.iter().enumerate() {
+    for (i, bx) in boxes.iter().enumerate() {
         let fixed = (i == 0).then_some((scenario.leader.start, scenario.leader.start_velocity));
         let fixed = fixed
             .or((basic && i == n - 1)
                 .then_some((scenario.leader.goal, scenario.leader.goal_velocity)));
         p.push([0, 1, 2].map(|a| match fixed {
             Some((q, _)) => col(pb, 0.0, q[a], q[a]),
-            None => col(pb, 0.0, b.p[a].lo, b.p[a].hi),
+            None => col(pb, 0.0, bx.p[a].lo, bx.p[a].hi),
         }));
+        let fixed = fixed.or(coast
+            .is_some_and(|j| i > j)
+            .then_some((scenario.leader.goal, scenario.leader.goal_velocity)));
         u.push([0, 1, 2].map(|a| match fixed {
             Some((_, w)) => col(pb, 0.0, w[a], w[a]),
-            None => col(pb, 0.0, b.u[a].lo, b.u[a].hi),
+            None => col(pb, 0.0, bx.u[a].lo, bx.u[a].hi),
         }));
     }
     let d_safe = col(pb, -scenario.milp.safety_weight, d_lower, d_upper);
@@ -1340,6 +1398,8 @@ fn add_columns(
         u,
         d_safe,
         arrival,
+        coast,
+        smooth: Vec::new(),
     }
 }
 
@@ -1358,6 +1418,26 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
             );
         }
     }
+}
+
+/// The relative share of the smoothness cost that breaks its ties: interval
+/// i of N − 1 costs (1 + TIE_BREAK·i/(N − 2)) times its L1 norm. The L1
+/// smoothness does not care when the leader turns or changes speed, so its
+/// optimum is rarely one trajectory, and which one HiGHS returns depended
+/// on its path through the tree, which any change of the model moves: on
+/// 2026-12-23 an exact reduction (coasting, [`coast_after`]) made it
+/// return a leader of the same J that turned one step earlier and slowed
+/// down later, and a 6 m/s gust then put a drone of paper-corridor against
+/// a wall. With the tie broken, among the optima the leader makes its
+/// changes as early as it can, whatever the model's layout. 1e-7 and 1e-6
+/// gave the same leaders; the share is a tenth of the default relative gap
+/// (1e-6), and the reported objective is J without it.
+const TIE_BREAK: f64 = 1e-7;
+
+/// The tie-break's factor on the smoothness cost of interval `i` of a
+/// horizon of `n` waypoints ([`TIE_BREAK`]).
+fn tie_weight(i: usize, n: usize) -> f64 {
+    1.0 + TIE_BREAK * i as f64 / (n.max(3) - 2) as f64
 }
 
 /// How the acceleration polytope enters the model.
@@ -1383,7 +1463,8 @@ enum AccelForm<'a> {
 /// polytope on every interval including the first. Each row is in units of
 /// its limit (n·u/v_max ≤ o(1 − m), Δu/(t_s a_max)), so that the solver's
 /// absolute tolerance is relative to the limit; see [`limit_margin`] and
-/// [`vertex_margin`].
+/// [`vertex_margin`]. Returns the vertex weights that carry the smoothness
+/// cost (with `l1_cost`), as (column, cost, interval).
 fn add_limits(
     pb: &mut RowProblem,
     c: &Columns,
@@ -1391,9 +1472,10 @@ fn add_limits(
     (speed_margin, accel_margin): (f64, f64),
     (v_max, a_max): (f64, f64),
     dt: f64,
-) {
+) -> Vec<(highs::Col, f64, usize)> {
+    let mut smooth = Vec::new();
     let n = c.p.len();
-    for i in 1..n {
+    for i in 1..c.free_end() {
         for f in speed {
             let terms: Vec<_> = (0..3)
                 .filter(|&a| f.normal[a] != 0.0)
@@ -1403,7 +1485,7 @@ fn add_limits(
         }
     }
     let scale = dt * a_max;
-    for i in 0..n - 1 {
+    for i in 0..c.free_end().min(n - 1) {
         match accel {
             AccelForm::Facets(facets) => {
                 for f in facets {
@@ -1422,7 +1504,12 @@ fn add_limits(
                     .iter()
                     .map(|v| {
                         let l1 = v[0].abs() + v[1].abs() + v[2].abs();
-                        pb.add_column(l1_cost.map_or(0.0, |w| w * a_max * l1), 0.0..)
+                        let cost = l1_cost.map_or(0.0, |w| w * a_max * l1);
+                        let m = pb.add_column(cost * tie_weight(i, n), 0.0..);
+                        if l1_cost.is_some() {
+                            smooth.push((m, cost, i));
+                        }
+                        m
                     })
                     .collect();
                 for a in 0..3 {
@@ -1440,13 +1527,22 @@ fn add_limits(
             }
         }
     }
+    smooth
 }
 
 /// s_{i,a} ≥ ±(u_{i+1,a} − u_{i,a})/t_s with cost λ_s on every interval.
-fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) {
-    for i in 0..c.p.len() - 1 {
+fn add_smoothness(
+    pb: &mut RowProblem,
+    c: &Columns,
+    dt: f64,
+    weight: f64,
+) -> Vec<(highs::Col, f64, usize)> {
+    let mut smooth = Vec::new();
+    let n = c.p.len();
+    for i in 0..c.free_end().min(n - 1) {
         for a in 0..3 {
-            let s = pb.add_column(weight, 0.0..);
+            let s = pb.add_column(weight * tie_weight(i, n), 0.0..);
+            smooth.push((s, weight, i));
             pb.add_row(
                 0.0..,
                 [(s, 1.0), (c.u[i + 1][a], -1.0 / dt), (c.u[i][a], 1.0 / dt)],
@@ -1457,6 +1553,7 @@ fn add_smoothness(pb: &mut RowProblem, c: &Columns, dt: f64, weight: f64) {
             );
         }
     }
+    smooth
 }
 
 /// Σ b_j = 1 and b_j = 1 ⇒ (p_j, u_j) = goal, with M from the reach boxes.

@@ -504,6 +504,7 @@ fn stitch(
         arrival_steps: last.report.arrival_steps,
         windows: solved.len(),
         first_s: None,
+        coast_after: None,
     };
     (leader, report)
 }
