@@ -226,13 +226,8 @@ mod tests {
         let facets = inscribed_facets(nh, nv);
         let l1 = |v: [f64; 3]| v[0].abs() + v[1].abs() + v[2].abs();
         let det = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| dot(a, cross(b, c));
-        let mut seed = 12345u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::pillars::SplitMix(12345);
+        let mut next = || rng.unit();
         let mut worst: f64 = 0.0;
         for _ in 0..cases {
             let d = [next() - 0.5, next() - 0.5, next() - 0.5];
