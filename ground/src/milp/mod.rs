@@ -1428,10 +1428,14 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
 /// 2026-12-23 an exact reduction (coasting, [`coast_after`]) made it
 /// return a leader of the same J that turned one step earlier and slowed
 /// down later, and a 6 m/s gust then put a drone of paper-corridor against
-/// a wall. With the tie broken, among the optima the leader makes its
-/// changes as early as it can, whatever the model's layout. 1e-7 and 1e-6
-/// gave the same leaders; the share is a tenth of the default relative gap
-/// (1e-6), and the reported objective is J without it.
+/// a wall. The share leans every LP of the search towards the optimum
+/// whose changes come earliest, and with it the flights were those of
+/// before (1e-6 flew the same). It is a lean, not a rule: a tenth of the
+/// default relative gap (1e-6), which the branch and bound does not
+/// resolve, so two layouts of one model can still return different
+/// optima (paper-corridor with and without the coasting: the same J, up
+/// to 0.10 m/s apart between waypoints 4 and 28). The reported objective
+/// is J without the share.
 const TIE_BREAK: f64 = 1e-7;
 
 /// The tie-break's factor on the smoothness cost of interval `i` of a
