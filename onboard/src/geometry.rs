@@ -233,10 +233,11 @@ pub fn segment_progress(slot: [f64; 2], narrowest: [f64; 2], d_i_safe: f64) -> f
 
 /// How close to 1 a [`segment_progress`] counts as the end of the segment:
 /// at the narrowest waypoint the limit equals |G_k,min,h| up to the
-/// rounding of the corridor's arithmetic, and the quotient then came out
-/// as 0.9999999999999982 (a drone 1e-15 m short of its narrowest slot)
-/// instead of 1. A progress of 1 − 1e-12 moves a drone at most 1e-12 of
-/// its segment, far below any tolerance that follows.
+/// rounding of the corridor's arithmetic, and the quotient then comes out
+/// a few ulps below 1 (0.9999999999999982 in an earlier case, a drone
+/// 1e-15 m short of its narrowest slot). A progress of 1 − 1e-12 moves a
+/// drone at most 1e-12 of its segment, far below any tolerance that
+/// follows.
 pub const PROGRESS_ROUNDING: f64 = 1e-12;
 
 /// The schedule's shared progress σ_i at a waypoint with lateral limit
