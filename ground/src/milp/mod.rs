@@ -1145,22 +1145,15 @@ fn solve_with_guard(
             })
         }
     };
-    let mip_gap = solved.mip_gap();
-    let nodes = highs_ffi::node_count(&solved);
-    let found = solved.get_solution().columns().to_vec();
-    debug_assert_eq!(found.len(), total_cols);
-    let x = &found;
+    let solution = solved.get_solution();
+    let x = solution.columns();
+    debug_assert_eq!(x.len(), total_cols);
     // J without the tie-break's share (see [`TIE_BREAK`]).
-    let objective = cols
-        .smooth
-        .iter()
-        .map(|&(c, w, _)| w * x[c.index()])
-        .sum::<f64>()
-        - params.safety_weight * x[cols.d_safe.index()]
-        + cols
-            .arrival
+    let objective = solved.objective_value()
+        - cols
+            .smooth
             .iter()
-            .map(|&(j, c)| params.fast_weight * (j + 1) as f64 * x[c.index()])
+            .map(|&(c, w, i)| w * (tie_weight(i, cols.p.len()) - 1.0) * x[c.index()])
             .sum::<f64>();
     let v: Vec<[f64; 3]> = cols.u.iter().map(|c| c.map(|k| x[k.index()])).collect();
     // Re-integrate positions from the velocities so that the trapezoidal
@@ -1181,14 +1174,14 @@ fn solve_with_guard(
         mip_gap: if status == MilpStatus::Optimal && binaries == 0 {
             0.0
         } else {
-            mip_gap
+            solved.mip_gap()
         },
         solve_s,
         build_s,
         binaries,
         textbook_binaries,
         guard,
-        nodes,
+        nodes: highs_ffi::node_count(&solved),
         cols: total_cols,
         rows,
         obstacle_form,
