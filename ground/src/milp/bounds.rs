@@ -184,7 +184,7 @@ pub fn bounds_capped(
         // form a_max·τ for the equality row plus a_max·|v_k|·τ for each
         // vertex weight's bound (see `super::vertex_margin`).
         let [az, bands] = w.accel_facets;
-        let vertices = (2 + (bands - 1) * az) as f64;
+        let vertices = super::polytope::vertex_count(az, bands) as f64;
         let per_row = super::FEASIBILITY_TOL * (scenario.limits.a_max * (1.0 + vertices)).max(1.0);
         3.0 * n as f64 * per_row * w.smooth_weight
     } else {

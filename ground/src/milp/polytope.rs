@@ -43,11 +43,18 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// How many vertices [`vertices`] returns: the two poles and
+/// `elevation_bands - 1` rings of `azimuth_segments`.
+pub fn vertex_count(azimuth_segments: usize, elevation_bands: usize) -> usize {
+    2 + elevation_bands.saturating_sub(1) * azimuth_segments
+}
+
 /// The mesh vertices: poles plus `elevation_bands - 1` rings of
 /// `azimuth_segments` points. All lie on the unit sphere.
 pub fn vertices(azimuth_segments: usize, elevation_bands: usize) -> Vec<[f64; 3]> {
     use std::f64::consts::PI;
-    let mut out = vec![[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]];
+    let mut out = Vec::with_capacity(vertex_count(azimuth_segments, elevation_bands));
+    out.extend([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]);
     for q in 1..elevation_bands {
         let elevation = -PI / 2.0 + PI * q as f64 / elevation_bands as f64;
         for p in 0..azimuth_segments {
