@@ -281,13 +281,8 @@ mod tests {
     /// ends and the budget it spends: every state lies in its boxes.
     #[test]
     fn trajectories_spending_the_budget_lie_in_their_boxes() {
-        let mut seed = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::pillars::SplitMix(0x2545_F491_4F6C_DD1D);
+        let mut next = move || rng.unit();
         let base = input();
         let dv = base.a_max * base.dt;
         for case in 0..200 {
