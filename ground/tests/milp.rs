@@ -498,29 +498,33 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
     }
 }
 
-/// A 20-pillar field where no shortest-path guide fits the limits and the
-/// feasibility models find nothing within the default budget (measured:
-/// none in 5 s, the first after 48 s with 60 s allowed): the lattice's
-/// guide gives a first trajectory, and what the solve returns within the
-/// default 5 s keeps clear and within the limits by the test's own check.
+/// Two 20-pillar fields where no shortest-path guide fits the limits and
+/// the feasibility models find nothing within the default budget
+/// (measured: seed 3 none in 5 s, the first after 48 s with 60 s allowed;
+/// seed 4 none in 120 s, the first after 482 s): the lattice's guide gives
+/// a first trajectory, and what the solve returns within the default 5 s
+/// keeps clear and within the limits by the test's own check. Seed 4 gets
+/// through only on a slow weave (arrival after 22 s, 1 m/s in the field).
 #[test]
-fn a_dense_pillar_field_plans_within_the_default_budget() {
-    let (_, s) = ground::pillars::pillar_field(20, 3, false).expect("a field");
-    assert_eq!(s.milp.time_limit_s, 5.0);
-    let (t, r) = solve(&s, &MilpOptions::default()).expect("a trajectory");
-    assert!(
-        matches!(r.status, MilpStatus::Optimal | MilpStatus::TimeLimit),
-        "{:?}",
-        r.status
-    );
-    assert_eq!(r.guard, SegmentGuard::SharedSides);
-    assert!(r.first_s.is_some());
-    let (wp, seg) = check_leader(&s, &t.p, &t.v, t.arrival_step);
-    assert!(
-        wp >= t.d_safe - 1e-6 && seg >= -1e-9,
-        "{wp} {seg} {}",
-        t.d_safe
-    );
+fn dense_pillar_fields_plan_within_the_default_budget() {
+    for seed in [3, 4] {
+        let (_, s) = ground::pillars::pillar_field(20, seed, false).expect("a field");
+        assert_eq!(s.milp.time_limit_s, 5.0);
+        let (t, r) = solve(&s, &MilpOptions::default()).expect("a trajectory");
+        assert!(
+            matches!(r.status, MilpStatus::Optimal | MilpStatus::TimeLimit),
+            "seed {seed}: {:?}",
+            r.status
+        );
+        assert_eq!(r.guard, SegmentGuard::SharedSides, "seed {seed}");
+        assert!(r.first_s.is_some(), "seed {seed}");
+        let (wp, seg) = check_leader(&s, &t.p, &t.v, t.arrival_step);
+        assert!(
+            wp >= t.d_safe - 1e-6 && seg >= -1e-9,
+            "seed {seed}: {wp} {seg} {}",
+            t.d_safe
+        );
+    }
 }
 
 /// Two pairs of pillars across the path under the shared-sides guard,

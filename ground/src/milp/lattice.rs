@@ -60,9 +60,9 @@ const RAMP_SHARES: [(f64, f64); 6] = [
     (0.85, 0.25),
 ];
 /// Steps the start's progress and height speeds are held before the ramps
-/// (6 steps, then none if that fails): the first obstacles get the whole
-/// acceleration for the lateral manoeuvre.
-const HOLDS: [usize; 2] = [6, 0];
+/// (6 steps, then 3, then none if those fail): the first obstacles get the
+/// whole acceleration for the lateral manoeuvre.
+const HOLDS: [usize; 3] = [6, 3, 0];
 /// States kept per waypoint, the cheapest first (bounds the search time).
 const STATES_MAX: usize = 40_000;
 
@@ -185,10 +185,12 @@ pub fn lattice_path(
     let lat = [-fwd[1], fwd[0]];
     let (v_max, a_max) = (flight.speed.2, flight.accel.2);
     let axes = (fwd, lat);
+    // Every hold and pair of ramp rates in turn, until one leaves room for
+    // a lateral speed and acceleration everywhere and its lateral search
+    // keeps clear: a pair with room can still have no lateral way through
+    // where a steeper or gentler one has.
     HOLDS.iter().find_map(|&hold| {
-        // The first pair of ramp rates whose profiles exist and leave room
-        // for a lateral speed and acceleration everywhere.
-        let (vs, room) = RAMP_SHARES.iter().find_map(|&(r, rz)| {
+        RAMP_SHARES.iter().find_map(|&(r, rz)| {
             let steps = (arrival, dt);
             let ends = (along(u0, fwd), along(ug, fwd));
             let vs = profile(ends, dist, steps, (a_max * r, hold), v_max)?;
@@ -200,9 +202,8 @@ pub fn lattice_path(
                 v_max,
             )?;
             let room = budgets(flight, arrival, axes, (&vs, &vz))?;
-            Some((vs, room))
-        })?;
-        lateral(obstacles, flight, arrival, margin, shared, axes, &vs, &room)
+            lateral(obstacles, flight, arrival, margin, shared, axes, &vs, &room)
+        })
     })
 }
 
@@ -525,6 +526,56 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Checks a shared-sides guide's segments against `obstacles`.
+    fn check_shared(path: &[[f64; 2]], obstacles: &[Rect]) {
+        for w in path.windows(2) {
+            for o in obstacles {
+                assert!(o.shared_side_clearance(w[0], w[1]) >= -1e-9, "{w:?} {o:?}");
+            }
+        }
+    }
+
+    /// The twenty-pillar field of seed 4 (`crate::pillars`), where only slow
+    /// weaves get through: at arrival step 54 the search finds one with the
+    /// start's speed held for 3 steps (held for 6, or not at all, no pair of
+    /// ramps has a lateral way through).
+    #[test]
+    fn a_slow_weave_through_twenty_pillars_holds_the_start_for_three_steps() {
+        let (_, s) = crate::pillars::pillar_field(20, 4, false).unwrap();
+        let obstacles = s.inflated_obstacles();
+        let f = flight();
+        assert_eq!(
+            (f.start, f.goal),
+            (
+                (s.leader.start, s.leader.start_velocity),
+                (s.leader.goal, s.leader.goal_velocity)
+            )
+        );
+        let path = lattice_path(&obstacles, &f, 54, 0.0, true).expect("a weave");
+        check(&path, &obstacles, 0.0, &f);
+        check_shared(&path, &obstacles);
+    }
+
+    /// The same pillars grown by 0.7 m instead of 0.86 m (no drone radius):
+    /// at arrival step 38, for every hold, the gentlest pair of ramps that
+    /// leaves lateral room everywhere has no lateral way through, and a
+    /// steeper pair has. (Of 30 pillar fields at both growths and arrival
+    /// steps 28–59, this is the one case where going on past the first
+    /// pair with room finds a guide that stopping there misses.)
+    #[test]
+    fn a_pair_of_ramps_without_a_way_through_is_passed_over() {
+        let (_, s) = crate::pillars::pillar_field(20, 4, false).unwrap();
+        let obstacles: Vec<Rect> = s
+            .obstacles
+            .iter()
+            .map(|o| Rect::new(o.center, [0.7, 0.7]))
+            .collect();
+        let f = flight();
+        let path = lattice_path(&obstacles, &f, 38, 0.0, true).expect("a way");
+        check(&path, &obstacles, 0.0, &f);
+        check_shared(&path, &obstacles);
     }
 
     #[test]
