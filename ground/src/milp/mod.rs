@@ -322,6 +322,9 @@ fn repair_guide(guided: &Guided, mut guide: Guide) -> Option<Incumbent> {
 /// waypoints.
 type FeasiblePath = (usize, Vec<[f64; 2]>);
 
+/// Time held back from HiGHS's limit for its overrun past it, s.
+const HIGHS_OVERRUN_S: f64 = 0.15;
+
 /// Longest the plain feasibility model may run, s (at most half of what is
 /// left of the budget): proving infeasibility or finding a first trajectory
 /// is fast when it is possible at all.
@@ -1096,7 +1099,14 @@ fn solve_with_guard(
         set(&mut model, "output_flag", true)?;
         set(&mut model, "log_to_console", true)?;
     }
-    set(&mut model, "time_limit", left())?;
+    // HiGHS checks its clock between LPs and may overrun by a root LP (0.08
+    // s on a 20-pillar field); what follows it is milliseconds. It stops
+    // this much early so that the whole solve ends within its budget.
+    set(
+        &mut model,
+        "time_limit",
+        (left() - HIGHS_OVERRUN_S).max(left() / 2.0),
+    )?;
     set(&mut model, "primal_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
