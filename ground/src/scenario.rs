@@ -172,7 +172,7 @@ pub struct MilpParams {
     pub time_limit_s: f64,
     /// Relative MIP gap at which HiGHS stops.
     pub mip_rel_gap: f64,
-    /// Threads HiGHS may use.
+    /// Threads HiGHS may use, and the lattice guides' searches side by side.
     pub threads: u32,
     /// Waypoints per window of the long-horizon decomposition
     /// (`milp::window`); `None` decides by the horizon: the monolithic model

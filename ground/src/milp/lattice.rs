@@ -207,6 +207,33 @@ pub fn lattice_path(
     })
 }
 
+/// [`lattice_path`] for each of `arrivals`, the searches side by side
+/// (one thread each), the results in the order of `arrivals`: each search
+/// is deterministic, so they are what one search after the other gives.
+pub fn lattice_paths(
+    obstacles: &[Rect],
+    flight: &Flight,
+    arrivals: &[usize],
+    margin: f64,
+    shared: bool,
+) -> Vec<Option<Vec<[f64; 2]>>> {
+    let search = |j: usize| lattice_path(obstacles, flight, j, margin, shared);
+    if arrivals.len() < 2 {
+        return arrivals.iter().map(|&j| search(j)).collect();
+    }
+    std::thread::scope(|scope| {
+        let running: Vec<_> = arrivals
+            .iter()
+            .map(|&j| scope.spawn(move || search(j)))
+            .collect();
+        // A search that panicked (none should) counts as finding nothing.
+        running
+            .into_iter()
+            .map(|h| h.join().ok().flatten())
+            .collect()
+    })
+}
+
 /// What fixed progress and height profiles leave of the polytopes: per
 /// waypoint the range of lateral speed (the fixed start's is unused), per
 /// interval the range of lateral speed change, or `None` where nothing is
@@ -576,6 +603,29 @@ mod tests {
         let path = lattice_path(&obstacles, &f, 38, 0.0, true).expect("a way");
         check(&path, &obstacles, 0.0, &f);
         check_shared(&path, &obstacles);
+    }
+
+    /// Side by side, the searches give what one after the other gives, in
+    /// the order asked (the 0.86 m field above, where only the later
+    /// arrival steps find a weave).
+    #[test]
+    fn searches_side_by_side_keep_their_order() {
+        let (_, s) = crate::pillars::pillar_field(20, 4, false).unwrap();
+        let obstacles = s.inflated_obstacles();
+        let f = flight();
+        let steps: Vec<usize> = (30..60).step_by(3).collect();
+        let alone: Vec<_> = steps
+            .iter()
+            .map(|&j| lattice_path(&obstacles, &f, j, 0.0, true))
+            .collect();
+        assert!(alone.iter().any(Option::is_some) && alone.iter().any(Option::is_none));
+        for width in [2, 3, steps.len()] {
+            let together: Vec<_> = steps
+                .chunks(width)
+                .flat_map(|batch| lattice_paths(&obstacles, &f, batch, 0.0, true))
+                .collect();
+            assert_eq!(together, alone, "{width} at a time");
+        }
     }
 
     #[test]

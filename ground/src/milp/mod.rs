@@ -258,32 +258,42 @@ fn lattice_guides(
     guided: &Guided,
 ) -> Option<Incumbent> {
     let n = scenario.horizon.steps;
-    let mut tried = 0;
-    for &j in arrival_steps
+    let steps: Vec<usize> = arrival_steps
         .iter()
         .step_by(LATTICE_STRIDE)
         .take(LATTICE_ARRIVALS)
-    {
+        .copied()
+        .collect();
+    let mut tried = 0;
+    // Consecutive arrival steps are searched side by side, one per thread
+    // HiGHS may use; the results are taken in order, so the guide is the
+    // same with one thread or more.
+    for batch in steps.chunks(scenario.milp.threads.max(1) as usize) {
         if tried == LATTICE_LPS || Instant::now() >= guided.deadline {
             return None;
         }
-        let found = lattice::lattice_path(obstacles, flight, j, margin, guided.shared);
-        let Some(mut path) = found else { continue };
-        // After the arrival, on along the goal velocity (as `guide::sample`).
-        let (g, gv) = (scenario.leader.goal, scenario.leader.goal_velocity);
-        path.extend((j + 1..n).map(|i| {
-            let t = (i - j) as f64 * scenario.horizon.dt;
-            [g[0] + gv[0] * t, g[1] + gv[1] * t]
-        }));
-        tried += 1;
-        let r = guided.solve(Guide {
-            arrival: j,
-            path,
-            margin,
-            elastic: false,
-        });
-        if r.is_some() {
-            return r;
+        let found = lattice::lattice_paths(obstacles, flight, batch, margin, guided.shared);
+        for (&j, found) in batch.iter().zip(found) {
+            if tried == LATTICE_LPS {
+                return None;
+            }
+            let Some(mut path) = found else { continue };
+            // After the arrival, on along the goal velocity (as `guide::sample`).
+            let (g, gv) = (scenario.leader.goal, scenario.leader.goal_velocity);
+            path.extend((j + 1..n).map(|i| {
+                let t = (i - j) as f64 * scenario.horizon.dt;
+                [g[0] + gv[0] * t, g[1] + gv[1] * t]
+            }));
+            tried += 1;
+            let r = guided.solve(Guide {
+                arrival: j,
+                path,
+                margin,
+                elastic: false,
+            });
+            if r.is_some() {
+                return r;
+            }
         }
     }
     None
