@@ -555,8 +555,12 @@ mod tests {
         }
     }
 
-    /// Checks a shared-sides guide's segments against `obstacles`.
-    fn check_shared(path: &[[f64; 2]], obstacles: &[Rect]) {
+    /// The shared-sides guide at `arrival` with no margin, which must exist,
+    /// checked as [`check`] does and with every segment's ends beyond one
+    /// common side of every obstacle.
+    fn checked_weave(obstacles: &[Rect], f: &Flight, arrival: usize) {
+        let path = lattice_path(obstacles, f, arrival, 0.0, true).expect("a way through");
+        check(&path, obstacles, 0.0, f);
         for w in path.windows(2) {
             for o in obstacles {
                 assert!(o.shared_side_clearance(w[0], w[1]) >= -1e-9, "{w:?} {o:?}");
@@ -580,9 +584,7 @@ mod tests {
                 (s.leader.goal, s.leader.goal_velocity)
             )
         );
-        let path = lattice_path(&obstacles, &f, 54, 0.0, true).expect("a weave");
-        check(&path, &obstacles, 0.0, &f);
-        check_shared(&path, &obstacles);
+        checked_weave(&obstacles, &f, 54);
     }
 
     /// The same pillars grown by 0.7 m instead of 0.86 m (no drone radius):
@@ -599,10 +601,7 @@ mod tests {
             .iter()
             .map(|o| Rect::new(o.center, [0.7, 0.7]))
             .collect();
-        let f = flight();
-        let path = lattice_path(&obstacles, &f, 38, 0.0, true).expect("a way");
-        check(&path, &obstacles, 0.0, &f);
-        check_shared(&path, &obstacles);
+        checked_weave(&obstacles, &flight(), 38);
     }
 
     /// Side by side, the searches give what one after the other gives, in
