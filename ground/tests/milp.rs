@@ -504,7 +504,8 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
 /// seed 4 none in 120 s, the first after 482 s): the lattice's guide gives
 /// a first trajectory, and what the solve returns within the default 5 s
 /// keeps clear and within the limits by the test's own check. Seed 4 gets
-/// through only on a slow weave (arrival after 22 s, 1 m/s in the field).
+/// through only on a slow weave (arrival after 22 s for the 40 m that the
+/// start's pace covers in 11.4 s).
 #[test]
 fn dense_pillar_fields_plan_within_the_default_budget() {
     for seed in [3, 4] {

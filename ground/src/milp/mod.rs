@@ -269,14 +269,11 @@ fn lattice_guides(
     // HiGHS may use; the results are taken in order, so the guide is the
     // same with one thread or more.
     for batch in steps.chunks(scenario.milp.threads.max(1) as usize) {
-        if tried == LATTICE_LPS || Instant::now() >= guided.deadline {
+        if Instant::now() >= guided.deadline {
             return None;
         }
         let found = lattice::lattice_paths(obstacles, flight, batch, margin, guided.shared);
         for (&j, found) in batch.iter().zip(found) {
-            if tried == LATTICE_LPS {
-                return None;
-            }
             let Some(mut path) = found else { continue };
             // After the arrival, on along the goal velocity (as `guide::sample`).
             let (g, gv) = (scenario.leader.goal, scenario.leader.goal_velocity);
@@ -291,7 +288,7 @@ fn lattice_guides(
                 margin,
                 elastic: false,
             });
-            if r.is_some() {
+            if r.is_some() || tried == LATTICE_LPS {
                 return r;
             }
         }
@@ -1112,10 +1109,11 @@ fn solve_with_guard(
     // HiGHS checks its clock between LPs and may overrun by a root LP (0.08
     // s on a 20-pillar field); what follows it is milliseconds. It stops
     // this much early so that the whole solve ends within its budget.
+    let left_s = left();
     set(
         &mut model,
         "time_limit",
-        (left() - HIGHS_OVERRUN_S).max(left() / 2.0),
+        (left_s - HIGHS_OVERRUN_S).max(left_s / 2.0),
     )?;
     set(&mut model, "primal_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
