@@ -164,13 +164,8 @@ mod tests {
     #[test]
     fn segment_distance_matches_dense_sampling() {
         let r = Rect::new([0.5, -0.25], [1.0, 0.75]);
-        let mut seed = 0x9e3779b97f4a7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 8.0 - 4.0
-        };
+        let mut rng = crate::pillars::SplitMix(0x9e3779b97f4a7c15);
+        let mut next = || rng.unit() * 8.0 - 4.0;
         for _ in 0..500 {
             let a = [next(), next()];
             let b = [next(), next()];

@@ -268,16 +268,11 @@ mod tests {
         false
     }
 
-    /// A small deterministic generator (xorshift), so the fields are the
-    /// same on every run.
+    /// Fields from the shared deterministic generator, the same on every
+    /// run.
     fn fields(seed: u64, count: usize) -> Vec<Rect> {
-        let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::pillars::SplitMix(seed);
+        let mut next = move || rng.unit();
         (0..count)
             .map(|_| Rect::new([-5.0 + 10.0 * next(), 15.0 + 10.0 * next()], [0.7, 0.7]))
             .collect()
