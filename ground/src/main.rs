@@ -129,6 +129,10 @@ enum Command {
         /// Also write each field's scenario file into this folder.
         #[arg(long, value_name = "DIR")]
         write: Option<PathBuf>,
+        /// Skip the slices of d_safe's range proven empty before the search
+        /// (docs/method.md, item 5f), to measure what they bring.
+        #[arg(long)]
+        no_ceiling: bool,
     },
     /// Time the MILP on generated long corridors (the reference scenario's
     /// limits, narrow sections every 25 m): one JSON line per corridor and
@@ -235,7 +239,17 @@ fn main() -> ExitCode {
             seeds,
             blocker,
             write,
-        } => run_bench_pillars(&pillars, seeds, blocker, write.as_deref()),
+            no_ceiling,
+        } => run_bench_pillars(
+            &pillars,
+            seeds,
+            blocker,
+            write.as_deref(),
+            &MilpOptions {
+                no_ceiling,
+                ..MilpOptions::default()
+            },
+        ),
         Command::BenchLong {
             steps,
             seeds,
@@ -322,6 +336,9 @@ enum Variant {
     NoCutoff,
     /// Per-obstacle sides, feasibility bounds only.
     SidesNoCutoff,
+    /// The default without the slices of d_safe's range proven empty
+    /// before the search (docs/method.md, item 5f).
+    NoCeiling,
 }
 
 fn run_bench_pillars(
@@ -329,6 +346,7 @@ fn run_bench_pillars(
     seeds: u64,
     blocker: bool,
     write: Option<&std::path::Path>,
+    options: &MilpOptions,
 ) -> Result<(), PlanError> {
     for &count in counts {
         let mut summary = BenchSummary::default();
@@ -336,7 +354,9 @@ fn run_bench_pillars(
             let (text, scenario) =
                 ground::pillars::pillar_field(count, seed, blocker).map_err(PlanError::Scenario)?;
             let line = serde_json::json!({ "pillars": count, "seed": seed, "blocker": blocker });
-            summary.add(bench_generated(line, "outcome", &text, &scenario, write)?);
+            summary.add(bench_generated(
+                line, "outcome", &text, &scenario, write, options,
+            )?);
         }
         summary.say(&format!("{count} pillars"), "fields");
     }
@@ -362,7 +382,14 @@ fn run_bench_long(
                 scenario.milp.time_limit_s = t;
             }
             let line = serde_json::json!({ "steps": steps, "seed": seed });
-            summary.add(bench_generated(line, "status", &text, &scenario, write)?);
+            summary.add(bench_generated(
+                line,
+                "status",
+                &text,
+                &scenario,
+                write,
+                &MilpOptions::default(),
+            )?);
         }
         summary.say(&format!("{steps} waypoints"), "corridors");
     }
@@ -420,6 +447,7 @@ fn bench_generated(
     text: &str,
     scenario: &ground::scenario::Scenario,
     write: Option<&std::path::Path>,
+    options: &MilpOptions,
 ) -> Result<BenchOutcome, PlanError> {
     if let Some(dir) = write {
         let path = dir.join(format!("{}.toml", scenario.name));
@@ -428,7 +456,7 @@ fn bench_generated(
             .map_err(|e| PlanError::Output(format!("{}: {e}", path.display())))?;
     }
     let started = std::time::Instant::now();
-    let solved = ground::milp::solve(scenario, &MilpOptions::default());
+    let solved = ground::milp::solve(scenario, options);
     let total = started.elapsed().as_secs_f64();
     line["total_s"] = ((total * 1e4).round() / 1e4).into();
     let outcome = match &solved {
@@ -444,6 +472,8 @@ fn bench_generated(
             line["d_safe"] = leader.d_safe.into();
             line["arrival_step"] = leader.arrival_step.into();
             line["nodes"] = r.nodes.into();
+            line["d_safe_upper"] = r.d_safe_upper.into();
+            line["d_safe_slices"] = r.d_safe_slices.into();
             line["binaries"] = r.binaries.into();
             line["obstacle_form"] = r.obstacle_form.into();
             line["guard"] = r.guard.as_str().into();
@@ -479,6 +509,7 @@ fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Resul
     let options = MilpOptions {
         sides: matches!(variant, Variant::Sides | Variant::SidesNoCutoff),
         no_cutoff: matches!(variant, Variant::NoCutoff | Variant::SidesNoCutoff),
+        no_ceiling: variant == Variant::NoCeiling,
         ..MilpOptions::default()
     };
     let mut times = Vec::new();

@@ -237,7 +237,7 @@ impl Planned {
              objective     {:.4}\n\
              mip gap       {:.2e}\n\
              binaries      {} ({}; textbook formulation: {})\n\
-             bounds        d_safe ≤ {:.4} m, {} arrival steps searched\n\
+             bounds        d_safe ≤ {:.4} m ({} slices probed), {} arrival steps searched\n\
              nodes         {}\n\
              model         {} columns, {} rows, built in {:.3} s\n\
              solve time    {:.3} s\n\
@@ -253,6 +253,7 @@ impl Planned {
             r.obstacle_form,
             r.textbook_binaries,
             r.d_safe_upper,
+            r.d_safe_slices,
             r.arrival_steps,
             r.nodes,
             r.cols,

@@ -84,6 +84,9 @@ pub struct MilpOut {
     pub obstacle_form: &'static str,
     /// Upper bound on d_safe in the model, m.
     pub d_safe_upper: f64,
+    /// Slices of d_safe's range probed before the search for that bound
+    /// (docs/method.md, item 5f).
+    pub d_safe_slices: usize,
     /// Arrival steps left in the model.
     pub arrival_steps: usize,
     /// Windows of the long-horizon decomposition; 1 for the monolithic model.
@@ -142,6 +145,7 @@ impl PlanFile {
                 segment_guard: report.guard.as_str(),
                 obstacle_form: report.obstacle_form,
                 d_safe_upper: report.d_safe_upper,
+                d_safe_slices: report.d_safe_slices,
                 arrival_steps: report.arrival_steps,
                 windows: report.windows,
             },

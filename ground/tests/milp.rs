@@ -390,6 +390,7 @@ fn same_optimum_as_sides(
         no_walls: true,
         accel_facets: true,
         no_coast: true,
+        no_ceiling: true,
         ..MilpOptions::default()
     };
     let (b, rb) = solve(s, &old).expect("old formulation solves");
@@ -494,6 +495,44 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
             "{name}: {} against {}",
             ra.binaries,
             rb.binaries
+        );
+    }
+}
+
+/// Pillar fields where slices of d_safe's range above the optimum's margin
+/// are proven empty before the search (docs/method.md, item 5f): two under
+/// the step margin, one under shared sides. The bound on d_safe falls by
+/// more than 0.2 m (measured: 2.16 → 1.41, 2.16 → 1.38 and 1.33 → 0.75 m),
+/// the optimum is the one the solve without the slices proves, and the
+/// plan keeps clear by the test's own distances.
+#[test]
+fn slices_proven_empty_lower_d_safe_and_keep_the_optimum() {
+    for (count, seed) in [(8, 2), (12, 2), (12, 3)] {
+        let (_, mut s) = ground::pillars::pillar_field(count, seed, false).expect("a field");
+        s.milp.time_limit_s = TEST_BUDGET_S;
+        let name = format!("{count} pillars, seed {seed}");
+        let (a, ra) = solve(&s, &MilpOptions::default()).expect("solves with the slices");
+        let without = MilpOptions {
+            no_ceiling: true,
+            ..MilpOptions::default()
+        };
+        let (_, rb) = solve(&s, &without).expect("solves without the slices");
+        assert_eq!(ra.status, MilpStatus::Optimal, "{name}");
+        assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
+        assert_within_gap(&s, rb.objective, ra.objective, &name);
+        assert!(ra.d_safe_slices > 0 && rb.d_safe_slices == 0, "{name}");
+        assert!(
+            ra.d_safe_upper < rb.d_safe_upper - 0.2,
+            "{name}: {} against {}",
+            ra.d_safe_upper,
+            rb.d_safe_upper
+        );
+        assert!(a.d_safe <= ra.d_safe_upper + 1e-9, "{name}");
+        let (wp, seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
+        assert!(
+            wp >= a.d_safe - 1e-6 && seg >= -1e-9,
+            "{name}: {wp} {seg} {}",
+            a.d_safe
         );
     }
 }

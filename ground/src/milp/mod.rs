@@ -8,6 +8,7 @@
 //! differs from the seed's text and why.
 
 pub mod bounds;
+mod ceiling;
 pub mod cells;
 pub mod guide;
 pub mod lattice;
@@ -110,6 +111,9 @@ pub struct MilpOptions {
     /// paper does ([`coast_after`] otherwise fixes them where that loses no
     /// optimum): a cross-check.
     pub no_coast: bool,
+    /// Do not lower d_safe's upper bound by root-node proofs before the
+    /// search ([`ceiling`]): a cross-check.
+    pub no_ceiling: bool,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -331,6 +335,11 @@ type FeasiblePath = (usize, Vec<[f64; 2]>);
 
 /// Time held back from HiGHS's limit for its overrun past it, s.
 const HIGHS_OVERRUN_S: f64 = 0.15;
+
+/// The slices of [`ceiling`] may use this share of what is left of the
+/// budget, and at most [`CEILING_BUDGET_S`].
+const CEILING_SHARE: f64 = 0.1;
+const CEILING_BUDGET_S: f64 = 0.5;
 
 /// Longest the plain feasibility model may run, s (at most half of what is
 /// left of the budget): proving infeasibility or finding a first trajectory
@@ -603,6 +612,9 @@ pub struct MilpReport {
     /// (the warm start's), when there was one before HiGHS ran; `None` when
     /// HiGHS found the first itself, and for the windowed solve.
     pub first_s: Option<f64>,
+    /// Slices of d_safe's range tried before the search ([`ceiling`]);
+    /// `d_safe_upper` is the bound they left.
+    pub d_safe_slices: usize,
     /// The 0-based waypoint after which the final model fixed the
     /// velocities at the goal's ([`coast_after`]), if it did (`None` for a
     /// first trajectory returned on its own and for windows).
@@ -1043,6 +1055,7 @@ fn solve_with_guard(
             warm0,
         );
     }
+    let mut slices = 0;
     let (b, warm) = match warm0 {
         None => (b0, None),
         Some(w) => {
@@ -1063,7 +1076,62 @@ fn solve_with_guard(
                 .and_then(Result::ok)
                 .and_then(|b1| Some((follow(&b1)?, b1)));
             match tightened {
-                Some((w1, b1)) => (b1, Some(w1)),
+                Some((w1, b1)) if options.no_ceiling => (b1, Some(w1)),
+                // The model proves in its root node that no trajectory
+                // keeps more than some margin below the bounds' d_max; the
+                // bounds are derived again under that cap, and the
+                // incumbent follows into their layout.
+                Some((w1, b1)) => {
+                    let u = w1.objective;
+                    // A slice [r, hi] of d_safe's range: its bounds, or
+                    // `None` when they prove it empty.
+                    let slice = |r: f64, hi: f64| match bounds::bounds_capped(
+                        scenario,
+                        &obstacles,
+                        false,
+                        (r, hints.d_safe_cap.min(hi)),
+                        Some(u),
+                        (hints.tolerance_slack, walls_slack),
+                    ) {
+                        Ok(b) => Ok(Some(b)),
+                        Err(MilpError::Infeasible { .. } | MilpError::GoalUnreachable { .. }) => {
+                            Ok(None)
+                        }
+                        Err(e) => Err(e),
+                    };
+                    let top = ceiling::ceiling(
+                        scenario,
+                        (w1.guide.margin.max(b1.d_range.0), b1.d_range.1),
+                        &slice,
+                        &|sc: &Scenario, b: &Bounds| build(sc, b, None, final_form),
+                        params.threads,
+                        Instant::now()
+                            + std::time::Duration::from_secs_f64(
+                                (left() * CEILING_SHARE).min(CEILING_BUDGET_S),
+                            ),
+                    )?;
+                    slices = top.slices;
+                    // The bounds again under the new cap, and the incumbent
+                    // in their layout.
+                    let lowered = (top.d_max < b1.d_range.1)
+                        .then(|| {
+                            bounds::bounds_capped(
+                                scenario,
+                                &obstacles,
+                                false,
+                                (d_lower, hints.d_safe_cap.min(top.d_max)),
+                                Some(u),
+                                (hints.tolerance_slack, walls_slack),
+                            )
+                            .ok()
+                        })
+                        .flatten()
+                        .and_then(|b2| Some((follow(&b2)?, b2)));
+                    match lowered {
+                        Some((w2, b2)) => (b2, Some(w2)),
+                        None => (b1, Some(w1)),
+                    }
+                }
                 None => {
                     let w0 = follow(&b0);
                     (b0, w0)
@@ -1207,6 +1275,7 @@ fn solve_with_guard(
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
         first_s,
+        d_safe_slices: slices,
         coast_after: cols.coast,
     };
     Ok((
@@ -1252,6 +1321,7 @@ fn first_trajectory(
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
         first_s: None,
+        d_safe_slices: 0,
         coast_after: None,
     };
     let leader = LeaderTrajectory {

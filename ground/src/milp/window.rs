@@ -504,6 +504,7 @@ fn stitch(
         arrival_steps: last.report.arrival_steps,
         windows: solved.len(),
         first_s: None,
+        d_safe_slices: reports.iter().map(|r| r.d_safe_slices).sum(),
         coast_after: None,
     };
     (leader, report)
