@@ -46,6 +46,12 @@ pub(super) const RESOLUTION_M: f64 = 0.02;
 /// among ties, depend on the machine's load).
 pub(super) const PROBE_LP_ITERATIONS: u32 = 500;
 
+/// LP iterations all the probes of one descent may take: the descent's
+/// budget, a work limit for the same reason. Its share of the time budget
+/// (the caller's `deadline`) is only a guard for a machine far slower than
+/// the one the figures were measured on.
+pub(super) const TOTAL_LP_ITERATIONS: u32 = 2500;
+
 /// How a slice [r, hi] of d_safe's range stands before its root node:
 /// `Ok(None)` when its bounds alone prove it empty, else those bounds.
 pub(super) type Slice<'a> = dyn Fn(f64, f64) -> Result<Option<Bounds>, MilpError> + 'a;
@@ -76,7 +82,8 @@ pub(super) fn ceiling(
     let mut hi = d_max;
     let mut share = DEPTH;
     let mut slices = 0;
-    while slices < SLICES && share * (hi - floor) > RESOLUTION_M {
+    let mut work = 0;
+    while slices < SLICES && work < TOTAL_LP_ITERATIONS && share * (hi - floor) > RESOLUTION_M {
         let Some(left) = deadline.checked_duration_since(Instant::now()) else {
             break;
         };
@@ -84,7 +91,13 @@ pub(super) fn ceiling(
         slices += 1;
         let empty = match slice(r, hi)? {
             None => true,
-            Some(b) => root_infeasible(&plain, &b, build, threads, left.as_secs_f64())?,
+            Some(b) => {
+                let limit = PROBE_LP_ITERATIONS.min(TOTAL_LP_ITERATIONS - work);
+                let (infeasible, iterations) =
+                    root_infeasible(&plain, &b, build, (threads, limit), left.as_secs_f64())?;
+                work += iterations.max(1);
+                infeasible
+            }
         };
         if empty {
             hi = r;
@@ -96,14 +109,15 @@ pub(super) fn ceiling(
 }
 
 /// Whether HiGHS proves the model `build` makes of `b` infeasible within
-/// its root node, [`PROBE_LP_ITERATIONS`] and `time_s`.
+/// its root node, `limit` LP iterations and `time_s`, and the LP
+/// iterations it took.
 fn root_infeasible(
     plain: &Scenario,
     b: &Bounds,
     build: &dyn Fn(&Scenario, &Bounds) -> Result<Built, MilpError>,
-    threads: u32,
+    (threads, limit): (u32, u32),
     time_s: f64,
-) -> Result<bool, MilpError> {
+) -> Result<(bool, u32), MilpError> {
     let (pb, ..) = build(plain, b)?;
     let mut model = pb
         .try_optimise(Sense::Minimise)
@@ -114,9 +128,10 @@ fn root_infeasible(
     set(&mut model, "threads", threads as i32)?;
     set(&mut model, "primal_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
-    highs_ffi::limit_lp_iterations(&mut model, PROBE_LP_ITERATIONS).map_err(MilpError::Solver)?;
+    highs_ffi::limit_lp_iterations(&mut model, limit).map_err(MilpError::Solver)?;
     let solved = model
         .try_solve()
         .map_err(|s| MilpError::Solver(format!("run failed ({s:?})")))?;
-    Ok(solved.status() == HighsModelStatus::Infeasible)
+    let iterations = u32::try_from(solved.simplex_iteration_count().max(0)).unwrap_or(u32::MAX);
+    Ok((solved.status() == HighsModelStatus::Infeasible, iterations))
 }

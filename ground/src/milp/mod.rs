@@ -337,9 +337,10 @@ type FeasiblePath = (usize, Vec<[f64; 2]>);
 const HIGHS_OVERRUN_S: f64 = 0.15;
 
 /// The slices of [`ceiling`] may use this share of what is left of the
-/// budget, and at most [`CEILING_BUDGET_S`].
-const CEILING_SHARE: f64 = 0.1;
-const CEILING_BUDGET_S: f64 = 0.5;
+/// budget, and at most [`CEILING_BUDGET_S`]: a guard only, their own
+/// budget is a count of LP iterations.
+const CEILING_SHARE: f64 = 0.25;
+const CEILING_BUDGET_S: f64 = 1.5;
 
 /// Longest the plain feasibility model may run, s (at most half of what is
 /// left of the budget): proving infeasibility or finding a first trajectory
