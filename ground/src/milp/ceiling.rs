@@ -64,12 +64,19 @@ pub(super) struct Ceiling {
     pub slices: usize,
 }
 
+/// The descent runs only where what it can add to every node's bound,
+/// λ_safe·(d_max − floor), is at least this share of the incumbent's |U|.
+/// On paper-corridor the range is under 0.25 m (at most 25 of U = 248.3),
+/// its search takes 3 nodes, and two slices that were not proven added
+/// 0.1 s to a 0.2 s solve.
+pub(super) const MIN_GAIN_SHARE: f64 = 0.1;
+
 /// Lowers `d_max` towards `floor` (a margin some trajectory keeps, the
-/// incumbent's) slice by slice: `slice` derives a slice's bounds, `build`
-/// its model. No probe starts after `deadline`.
+/// incumbent's, whose objective is `u`) slice by slice: `slice` derives a
+/// slice's bounds, `build` its model. No probe starts after `deadline`.
 pub(super) fn ceiling(
     scenario: &Scenario,
-    (floor, d_max): (f64, f64),
+    (floor, d_max, u): (f64, f64, f64),
     slice: &Slice,
     build: &dyn Fn(&Scenario, &Bounds) -> Result<Built, MilpError>,
     threads: u32,
@@ -80,6 +87,9 @@ pub(super) fn ceiling(
     plain.milp.safety_weight = 0.0;
     plain.milp.fast_weight = 0.0;
     let mut hi = d_max;
+    if scenario.milp.safety_weight * (d_max - floor) < MIN_GAIN_SHARE * u.abs() {
+        return Ok(Ceiling { d_max, slices: 0 });
+    }
     let mut share = DEPTH;
     let mut slices = 0;
     let mut work = 0;

@@ -1102,7 +1102,7 @@ fn solve_with_guard(
                     };
                     let top = ceiling::ceiling(
                         scenario,
-                        (w1.guide.margin.max(b1.d_range.0), b1.d_range.1),
+                        (w1.guide.margin.max(b1.d_range.0), b1.d_range.1, u),
                         &slice,
                         &|sc: &Scenario, b: &Bounds| build(sc, b, None, final_form),
                         params.threads,
