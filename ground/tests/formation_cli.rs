@@ -298,7 +298,8 @@ fn thirty_two_drones_plan_in_every_layout_through_the_paper_corridor_and_a_gap()
 }
 
 /// The whole table of docs/method.md (8, 16, 32 drones; the S-bend too,
-/// whose MILP ends at its time budget, so its leader depends on the load).
+/// whose MILP is proven optimal since the slices of d_safe's range, item
+/// 5f: it ended at its time budget before, and its rows followed the load).
 /// `cargo test --release -p ground --test formation_cli -- --ignored --nocapture layouts`
 #[test]
 #[ignore = "about 3 minutes: the table of docs/method.md"]
