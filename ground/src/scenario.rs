@@ -57,6 +57,12 @@ pub struct Scenario {
     /// does not use it, and `sitl` validates it.
     #[serde(default)]
     pub network: Option<toml::Table>,
+    /// The simulated world of `sitl` (`[sim]`); the ground station does not
+    /// use it either, and `sitl` validates it. Without it, `ground plan`
+    /// refused a bundled scenario that carries its world
+    /// (`scenarios/paper-corridor-wind.toml`) as an unknown field.
+    #[serde(default)]
+    pub sim: Option<toml::Table>,
 }
 
 /// Start and goal of the virtual leader (ENU, metres and m/s).

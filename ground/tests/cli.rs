@@ -122,6 +122,36 @@ fn plan_writes_json_svg_and_model() {
     assert!(hl.starts_with("<svg") && hl.contains("G_k,min"));
 }
 
+/// Every bundled scenario is read by `ground` as it is, the `[network]` and
+/// `[sim]` tables that only `sitl` uses included; the windy corridor, which
+/// carries a `[sim]` table, also plans.
+#[test]
+fn every_bundled_scenario_is_read_and_the_windy_one_plans() {
+    let dir = reference_scenario()
+        .parent()
+        .expect("the scenarios folder")
+        .to_path_buf();
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("scenarios folder")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    for f in &files {
+        ground::scenario::Scenario::load(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+    let out = scratch("windy").join("out");
+    let o = ground(&[
+        "plan",
+        dir.join("paper-corridor-wind.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("plan.json").exists());
+}
+
 /// Runs `ground plan` on `text` and returns (exit code, stderr, out dir).
 fn plan_text(name: &str, text: &str) -> (i32, String, std::path::PathBuf) {
     let dir = scratch(name);
