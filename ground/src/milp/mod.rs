@@ -111,8 +111,8 @@ pub struct MilpOptions {
     /// paper does ([`coast_after`] otherwise fixes them where that loses no
     /// optimum): a cross-check.
     pub no_coast: bool,
-    /// Do not lower d_safe's upper bound by root-node proofs before the
-    /// search ([`ceiling`]): a cross-check.
+    /// Do not lower d_safe's upper bound by slices of its range proven
+    /// empty before the search ([`ceiling`]): a cross-check.
     pub no_ceiling: bool,
 }
 
@@ -1078,10 +1078,8 @@ fn solve_with_guard(
                 .and_then(|b1| Some((follow(&b1)?, b1)));
             match tightened {
                 Some((w1, b1)) if options.no_ceiling => (b1, Some(w1)),
-                // The model proves in its root node that no trajectory
-                // keeps more than some margin below the bounds' d_max; the
-                // bounds are derived again under that cap, and the
-                // incumbent follows into their layout.
+                // Slices of d_safe's range above the incumbent's margin that
+                // are proven empty lower d_max (item 5f of docs/method.md).
                 Some((w1, b1)) => {
                     let u = w1.objective;
                     // A slice [r, hi] of d_safe's range: its bounds, or
@@ -1112,20 +1110,10 @@ fn solve_with_guard(
                             ),
                     )?;
                     slices = top.slices;
-                    // The bounds again under the new cap, and the incumbent
-                    // in their layout.
+                    // The bounds again under the new cap, over the whole
+                    // range below it, and the incumbent in their layout.
                     let lowered = (top.d_max < b1.d_range.1)
-                        .then(|| {
-                            bounds::bounds_capped(
-                                scenario,
-                                &obstacles,
-                                false,
-                                (d_lower, hints.d_safe_cap.min(top.d_max)),
-                                Some(u),
-                                (hints.tolerance_slack, walls_slack),
-                            )
-                            .ok()
-                        })
+                        .then(|| slice(d_lower, top.d_max).ok().flatten())
                         .flatten()
                         .and_then(|b2| Some((follow(&b2)?, b2)));
                     match lowered {
