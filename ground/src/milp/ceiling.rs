@@ -25,7 +25,7 @@ use std::time::Instant;
 use highs::{HighsModelStatus, Sense};
 
 use super::bounds::Bounds;
-use super::{highs_ffi, set, Built, MilpError, FEASIBILITY_TOL};
+use super::{highs_ffi, set, without_weights, Built, MilpError, FEASIBILITY_TOL};
 use crate::scenario::Scenario;
 
 /// Slices tried, at most.
@@ -82,14 +82,11 @@ pub(super) fn ceiling(
     threads: u32,
     deadline: Instant,
 ) -> Result<Ceiling, MilpError> {
-    let mut plain = scenario.clone();
-    plain.milp.smooth_weight = 0.0;
-    plain.milp.safety_weight = 0.0;
-    plain.milp.fast_weight = 0.0;
-    let mut hi = d_max;
     if scenario.milp.safety_weight * (d_max - floor) < MIN_GAIN_SHARE * u.abs() {
         return Ok(Ceiling { d_max, slices: 0 });
     }
+    let plain = without_weights(scenario);
+    let mut hi = d_max;
     let mut share = DEPTH;
     let mut slices = 0;
     let mut work = 0;

@@ -369,10 +369,7 @@ fn feasible_trajectory(
     params: &crate::scenario::MilpParams,
     budget_s: f64,
 ) -> Result<Option<FeasiblePath>, MilpError> {
-    let mut plain = scenario.clone();
-    plain.milp.smooth_weight = 0.0;
-    plain.milp.safety_weight = 0.0;
-    plain.milp.fast_weight = 0.0;
+    let plain = without_weights(scenario);
     let b = Bounds {
         d_range: (d_lower, d_lower),
         ..b0.clone()
@@ -399,6 +396,16 @@ fn feasible_trajectory(
         }
         _ => Ok(None),
     }
+}
+
+/// `scenario` with every weight of the objective zero: the feasibility
+/// models' costs ([`feasible_trajectory`], [`ceiling`]'s probes).
+fn without_weights(scenario: &Scenario) -> Scenario {
+    let mut plain = scenario.clone();
+    plain.milp.smooth_weight = 0.0;
+    plain.milp.safety_weight = 0.0;
+    plain.milp.fast_weight = 0.0;
+    plain
 }
 
 /// Solves the LPs left when a guide fixes every binary, in one layout of
