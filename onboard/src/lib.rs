@@ -31,6 +31,7 @@ pub mod setpoint;
 pub mod stretch;
 pub mod time;
 pub mod timeline;
+pub mod vec3;
 
 pub use node::{Node, NodeConfig, OnboardNode, Output};
 pub use time::{Duration, Instant};
