@@ -1,4 +1,4 @@
-//! Onboard cost of one negotiation round: `timeline::propose` with the
+//! Onboard cost of one negotiation round: `stretch::propose` with the
 //! per-interval stretch (forward–backward sweeps, `onboard::stretch`), per
 //! drone and per round, on the QP trajectories of the four corridors of
 //! `onboard/tests/data/stretch_scenarios.rs`.
@@ -13,7 +13,8 @@
 use std::time::Instant;
 
 use onboard::negotiation::DEFAULT_UNIFORM_FROM_ROUND;
-use onboard::timeline::{propose, Intervals, Limits, StretchMode, Waypoints};
+use onboard::stretch::{propose, StretchMode};
+use onboard::timeline::{Intervals, Limits, Waypoints};
 
 #[path = "../tests/data/stretch_scenarios.rs"]
 #[allow(dead_code)] // the arrival step is for the tests

@@ -23,6 +23,7 @@ use core::fmt;
 use libm::{atan2, cos, floor, sin, sqrt};
 
 use crate::geometry::{distance_3d, point_segment_distance_3d};
+use crate::vec3::{axpy, norm};
 
 /// Below this horizontal speed (m/s) the velocity's direction is not trusted
 /// as a heading and [`Leader::heading`] falls back to a neighbouring
@@ -296,9 +297,9 @@ impl<'a> Leader<'a> {
             let a = self.interval_velocity(j, 0.0);
             let b = self.interval_velocity(j, 1.0);
             lo = lo.min(point_segment_distance_3d([0.0; 3], a, b));
-            hi = hi.max(norm3(a)).max(norm3(b));
+            hi = hi.max(norm(a)).max(norm(b));
         }
-        let (first, last) = (norm3(self.v[0]), norm3(self.v[self.p.len() - 1]));
+        let (first, last) = (norm(self.v[0]), norm(self.v[self.p.len() - 1]));
         (lo.min(first).min(last), hi.max(first).max(last))
     }
 }
@@ -306,15 +307,6 @@ impl<'a> Leader<'a> {
 fn heading_of(v: [f64; 3]) -> Option<f64> {
     let speed = sqrt(v[0] * v[0] + v[1] * v[1]);
     (speed >= MIN_HEADING_SPEED).then(|| atan2(v[1], v[0]))
-}
-
-fn norm3(v: [f64; 3]) -> f64 {
-    sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-}
-
-/// a + s·b
-fn axpy(a: [f64; 3], s: f64, b: [f64; 3]) -> [f64; 3] {
-    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
 }
 
 /// Why a Frenet map cannot be built.
@@ -541,14 +533,14 @@ mod tests {
             let base = map.psi(0.0, l, t);
             let q = map.psi(h, l, t);
             let off = [q[0] - base[0], q[1] - base[1], q[2] - base[2]];
-            assert!((norm3(off) - h.abs()).abs() < 1e-12);
+            assert!((norm(off) - h.abs()).abs() < 1e-12);
             assert_eq!(off[2], 0.0);
             // Perpendicular to the leader's horizontal velocity at t − l/v_ref,
             // and to the left for h > 0.
             let vel = leader.velocity(t - l / 3.0);
             let dot = off[0] * vel[0] + off[1] * vel[1];
             let cross = vel[0] * off[1] - vel[1] * off[0];
-            assert!(dot.abs() < 1e-12 * norm3(vel).max(1.0), "dot {dot}");
+            assert!(dot.abs() < 1e-12 * norm(vel).max(1.0), "dot {dot}");
             assert!(cross * h >= 0.0);
             assert!((map.frame(l, t).lateral_offset(q) - h).abs() < 1e-12);
         }

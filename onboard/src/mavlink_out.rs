@@ -264,3 +264,12 @@ mod encoder {
         }
     }
 }
+/// Plan ENU of a LOCAL_POSITION_NED position in the autopilot's frame.
+pub fn enu_of_local_ned(ned: [f32; 3], frame: &AutopilotFrame) -> [f64; 3] {
+    let o = frame.origin_enu;
+    [
+        o[0] + f64::from(ned[1]),
+        o[1] + f64::from(ned[0]),
+        o[2] - f64::from(ned[2]),
+    ]
+}

@@ -5,7 +5,7 @@
 //!
 //! Round r has a *base* vector B_r that every drone holds bit for bit (B_0 is
 //! the plan's uniform t_s). Each drone k computes its *contribution*
-//! C_k,r = [`propose`](crate::timeline::propose)(own waypoints, B_r) ≥ B_r:
+//! C_k,r = [`propose`](crate::stretch::propose)(own waypoints, B_r) ≥ B_r:
 //! the least vector above B_r that its own trajectory can fly
 //! ([`crate::stretch`]), equal to B_r exactly when B_r is already in its
 //! feasible set. That rule is monotone in B_r, so the bases rise to the
@@ -59,10 +59,10 @@ use protocol::messages::{Commit, Proposal, PROPOSAL_PART_LEN};
 use protocol::negotiation::{split_proposal, ProposalMeta};
 use protocol::{DroneMask, Message};
 
+use crate::stretch::{propose, StretchMode};
 use crate::time::{earliest, Duration, Instant};
 use crate::timeline::{
-    encode_interval, propose, valid_code, Intervals, Limits, StretchMode, Timeline, TimelineError,
-    Waypoints,
+    encode_interval, valid_code, Intervals, Limits, Timeline, TimelineError, Waypoints,
 };
 use crate::MAX_DRONES;
 

@@ -22,6 +22,7 @@
 //! [`BRAKE_FRACTION`]·a_max to rest, then holds that point.
 
 use crate::timeline::Timeline;
+use crate::vec3::{axpy, norm};
 
 /// Deceleration after the last waypoint, as a fraction of a_max.
 pub const BRAKE_FRACTION: f64 = 0.9;
@@ -53,14 +54,6 @@ impl Setpoint {
             acceleration: [0.0; 3],
         }
     }
-}
-
-fn axpy(p: [f64; 3], v: [f64; 3], s: f64) -> [f64; 3] {
-    [p[0] + v[0] * s, p[1] + v[1] * s, p[2] + v[2] * s]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    libm::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 }
 
 /// Samples `tl` at trajectory time `t` (s). `a_max` sets the final braking.
@@ -110,7 +103,7 @@ pub fn sample(tl: &Timeline, a_max: f64, t: f64) -> Setpoint {
     }
     Setpoint {
         t,
-        position: axpy(p[j], u, t - t_j),
+        position: axpy(p[j], t - t_j, u),
         velocity: u,
         acceleration: [0.0; 3],
     }
@@ -120,11 +113,11 @@ pub fn sample(tl: &Timeline, a_max: f64, t: f64) -> Setpoint {
 fn in_blend(tl: &Timeline, i: usize, p_i: [f64; 3], r: f64, t: f64, tau: f64) -> Setpoint {
     let u0 = tl.velocity(i - 1);
     let a = tl.blend_accel(i);
-    let start = axpy(p_i, u0, -0.5 * r);
+    let start = axpy(p_i, -0.5 * r, u0);
     Setpoint {
         t,
-        position: axpy(axpy(start, u0, tau), a, 0.5 * tau * tau),
-        velocity: axpy(u0, a, tau),
+        position: axpy(axpy(start, tau, u0), 0.5 * tau * tau, a),
+        velocity: axpy(u0, tau, a),
         acceleration: a,
     }
 }
@@ -145,12 +138,12 @@ fn brake(tl: &Timeline, a_max: f64, t: f64, tau: f64) -> Setpoint {
     let dir = [v[0] / speed, v[1] / speed, v[2] / speed];
     let a = [-dir[0] * decel, -dir[1] * decel, -dir[2] * decel];
     if tau >= t_stop {
-        return Setpoint::hold(t, axpy(end, v, 0.5 * t_stop));
+        return Setpoint::hold(t, axpy(end, 0.5 * t_stop, v));
     }
     Setpoint {
         t,
-        position: axpy(axpy(end, v, tau), a, 0.5 * tau * tau),
-        velocity: axpy(v, a, tau),
+        position: axpy(axpy(end, tau, v), 0.5 * tau * tau, a),
+        velocity: axpy(v, tau, a),
         acceleration: a,
     }
 }

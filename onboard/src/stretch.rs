@@ -47,8 +47,10 @@
 //! module accepts is one the check accepts, bit for bit.
 
 use crate::timeline::{
-    corner_ok, decode_interval, encode_interval, norm, speed_of, sub, Intervals, Limits, Waypoints,
+    corner_ok, decode_interval, encode_interval, speed_of, Intervals, Limits, Timeline,
+    TimelineError, Waypoints, STRETCH_MARGIN,
 };
+use crate::vec3::{norm, sub};
 use crate::MAX_WAYPOINTS;
 
 /// Forward–backward sweeps per proposal. A sweep that changes nothing ends
@@ -259,10 +261,107 @@ pub fn raise(waypoints: &Waypoints, x: &mut Intervals, limits: Limits) -> Sweeps
     out
 }
 
+/// How a drone turns violations into a proposal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StretchMode {
+    /// Raise each interval just as much as this drone's trajectory needs
+    /// (the least vector above the base in the drone's monotone feasible
+    /// set, see [`crate::stretch`]): max-consensus of these proposals
+    /// converges to the least common vector.
+    PerInterval,
+    /// Stretch every interval by one factor (the fallback that always
+    /// converges: speed scales with 1/s and acceleration with 1/s²).
+    Uniform,
+}
+
+/// The drone's proposal for one negotiation round: `base` (the vector all
+/// drones agreed on in the previous round) raised until this drone's own
+/// trajectory meets `limits`.
+///
+/// [`StretchMode::PerInterval`]: the forward–backward sweeps of
+/// [`raise`] from `base`, at most
+/// [`MAX_SWEEPS`] of them. The result is a monotone function
+/// of `base` (a larger base never gives a smaller proposal), never below
+/// `base`, and equal to `base` exactly when `base` lies in the drone's
+/// feasible set; it may still violate when the sweeps were cut short, and
+/// the next round continues from there. `k_e` plays no part: a minimum step
+/// would break monotonicity.
+///
+/// [`StretchMode::Uniform`]: `base` itself if it meets the limits, else one
+/// factor s (at least `k_e`) on every interval, which divides every speed
+/// by s and every acceleration by s²: a function of `base` alone whose
+/// maximum over several drones is the largest of them, which satisfies
+/// every one.
+///
+/// `base` must have one interval fewer than `waypoints` has points.
+pub fn propose(
+    waypoints: &Waypoints,
+    base: &Intervals,
+    limits: Limits,
+    k_e: f64,
+    mode: StretchMode,
+) -> Result<Intervals, TimelineError> {
+    let k_e = if k_e.is_finite() && k_e >= 1.0 {
+        k_e
+    } else {
+        1.0
+    };
+    let t = Timeline::new(*waypoints, *base)?;
+    if mode == StretchMode::PerInterval {
+        let mut x = *base;
+        let sweep = raise(waypoints, &mut x, limits);
+        // A sweep that cannot place an interval (a rounding corner case)
+        // or that leaves an infeasible base unchanged would stall or commit
+        // a violation: this drone then asks for the uniform stretch.
+        let stuck = x == *base && !t.check(limits).ok();
+        if !sweep.fallback && !stuck {
+            return Ok(x);
+        }
+    } else if t.check(limits).ok() {
+        return Ok(*base);
+    }
+    Ok(uniform_stretch(&t, limits, k_e))
+}
+
+/// `t`'s intervals times the [`uniform_factor`]: always meets the limits,
+/// and keeps the shape of the intervals, so it adds no speed steps of its own.
+fn uniform_stretch(t: &Timeline, limits: Limits, k_e: f64) -> Intervals {
+    let s = uniform_factor(t, limits, k_e);
+    let mut uniform = t.intervals;
+    for j in 0..uniform.len() {
+        uniform.raise_code(j, encode_interval(t.intervals.seconds(j) * s));
+    }
+    uniform
+}
+
+/// The factor s ≥ 1 that, applied to every interval of `t`, meets the limits
+/// (with the margin, and at least `k_e` when anything violates).
+fn uniform_factor(t: &Timeline, limits: Limits, k_e: f64) -> f64 {
+    let c = t.check(limits);
+    if c.ok() {
+        return 1.0;
+    }
+    let s_v = c.max_speed / limits.v_max;
+    let s_a = libm::sqrt(c.max_accel.max(c.max_second_difference) / limits.a_max);
+    let s = s_v.max(s_a).max(1.0) * (1.0 + STRETCH_MARGIN);
+    if s.is_finite() {
+        s.max(k_e)
+    } else {
+        k_e
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::timeline::Timeline;
+
+    fn line(n: usize, step: f64) -> Waypoints {
+        let mut pts = [[0.0; 3]; MAX_WAYPOINTS];
+        for (i, p) in pts.iter_mut().enumerate().take(n) {
+            *p = [0.0, step * i as f64, 2.0];
+        }
+        Waypoints::from_points(&pts[..n]).unwrap()
+    }
 
     const LIM: Limits = Limits {
         v_max: 4.0,
@@ -342,5 +441,56 @@ mod tests {
                 assert!(ra.code(j) <= rb.code(j), "interval {j}: {ra:?} vs {rb:?}");
             }
         }
+    }
+
+    #[test]
+    fn speed_violation_is_fixed_in_one_proposal() {
+        // 2 m per 0.4 s = 5 m/s > 4 m/s everywhere: a uniform need.
+        let w = line(10, 2.0);
+        let base = Intervals::uniform(9, 0.4).unwrap();
+        let lim = Limits {
+            v_max: 4.0,
+            a_max: 0.4,
+        };
+        assert!(!Timeline::new(w, base).unwrap().check(lim).ok());
+        let p = propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap();
+        let c = Timeline::new(w, p).unwrap().check(lim);
+        assert!(c.ok(), "{c:?}");
+        assert!(
+            c.max_speed > 4.0 * 0.999,
+            "stretched far more than needed: {c:?}"
+        );
+    }
+
+    #[test]
+    fn feasible_base_is_kept_bit_for_bit() {
+        let w = line(5, 1.0);
+        let base = Intervals::uniform(4, 0.4).unwrap();
+        let lim = Limits {
+            v_max: 4.0,
+            a_max: 0.4,
+        };
+        assert_eq!(
+            propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap(),
+            base
+        );
+    }
+
+    #[test]
+    fn uniform_mode_meets_the_limits() {
+        let mut pts = [[0.0; 3]; 8];
+        for (i, p) in pts.iter_mut().enumerate() {
+            *p = [if i % 2 == 0 { 0.0 } else { 0.5 }, i as f64, 2.0];
+        }
+        let w = Waypoints::from_points(&pts).unwrap();
+        let base = Intervals::uniform(7, 0.4).unwrap();
+        let lim = Limits {
+            v_max: 4.0,
+            a_max: 0.4,
+        };
+        let p = propose(&w, &base, lim, 1.0001, StretchMode::Uniform).unwrap();
+        assert!(Timeline::new(w, p).unwrap().check(lim).ok());
+        let q = propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap();
+        assert!(Timeline::new(w, q).unwrap().check(lim).ok());
     }
 }

@@ -25,6 +25,7 @@ use core::fmt;
 /// the protocol's, so a vector always fits a proposal.
 pub use protocol::messages::MAX_INTERVALS;
 
+use crate::vec3::{norm, scale, sub};
 use crate::MAX_WAYPOINTS;
 
 // Counts are u16 (a u8 wrapped at 256: the host profile's 512 waypoints
@@ -198,13 +199,6 @@ impl Intervals {
     pub fn max_code(&self) -> u32 {
         self.codes().iter().copied().max().unwrap_or(0)
     }
-
-    fn set(&mut self, j: usize, seconds: f64) {
-        let code = encode_interval(seconds);
-        if code > self.codes[j] {
-            self.codes[j] = code;
-        }
-    }
 }
 
 /// A drone's waypoints P_0..P_{N−1}, ENU m, in `f64` (fixed capacity).
@@ -345,18 +339,6 @@ pub(crate) fn corner_ok(p: &[[f64; 3]], i: usize, t0: f64, t1: f64, a_max: f64) 
     within(a, a_max) && within(sd, a_max)
 }
 
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn norm(a: [f64; 3]) -> f64 {
-    libm::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-}
-
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
 /// The waypoints flown on the intervals: the drone's timed trajectory.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timeline {
@@ -433,107 +415,9 @@ impl Timeline {
     }
 }
 
-/// How a drone turns violations into a proposal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StretchMode {
-    /// Raise each interval just as much as this drone's trajectory needs
-    /// (the least vector above the base in the drone's monotone feasible
-    /// set, see [`crate::stretch`]): max-consensus of these proposals
-    /// converges to the least common vector.
-    PerInterval,
-    /// Stretch every interval by one factor (the fallback that always
-    /// converges: speed scales with 1/s and acceleration with 1/s²).
-    Uniform,
-}
-
-/// The drone's proposal for one negotiation round: `base` (the vector all
-/// drones agreed on in the previous round) raised until this drone's own
-/// trajectory meets `limits`.
-///
-/// [`StretchMode::PerInterval`]: the forward–backward sweeps of
-/// [`crate::stretch::raise`] from `base`, at most
-/// [`crate::stretch::MAX_SWEEPS`] of them. The result is a monotone function
-/// of `base` (a larger base never gives a smaller proposal), never below
-/// `base`, and equal to `base` exactly when `base` lies in the drone's
-/// feasible set; it may still violate when the sweeps were cut short, and
-/// the next round continues from there. `k_e` plays no part: a minimum step
-/// would break monotonicity.
-///
-/// [`StretchMode::Uniform`]: `base` itself if it meets the limits, else one
-/// factor s (at least `k_e`) on every interval, which divides every speed
-/// by s and every acceleration by s²: a function of `base` alone whose
-/// maximum over several drones is the largest of them, which satisfies
-/// every one.
-///
-/// `base` must have one interval fewer than `waypoints` has points.
-pub fn propose(
-    waypoints: &Waypoints,
-    base: &Intervals,
-    limits: Limits,
-    k_e: f64,
-    mode: StretchMode,
-) -> Result<Intervals, TimelineError> {
-    let k_e = if k_e.is_finite() && k_e >= 1.0 {
-        k_e
-    } else {
-        1.0
-    };
-    let t = Timeline::new(*waypoints, *base)?;
-    if mode == StretchMode::PerInterval {
-        let mut x = *base;
-        let sweep = crate::stretch::raise(waypoints, &mut x, limits);
-        // A sweep that cannot place an interval (a rounding corner case)
-        // or that leaves an infeasible base unchanged would stall or commit
-        // a violation: this drone then asks for the uniform stretch.
-        let stuck = x == *base && !t.check(limits).ok();
-        if !sweep.fallback && !stuck {
-            return Ok(x);
-        }
-    } else if t.check(limits).ok() {
-        return Ok(*base);
-    }
-    Ok(uniform_stretch(&t, limits, k_e))
-}
-
-/// `t`'s intervals times the [`uniform_factor`]: always meets the limits,
-/// and keeps the shape of the intervals, so it adds no speed steps of its own.
-fn uniform_stretch(t: &Timeline, limits: Limits, k_e: f64) -> Intervals {
-    let s = uniform_factor(t, limits, k_e);
-    let mut uniform = t.intervals;
-    for j in 0..uniform.len() {
-        uniform.set(j, t.intervals.seconds(j) * s);
-    }
-    uniform
-}
-
-/// The factor s ≥ 1 that, applied to every interval of `t`, meets the limits
-/// (with the margin, and at least `k_e` when anything violates).
-fn uniform_factor(t: &Timeline, limits: Limits, k_e: f64) -> f64 {
-    let c = t.check(limits);
-    if c.ok() {
-        return 1.0;
-    }
-    let s_v = c.max_speed / limits.v_max;
-    let s_a = libm::sqrt(c.max_accel.max(c.max_second_difference) / limits.a_max);
-    let s = s_v.max(s_a).max(1.0) * (1.0 + STRETCH_MARGIN);
-    if s.is_finite() {
-        s.max(k_e)
-    } else {
-        k_e
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn line(n: usize, step: f64) -> Waypoints {
-        let mut pts = [[0.0; 3]; MAX_WAYPOINTS];
-        for (i, p) in pts.iter_mut().enumerate().take(n) {
-            *p = [0.0, step * i as f64, 2.0];
-        }
-        Waypoints::from_points(&pts[..n]).unwrap()
-    }
 
     #[test]
     fn codes_round_up_and_keep_order() {
@@ -546,56 +430,5 @@ mod tests {
         assert!(
             !valid_code(0) && !valid_code(f32::NAN.to_bits()) && !valid_code((-1.0f32).to_bits())
         );
-    }
-
-    #[test]
-    fn speed_violation_is_fixed_in_one_proposal() {
-        // 2 m per 0.4 s = 5 m/s > 4 m/s everywhere: a uniform need.
-        let w = line(10, 2.0);
-        let base = Intervals::uniform(9, 0.4).unwrap();
-        let lim = Limits {
-            v_max: 4.0,
-            a_max: 0.4,
-        };
-        assert!(!Timeline::new(w, base).unwrap().check(lim).ok());
-        let p = propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap();
-        let c = Timeline::new(w, p).unwrap().check(lim);
-        assert!(c.ok(), "{c:?}");
-        assert!(
-            c.max_speed > 4.0 * 0.999,
-            "stretched far more than needed: {c:?}"
-        );
-    }
-
-    #[test]
-    fn feasible_base_is_kept_bit_for_bit() {
-        let w = line(5, 1.0);
-        let base = Intervals::uniform(4, 0.4).unwrap();
-        let lim = Limits {
-            v_max: 4.0,
-            a_max: 0.4,
-        };
-        assert_eq!(
-            propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap(),
-            base
-        );
-    }
-
-    #[test]
-    fn uniform_mode_meets_the_limits() {
-        let mut pts = [[0.0; 3]; 8];
-        for (i, p) in pts.iter_mut().enumerate() {
-            *p = [if i % 2 == 0 { 0.0 } else { 0.5 }, i as f64, 2.0];
-        }
-        let w = Waypoints::from_points(&pts).unwrap();
-        let base = Intervals::uniform(7, 0.4).unwrap();
-        let lim = Limits {
-            v_max: 4.0,
-            a_max: 0.4,
-        };
-        let p = propose(&w, &base, lim, 1.0001, StretchMode::Uniform).unwrap();
-        assert!(Timeline::new(w, p).unwrap().check(lim).ok());
-        let q = propose(&w, &base, lim, 1.0001, StretchMode::PerInterval).unwrap();
-        assert!(Timeline::new(w, q).unwrap().check(lim).ok());
     }
 }

@@ -6,7 +6,7 @@
 //! the last call, emits everything due through `outbox` (radio messages
 //! with a [`Destination`], autopilot output, state changes) and returns the
 //! instant it wants to be polled next. Every state transition is in one
-//! `match` ([`Node::transition`]).
+//! `match` (`transition.rs`).
 //!
 //! States are the protocol's [`DroneState`]s, reported in a heartbeat to
 //! everyone every `heartbeat_period` and at once on every change:
@@ -23,303 +23,47 @@
 //!  once the trajectory is over.
 //! ```
 
+mod cadence;
+mod clock;
+mod config;
+pub mod error_code;
 mod link;
 mod monitoring;
+mod output;
+mod phase;
 mod solver;
+mod transition;
 
+pub use config::{ConfigError, NodeConfig};
 pub use link::{Link, LinkStats};
-pub use monitoring::enu_of_local_ned;
+pub use output::{AutopilotOutput, Destination, NodeStats, Output};
 pub use solver::{
     build_qp, build_qp_ranked, violated_dropped_qp, QpPlanner, SolveError, SolveReport,
     TrajectorySolver, DROPPED_VIOLATION_TOLERANCE, MAX_NEIGHBOUR_PASSES,
 };
 
-use core::fmt;
+use protocol::{DroneMask, DroneState, Heartbeat, Message};
 
-use protocol::{Command, CommandAction, DroneMask, DroneState, Heartbeat, Message};
+use cadence::{Cadence, Cadences, Repeats};
+use clock::FlightClock;
+use phase::{Event, Phase};
 
-use crate::mavlink_out::{ned_yaw_of_enu, AutopilotFrame, CompanionStatus, PositionTargetNed};
-use crate::monitor::{trip_threshold, Monitor, MonitorConfig};
-use crate::negotiation::{Failure, NegotiationConfig, NegotiationStats, Negotiator, Phase, Setup};
-use crate::reception::{Availability, Reception, ReceptionConfig, ReceptionEvent};
-use crate::setpoint::{self, Setpoint, DEFAULT_RATE_HZ, MIN_RATE_HZ};
+use crate::mavlink_out::{AutopilotFrame, CompanionStatus, PositionTargetNed};
+use crate::monitor::Monitor;
+use crate::negotiation::{Negotiator, Setup};
+use crate::reception::{Availability, Reception};
+use crate::setpoint::{self, Setpoint};
 use crate::time::{earliest, Duration, Instant};
-use crate::timeline::{Limits, Timeline, Waypoints};
+use crate::timeline::{Limits, Timeline};
 
-/// Error codes carried in `DroneState::Error { code }`: category in the high
-/// byte, detail (often a drone index) in the low byte.
-pub mod error_code {
-    /// Negotiation stalled; low byte = lowest missing drone.
-    pub const STALLED: u16 = 0x0100;
-    /// Commits missing; low byte = lowest drone whose commit is missing.
-    pub const COMMIT_MISSING: u16 = 0x0200;
-    /// A drone committed another vector; low byte = that drone.
-    pub const DISAGREEMENT: u16 = 0x0300;
-    /// A neighbour reported an error while negotiating; low byte = that drone.
-    pub const PEER_FAILED: u16 = 0x0400;
-    /// No agreement within the plan's `max_rounds`.
-    pub const ROUNDS_EXCEEDED: u16 = 0x0500;
-    /// The QP failed; low byte = `SolveError::detail`.
-    pub const QP_FAILED: u16 = 0x0600;
-    /// The plan was rejected; low byte = PlanError kind (1 zero id,
-    /// 2 waypoint count, 3 drone count, 4 drone index, 5 non-finite,
-    /// 6 out of range, 7 content digest).
-    pub const PLAN_REJECTED: u16 = 0x0700;
-    /// Aborted by the ground.
-    pub const ABORTED: u16 = 0x0800;
-    /// The waypoints and t_s do not form a timeline; low byte =
-    /// [`timeline_detail`] of the cause (5: the limits need an interval
-    /// longer than peers accept).
-    pub const TIMELINE: u16 = 0x0900;
-
-    use crate::timeline::TimelineError;
-
-    /// The low byte of [`TIMELINE`] for `e`.
-    pub const fn timeline_detail(e: TimelineError) -> u16 {
-        match e {
-            TimelineError::Length => 1,
-            TimelineError::BadCode => 2,
-            TimelineError::Mismatch => 3,
-            TimelineError::NotFinite => 4,
-            TimelineError::TooLong => 5,
-        }
-    }
-
-    /// A code in words, for logs and the ground's console:
-    /// `describe(0x0104)` reads "negotiation stalled: nothing from drone 4".
-    pub const fn describe(code: u16) -> Description {
-        Description(code)
-    }
-
-    /// See [`describe`].
-    #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-    pub struct Description(pub u16);
-
-    impl core::fmt::Display for Description {
-        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-            let (what, low) = (self.0 & 0xFF00, self.0 & 0x00FF);
-            match what {
-                STALLED => write!(f, "negotiation stalled: nothing from drone {low}"),
-                COMMIT_MISSING => write!(f, "commit of drone {low} missing"),
-                DISAGREEMENT => write!(f, "drone {low} committed another vector"),
-                PEER_FAILED => write!(f, "drone {low} reported an error while negotiating"),
-                ROUNDS_EXCEEDED => f.write_str("no agreement within max_rounds"),
-                QP_FAILED => match low {
-                    1 => f.write_str("QP failed: the plan does not build a QP"),
-                    2 => f.write_str("QP failed: solver setup"),
-                    3 => f.write_str("QP failed: its solution is not a trajectory"),
-                    0x10..=0x1F => write!(f, "QP failed: solver status {}", low - 0x10),
-                    _ => write!(f, "QP failed (detail {low})"),
-                },
-                PLAN_REJECTED => write!(f, "plan rejected (kind {low})"),
-                ABORTED => f.write_str("aborted by the ground"),
-                TIMELINE => match low {
-                    1 => f.write_str("timeline: interval count out of range"),
-                    2 => f.write_str("timeline: an interval is not a positive finite f32"),
-                    3 => f.write_str("timeline: waypoint and interval counts do not match"),
-                    4 => f.write_str("timeline: a waypoint is not finite"),
-                    5 => write!(
-                        f,
-                        "timeline: the QP's waypoints need an interval over {} × t_s to meet \
-                         v_max/a_max (the formation change asks more than the limits give; \
-                         give it more distance before the narrowest point, or wider limits)",
-                        crate::negotiation::MAX_INTERVAL_STRETCH
-                    ),
-                    _ => f.write_str("waypoints and t_s do not form a timeline"),
-                },
-                _ => write!(f, "unknown error"),
-            }
-        }
-    }
-}
-
-/// Where a radio message goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Destination {
-    /// The ground station (PLAN_ACK).
-    Ground,
-    /// The other drones (negotiation).
-    Peers,
-    /// Ground and drones (HEARTBEAT).
-    Everyone,
-}
-
-/// Output towards the autopilot.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AutopilotOutput {
-    /// A setpoint: the ENU sample and its MAVLink numbers.
-    Setpoint {
-        /// Trajectory sample, ENU.
-        enu: Setpoint,
-        /// SET_POSITION_TARGET_LOCAL_NED fields.
-        ned: PositionTargetNed,
-    },
-    /// Time for the companion HEARTBEAT (1 Hz).
-    Heartbeat(CompanionStatus),
-    /// Ask the autopilot to land here (after an abort; repeated 3 times).
-    Land,
-}
-
-/// One item of the node's output.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Output<'a> {
-    /// A protocol message to send.
-    Radio {
-        /// To whom.
-        to: Destination,
-        /// What.
-        message: &'a Message,
-    },
-    /// Something for the autopilot.
-    Autopilot(AutopilotOutput),
-    /// The state changed (for logs).
-    StateChanged {
-        /// Before.
-        from: DroneState,
-        /// After.
-        to: DroneState,
-    },
-}
-
-/// A configuration value out of range.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ConfigError {
-    /// `setpoint_rate_hz` below [`MIN_RATE_HZ`] or above 1000.
-    SetpointRate,
-    /// A period or timeout is zero.
-    ZeroPeriod,
-    /// The monitor's clear fraction is outside (0, 1] or its floor ≤ 0.
-    Monitor,
-}
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ConfigError::SetpointRate => {
-                write!(f, "setpoint rate must be in {MIN_RATE_HZ}..=1000 Hz")
-            }
-            ConfigError::ZeroPeriod => f.write_str("periods and timeouts must be > 0"),
-            ConfigError::Monitor => {
-                f.write_str("monitor clear fraction must be in (0, 1] and its floor > 0")
-            }
-        }
-    }
-}
-
-impl core::error::Error for ConfigError {}
-
-/// Everything a node is configured with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NodeConfig {
-    /// MAVLink system id of this drone (plans are addressed to it).
-    pub sysid: u8,
-    /// Formation index this drone must have, if known (plans for another
-    /// index are rejected).
-    pub expected_index: Option<u8>,
-    /// Setpoint rate, Hz (default 20).
-    pub setpoint_rate_hz: u16,
-    /// Radio heartbeat period (default 1 s).
-    pub heartbeat_period: Duration,
-    /// Companion HEARTBEAT period to the autopilot (default 1 s).
-    pub autopilot_heartbeat_period: Duration,
-    /// The autopilot's local origin in plan ENU coordinates, m.
-    pub autopilot_origin_enu: [f64; 3],
-    /// Plan acknowledgement timing.
-    pub reception: ReceptionConfig,
-    /// Negotiation timing.
-    pub negotiation: NegotiationConfig,
-    /// The swarm clock at this node's `Instant::ZERO`: µs since
-    /// 2015-01-01 00:00:00 UTC (`protocol::sign::SIGNING_EPOCH_UNIX_SECS`, the MAVLink
-    /// signing epoch). A Launch's `start_at` is on that clock; the host
-    /// supplies the offset (system clock on a drone, simulated clock in
-    /// SITL). Default 0: `Instant`s are swarm-clock µs already.
-    pub swarm_clock_at_zero: u64,
-    /// The in-flight monitor ([`crate::monitor`]).
-    pub monitor: MonitorConfig,
-}
-
-impl NodeConfig {
-    /// Defaults for drone `sysid`.
-    pub const fn new(sysid: u8) -> Self {
-        NodeConfig {
-            sysid,
-            expected_index: None,
-            setpoint_rate_hz: DEFAULT_RATE_HZ,
-            heartbeat_period: Duration::from_secs(1),
-            autopilot_heartbeat_period: Duration::from_secs(1),
-            autopilot_origin_enu: [0.0; 3],
-            reception: ReceptionConfig::DEFAULT,
-            negotiation: NegotiationConfig::DEFAULT,
-            swarm_clock_at_zero: 0,
-            monitor: MonitorConfig::DEFAULT,
-        }
-    }
-
-    /// Checks the ranges.
-    pub const fn validate(&self) -> Result<(), ConfigError> {
-        if self.setpoint_rate_hz < MIN_RATE_HZ || self.setpoint_rate_hz > 1000 {
-            return Err(ConfigError::SetpointRate);
-        }
-        let periods = [
-            self.heartbeat_period,
-            self.autopilot_heartbeat_period,
-            self.reception.ack_quiet,
-            self.reception.ack_max_interval,
-            self.negotiation.retransmit,
-            self.negotiation.stall_timeout,
-            self.monitor.link_timeout,
-        ];
-        let mut i = 0;
-        while i < periods.len() {
-            if periods[i].micros() == 0 {
-                return Err(ConfigError::ZeroPeriod);
-            }
-            i += 1;
-        }
-        let c = self.monitor.clear_fraction;
-        if !(c > 0.0 && c <= 1.0 && self.monitor.floor_m > 0.0) {
-            return Err(ConfigError::Monitor);
-        }
-        Ok(())
-    }
-}
-
-/// Counters of a node.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct NodeStats {
-    /// Messages taken from the inbox.
-    pub messages_in: u32,
-    /// Radio messages emitted.
-    pub messages_out: u32,
-    /// Setpoints emitted.
-    pub setpoints: u32,
-    /// The last QP solve.
-    pub solve: Option<SolveReport>,
-    /// Negotiation counters.
-    pub negotiation: NegotiationStats,
-}
-
-impl NodeStats {
-    const ZERO: NodeStats = NodeStats {
-        messages_in: 0,
-        messages_out: 0,
-        setpoints: 0,
-        solve: None,
-        negotiation: NegotiationStats::ZERO,
-    };
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Resume {
-    Nothing,
-    Ready,
-    Flying,
-}
-
+/// What the drone tells its autopilot to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Motion {
+    /// Nothing yet (no setpoints).
     None,
+    /// Hold this position.
     Hold([f64; 3]),
+    /// Fly the agreed timeline on the flight clock.
     Track,
 }
 
@@ -333,28 +77,6 @@ enum Work<X> {
     Negotiation(Negotiator),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Event {
-    PlanStarted,
-    PlanCompleted,
-    PlanRejected(u16),
-    Solved,
-    SolveFailed(u16),
-    Agreed,
-    NegotiationFailed(u16),
-    PeerError(u8),
-    Command(CommandAction),
-    TrajectoryDone,
-    /// The monitor tripped (deviation, cm; `u16::MAX`: autopilot link lost).
-    Deviated(u16),
-    /// The monitor is within its clear level (or has nothing to judge).
-    Recovered,
-    /// A peer of this plan reported `Deviating`.
-    PeerDeviating,
-    /// No peer is `Deviating` any more.
-    PeersClear,
-}
-
 /// The drone: plan reception, QP, negotiation, flight, setpoints.
 /// Fixed size; see [`NODE_BUDGET_BYTES`].
 pub struct Node<S: TrajectorySolver> {
@@ -362,42 +84,23 @@ pub struct Node<S: TrajectorySolver> {
     solver: S,
     reception: Reception,
     work: Work<S::Scratch>,
-    state: DroneState,
-    resume: Resume,
+    phase: Phase,
     /// The plan being planned / negotiated / flown (a copy: reception may
     /// move on to a newer one meanwhile).
     plan_id: u32,
     index: Option<u8>,
     limits: Limits,
+    /// The negotiation parameters of that plan.
+    setup: Setup,
     frame: AutopilotFrame,
     motion: Motion,
-    t0: Instant,
-    /// Local start of the Launch being handled (None: on receipt).
-    launch_start: Option<Instant>,
-    /// t = 0 of the trajectory of the current plan, once launched.
-    started_at: Option<Instant>,
-    paused_at: Instant,
-    paused_total: Duration,
+    clock: FlightClock,
+    cadence: Cadences,
     last_command_seq: Option<u16>,
-    heartbeat_due: bool,
-    next_heartbeat: Instant,
-    next_setpoint: Instant,
-    next_ap_heartbeat: Instant,
-    lands_left: u8,
-    next_land: Instant,
-    setup: Setup,
-    /// Set on entering Planning: the solve runs on the next poll, so the
-    /// Planning state is reported (heartbeat, state change) before the
-    /// solve takes its time.
-    solve_deferred: bool,
     stats: NodeStats,
     monitor: Monitor,
     /// Peers whose last heartbeat said `Deviating`.
     peers_deviating: DroneMask,
-    /// Holding because a peer deviates (not by command).
-    sympathetic: bool,
-    /// Since when the flight clock ramps back up after a monitor pause.
-    ramp_start: Option<Instant>,
 }
 
 /// Memory the node needs besides the QP solver, at the maximum capacities:
@@ -462,49 +165,42 @@ impl<S: TrajectorySolver> Node<S> {
     }
 
     const fn idle(cfg: NodeConfig, solver: S) -> Self {
+        let setpoint_period = Duration::from_micros(1_000_000 / cfg.setpoint_rate_hz as u64);
         Node {
             cfg,
             solver,
             reception: Reception::new(cfg.reception, cfg.sysid, cfg.expected_index),
             work: Work::Idle,
-            state: DroneState::Idle,
-            resume: Resume::Nothing,
+            phase: Phase::Idle,
             plan_id: 0,
             index: None,
             limits: Limits {
                 v_max: 0.0,
                 a_max: 0.0,
             },
+            setup: Setup::NONE,
             frame: AutopilotFrame {
                 origin_enu: cfg.autopilot_origin_enu,
                 yaw: 0.0,
             },
             motion: Motion::None,
-            t0: Instant::ZERO,
-            launch_start: None,
-            started_at: None,
-            paused_at: Instant::ZERO,
-            paused_total: Duration::ZERO,
+            clock: FlightClock::IDLE,
+            cadence: Cadences {
+                heartbeat: Cadence::every(cfg.heartbeat_period),
+                autopilot_heartbeat: Cadence::every(cfg.autopilot_heartbeat_period),
+                setpoint: Cadence::every(setpoint_period),
+                land: Repeats::NONE,
+            },
             last_command_seq: None,
-            heartbeat_due: true,
-            next_heartbeat: Instant::ZERO,
-            next_setpoint: Instant::ZERO,
-            next_ap_heartbeat: Instant::ZERO,
-            lands_left: 0,
-            next_land: Instant::ZERO,
-            setup: Setup::NONE,
-            solve_deferred: false,
             stats: NodeStats::ZERO,
             monitor: Monitor::new(cfg.monitor, cfg.monitor.floor_m),
             peers_deviating: DroneMask::EMPTY,
-            sympathetic: false,
-            ramp_start: None,
         }
     }
 
     /// Current state.
     pub fn state(&self) -> DroneState {
-        self.state
+        self.phase.wire()
     }
 
     /// The configuration.
@@ -575,17 +271,13 @@ impl<S: TrajectorySolver> Node<S> {
     /// clock), once launched: the Launch's shared `start_at`, or its receipt
     /// when it came late or without one.
     pub fn trajectory_start(&self) -> Option<Instant> {
-        self.started_at
+        self.clock.start()
     }
 
     /// Trajectory time at `now` (s since launch, holds excluded), while flying.
     pub fn flight_time(&self, now: Instant) -> Option<f64> {
         match self.motion {
-            Motion::Track => Some(
-                now.saturating_since(self.t0).secs_f64()
-                    - self.paused_total.secs_f64()
-                    - self.ramp(now).2,
-            ),
+            Motion::Track => Some(self.clock.time(now)),
             _ => None,
         }
     }
@@ -598,13 +290,12 @@ impl<S: TrajectorySolver> Node<S> {
             Motion::Hold(p) => Some(Setpoint::hold(t, p)),
             // Launched, before the shared start: at rest on P_0 (the
             // trajectory's t = 0 sample already moves with u_0).
-            Motion::Track if now < self.t0 => self
+            Motion::Track if self.clock.start().is_some_and(|t0| now < t0) => self
                 .timeline()
                 .map(|tl| Setpoint::hold(0.0, tl.waypoints.points()[0])),
             Motion::Track => self.timeline().map(|tl| {
-                let sp = setpoint::sample(tl, self.limits.a_max, t);
-                let (rate, rate_dot, _) = self.ramp(now);
-                monitoring::time_scaled(sp, rate, rate_dot)
+                self.clock
+                    .scaled(now, setpoint::sample(tl, self.limits.a_max, t))
             }),
         }
     }
@@ -616,7 +307,7 @@ impl<S: TrajectorySolver> Node<S> {
             id => id,
         };
         Heartbeat {
-            state: self.state,
+            state: self.phase.wire(),
             plan_id,
             drone_index: self.index.unwrap_or(Heartbeat::NO_INDEX),
             round: self.negotiator().map_or(0, Negotiator::round),
@@ -624,351 +315,16 @@ impl<S: TrajectorySolver> Node<S> {
         }
     }
 
-    fn command_applies(&mut self, c: &Command) -> bool {
-        let plan_ok = c.plan_id == Command::ANY_PLAN || c.plan_id == self.plan_id;
-        let target_ok = match self.index {
-            Some(k) => c.targets.contains(k),
-            None => c.targets == DroneMask::ALL,
-        };
-        if !plan_ok || !target_ok {
-            return false;
-        }
-        // Newer in wrapping order: repeats and reordered old commands are dropped.
-        let newer = match self.last_command_seq {
-            None => true,
-            Some(last) => {
-                let d = c.seq.wrapping_sub(last);
-                d != 0 && d < 0x8000
-            }
-        };
-        if newer {
-            self.last_command_seq = Some(c.seq);
-        }
-        newer
-    }
-
     /// Whether a new plan can be taken now: never on a trajectory; after a
     /// flight (finished or aborted, hovering) only one that starts here;
     /// before the launch (Ready at the start, or held there) any.
     fn availability(&self) -> Availability {
-        let before_launch = self.state == DroneState::Ready
-            || (self.state == DroneState::Holding && self.resume == Resume::Ready);
         match self.motion {
-            _ if self.airborne_on_trajectory() => Availability::Airborne,
-            Motion::Hold(p) if !before_launch => Availability::HoveringAt(p.map(|x| x as f32)),
+            _ if self.phase.airborne_on_trajectory() => Availability::Airborne,
+            Motion::Hold(p) if !self.phase.before_launch() => {
+                Availability::HoveringAt(p.map(|x| x as f32))
+            }
             _ => Availability::Free,
-        }
-    }
-
-    fn airborne_on_trajectory(&self) -> bool {
-        matches!(
-            self.state,
-            DroneState::Flying | DroneState::Deviating { .. }
-        ) || (self.state == DroneState::Holding && self.resume == Resume::Flying)
-    }
-
-    /// Adopts the reception's complete plan: identity, limits, heading and
-    /// the negotiation parameters (all the node keeps of it).
-    fn adopt_plan(&mut self) {
-        let Some(plan) = self.reception.plan() else {
-            return;
-        };
-        self.plan_id = plan.plan_id;
-        self.index = Some(plan.drone_index);
-        self.limits = Limits::from_plan(plan.params.v_max, plan.params.a_max);
-        self.monitor.set_threshold(trip_threshold(
-            f64::from(plan.params.min_separation),
-            f64::from(plan.params.radius),
-            self.cfg.monitor.floor_m,
-        ));
-        self.peers_deviating = DroneMask::EMPTY;
-        let v0 = plan.leader_v[0].map(f64::from);
-        self.frame.yaw = if v0[0] != 0.0 || v0[1] != 0.0 {
-            ned_yaw_of_enu(v0)
-        } else {
-            0.0
-        };
-        self.setup = Setup {
-            plan_id: plan.plan_id,
-            n_drones: plan.n_drones,
-            own_index: plan.drone_index,
-            dt: plan.dt,
-            limits: self.limits,
-            stretch_factor: f64::from(plan.params.stretch_factor),
-            max_rounds: plan.params.max_rounds,
-        };
-        self.work = Work::Solving(S::scratch());
-    }
-
-    fn failure_code(f: Failure) -> u16 {
-        let peer = u16::from(f.peer());
-        match f {
-            Failure::Stalled { .. } => error_code::STALLED | peer,
-            Failure::CommitMissing { .. } => error_code::COMMIT_MISSING | peer,
-            Failure::Disagreement { .. } => error_code::DISAGREEMENT | peer,
-            Failure::PeerFailed { .. } => error_code::PEER_FAILED | peer,
-            Failure::RoundsExceeded => error_code::ROUNDS_EXCEEDED,
-            Failure::Setup(e) => error_code::TIMELINE | error_code::timeline_detail(e),
-        }
-    }
-
-    fn plan_error_code(e: protocol::PlanError) -> u16 {
-        use protocol::PlanError as E;
-        error_code::PLAN_REJECTED
-            | match e {
-                E::ZeroPlanId => 1,
-                E::WaypointCount => 2,
-                E::DroneCount => 3,
-                E::DroneIndex => 4,
-                E::NonFinite(_) => 5,
-                E::OutOfRange(_) => 6,
-                E::ContentMismatch => 7,
-            }
-    }
-
-    /// Every state transition. Side effects of entering a state are in its arm.
-    fn transition(&mut self, now: Instant, event: Event, out: &mut impl FnMut(Output<'_>)) {
-        use DroneState as S;
-        let airborne = self.airborne_on_trajectory();
-        let next = match (self.state, event) {
-            // A new plan never replaces the one being flown (reception
-            // refuses it; this is a second guard).
-            (_, Event::PlanStarted | Event::PlanCompleted | Event::PlanRejected(_)) if airborne => {
-                None
-            }
-            (_, Event::PlanStarted) => {
-                self.started_at = None;
-                self.work = Work::Idle;
-                self.plan_id = 0;
-                self.index = None;
-                Some(S::PlanIncomplete)
-            }
-            (_, Event::PlanRejected(code)) => {
-                self.work = Work::Idle;
-                Some(S::Error { code })
-            }
-            (_, Event::PlanCompleted) => {
-                self.adopt_plan();
-                self.solve_deferred = true;
-                Some(S::Planning)
-            }
-            (S::Planning, Event::Solved) => Some(S::Negotiating),
-            (S::Planning, Event::SolveFailed(code)) => Some(S::Error { code }),
-            (S::Negotiating, Event::Agreed) => {
-                let p0 = self
-                    .timeline()
-                    .map_or([0.0; 3], |t| t.waypoints.points()[0]);
-                self.motion = Motion::Hold(p0);
-                Some(S::Ready)
-            }
-            (S::Negotiating, Event::NegotiationFailed(code)) => Some(S::Error { code }),
-            (S::Negotiating, Event::PeerError(k)) => {
-                // Name the drones still missing if there are any (the reason
-                // the peer failed too, usually), else the failed peer.
-                let missing = self
-                    .negotiator()
-                    .map_or(DroneMask::EMPTY, Negotiator::missing);
-                let failure = if missing.is_empty() {
-                    Failure::PeerFailed { peer: k }
-                } else {
-                    Failure::Stalled { missing }
-                };
-                if let Some(n) = self.negotiator_mut() {
-                    n.abort(failure);
-                }
-                Some(S::Error {
-                    code: Self::failure_code(failure),
-                })
-            }
-            (S::Ready, Event::Command(CommandAction::Launch)) => {
-                // The shared start: every drone's t = 0 is the same swarm
-                // instant. Until then the trajectory time stays 0 (the start
-                // point is streamed); a late Launch cannot rewind and starts
-                // at once.
-                self.t0 = self.launch_start.map_or(now, |s| s.max(now));
-                self.started_at = Some(self.t0);
-                self.paused_total = Duration::ZERO;
-                self.motion = Motion::Track;
-                self.next_setpoint = now;
-                self.monitor.rearm(self.t0);
-                self.ramp_start = None;
-                Some(S::Flying)
-            }
-            (S::Ready, Event::Command(CommandAction::Hold)) => {
-                self.resume = Resume::Ready;
-                Some(S::Holding)
-            }
-            (S::Flying, Event::Command(CommandAction::Hold)) => {
-                self.pause(now);
-                Some(S::Holding)
-            }
-            // The ground takes over a deviating drone: the clock is paused already.
-            (S::Deviating { .. }, Event::Command(CommandAction::Hold)) => {
-                self.sympathetic = false;
-                Some(S::Holding)
-            }
-            (S::Deviating { .. }, Event::Command(CommandAction::Resume)) => {
-                self.unpause(now, true);
-                self.monitor.reset();
-                Some(S::Flying)
-            }
-            // The in-flight monitor's rule (monitoring.rs, docs/protocol.md).
-            (S::Flying, Event::Deviated(by_cm)) => {
-                self.pause(now);
-                self.sympathetic = false;
-                Some(S::Deviating { by_cm })
-            }
-            // The link went silent after the trip: tell everyone it is unknown now.
-            (S::Deviating { by_cm }, Event::Deviated(u16::MAX)) if by_cm != u16::MAX => {
-                Some(S::Deviating { by_cm: u16::MAX })
-            }
-            (S::Deviating { .. }, Event::Recovered) if self.peers_deviating.is_empty() => {
-                self.unpause(now, true);
-                Some(S::Flying)
-            }
-            (S::Deviating { .. }, Event::Recovered) => {
-                self.sympathetic = true;
-                Some(S::Holding)
-            }
-            (S::Flying, Event::PeerDeviating) => {
-                self.pause(now);
-                self.sympathetic = true;
-                Some(S::Holding)
-            }
-            (S::Holding, Event::PeersClear) if self.sympathetic => {
-                self.unpause(now, true);
-                Some(S::Flying)
-            }
-            (S::Holding, Event::Command(CommandAction::Resume)) => match self.resume {
-                Resume::Flying => {
-                    let ramp = self.sympathetic;
-                    self.unpause(now, ramp);
-                    Some(S::Flying)
-                }
-                Resume::Ready => {
-                    self.resume = Resume::Nothing;
-                    Some(S::Ready)
-                }
-                Resume::Nothing => None,
-            },
-            (S::Flying, Event::TrajectoryDone) => {
-                let end = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
-                self.motion = Motion::Hold(end);
-                self.resume = Resume::Nothing;
-                Some(S::Finished)
-            }
-            (S::Error { code }, Event::Command(CommandAction::Abort))
-                if code == error_code::ABORTED =>
-            {
-                None
-            }
-            (_, Event::Command(CommandAction::Abort)) => {
-                if self.motion != Motion::None {
-                    let here = self.setpoint_at(now).map_or([0.0; 3], |s| s.position);
-                    self.motion = Motion::Hold(here);
-                    self.lands_left = 3;
-                    self.next_land = now;
-                }
-                if let Some(n) = self.negotiator_mut() {
-                    n.abort(Failure::PeerFailed { peer: 0xFF });
-                }
-                self.resume = Resume::Nothing;
-                Some(S::Error {
-                    code: error_code::ABORTED,
-                })
-            }
-            _ => None,
-        };
-        if let Some(to) = next {
-            if to != self.state {
-                let from = self.state;
-                self.state = to;
-                self.heartbeat_due = true;
-                out(Output::StateChanged { from, to });
-            }
-        }
-    }
-
-    fn on_message(&mut self, now: Instant, msg: &Message, out: &mut impl FnMut(Output<'_>)) {
-        self.stats.messages_in = self.stats.messages_in.saturating_add(1);
-        match msg {
-            Message::PlanHeader(_) | Message::PlanChunk(_) => {
-                self.reception.set_availability(self.availability());
-                match self.reception.handle(now, msg) {
-                    ReceptionEvent::Nothing => {}
-                    ReceptionEvent::Started { .. } => self.transition(now, Event::PlanStarted, out),
-                    ReceptionEvent::Completed { .. } => {
-                        self.transition(now, Event::PlanCompleted, out)
-                    }
-                    ReceptionEvent::Rejected { error, .. } => {
-                        let code = Self::plan_error_code(error);
-                        self.transition(now, Event::PlanRejected(code), out)
-                    }
-                    // Acknowledged as refused; the flight goes on.
-                    ReceptionEvent::Refused { .. } => {}
-                }
-            }
-            Message::Proposal(_) | Message::Commit(_) => {
-                if let Some(n) = self.negotiator_mut() {
-                    n.handle(now, msg);
-                }
-            }
-            Message::Command(c) => {
-                if self.command_applies(c) {
-                    self.launch_start = (c.start_at != Command::AT_ONCE).then(|| {
-                        Instant::from_micros(
-                            c.start_at.saturating_sub(self.cfg.swarm_clock_at_zero),
-                        )
-                    });
-                    self.transition(now, Event::Command(c.action), out);
-                }
-            }
-            Message::Heartbeat(h) => {
-                let peer = h.drone_index < self.setup.n_drones && Some(h.drone_index) != self.index;
-                if h.plan_id == self.plan_id && self.plan_id != 0 && peer {
-                    let ready = matches!(
-                        h.state,
-                        DroneState::Ready
-                            | DroneState::Flying
-                            | DroneState::Holding
-                            | DroneState::Finished
-                    );
-                    if let Some(n) = self.negotiator_mut() {
-                        n.peer_ready(h.drone_index, h.plan_id, ready);
-                    }
-                    if let DroneState::Error { .. } = h.state {
-                        self.transition(now, Event::PeerError(h.drone_index), out);
-                    }
-                    self.peer_status(now, h, out);
-                }
-            }
-            Message::PlanAck(_) | Message::ProposalAck(_) => {}
-        }
-    }
-
-    /// Solves the QP of the adopted plan and starts the negotiation in the
-    /// same storage.
-    fn plan_step(&mut self, now: Instant) -> Event {
-        let Some(plan) = self.reception.plan().filter(|p| p.plan_id == self.plan_id) else {
-            return Event::SolveFailed(error_code::QP_FAILED);
-        };
-        let Work::Solving(scratch) = &mut self.work else {
-            return Event::SolveFailed(error_code::QP_FAILED);
-        };
-        let mut waypoints = Waypoints::EMPTY;
-        match self.solver.solve(plan, scratch, &mut waypoints) {
-            Ok(report) => self.stats.solve = Some(report),
-            Err(e) => return Event::SolveFailed(error_code::QP_FAILED | u16::from(e.detail())),
-        }
-        let mut negotiator = Negotiator::new(self.cfg.negotiation);
-        let started = negotiator.start(now, self.setup, &waypoints);
-        self.work = Work::Negotiation(negotiator);
-        match started {
-            Ok(()) => Event::Solved,
-            Err(Failure::Setup(e)) => {
-                Event::SolveFailed(error_code::TIMELINE | error_code::timeline_detail(e))
-            }
-            Err(_) => Event::SolveFailed(error_code::TIMELINE),
         }
     }
 
@@ -984,80 +340,130 @@ impl<S: TrajectorySolver> Node<S> {
         for msg in inbox {
             self.on_message(now, msg, outbox);
         }
-
         self.monitor_step(now, outbox);
+        self.state_work(now, outbox);
+        [
+            self.serve_negotiation(now, outbox),
+            self.serve_reception(now, outbox),
+            Some(self.send_heartbeat(now, outbox)),
+            Some(self.send_autopilot_heartbeat(now, outbox)),
+            self.send_setpoint(now, outbox),
+            self.send_land(now, outbox),
+            self.state_deadline(now),
+        ]
+        .into_iter()
+        .fold(None, earliest)
+    }
 
-        // Work of the current state.
-        match self.state {
-            DroneState::Planning if self.solve_deferred => self.solve_deferred = false,
-            DroneState::Planning => {
-                let event = self.plan_step(now);
-                self.transition(now, event, outbox);
+    /// The work of the current phase.
+    fn state_work(&mut self, now: Instant, out: &mut impl FnMut(Output<'_>)) {
+        match self.phase {
+            Phase::Planning { reported: false } => {
+                self.phase = Phase::Planning { reported: true };
             }
-            DroneState::Flying => {
+            Phase::Planning { reported: true } => {
+                let event = self.plan_step(now);
+                self.transition(now, event, out);
+            }
+            Phase::Flying => {
                 let end = self
                     .timeline()
                     .map_or(0.0, |tl| setpoint::end_time(tl, self.limits.a_max));
                 if self.flight_time(now).is_some_and(|t| t >= end) {
-                    self.transition(now, Event::TrajectoryDone, outbox);
+                    self.transition(now, Event::TrajectoryDone, out);
                 }
             }
             _ => {}
         }
+    }
 
-        // The negotiation keeps serving peers (help, commit relays) after it agreed.
-        // Commits go to the ground too: it reports (and checks) what every
-        // drone adopted.
-        let mut send_peers = |m: &Message| {
-            let to = match m {
-                Message::Commit(_) => Destination::Everyone,
-                _ => Destination::Peers,
-            };
-            outbox(Output::Radio { to, message: m })
-        };
+    /// When the current phase wants to run again.
+    fn state_deadline(&self, now: Instant) -> Option<Instant> {
+        match self.phase {
+            Phase::Planning { .. } => Some(now),
+            Phase::Flying => Some(self.cadence.setpoint.next()),
+            _ => None,
+        }
+    }
+
+    /// The negotiation's messages (it keeps serving peers, with help and
+    /// commit relays, after it agreed), and its outcome. Commits go to the
+    /// ground too: it reports (and checks) what every drone adopted.
+    fn serve_negotiation(
+        &mut self,
+        now: Instant,
+        out: &mut impl FnMut(Output<'_>),
+    ) -> Option<Instant> {
         let mut sent = 0u32;
-        let mut counting = |m: &Message| {
-            sent += 1;
-            send_peers(m)
-        };
-        let neg_deadline = match &mut self.work {
-            Work::Negotiation(n) => n.poll(now, &mut counting),
+        let deadline = match &mut self.work {
+            Work::Negotiation(n) => n.poll(now, &mut |m: &Message| {
+                sent += 1;
+                let to = match m {
+                    Message::Commit(_) => Destination::Everyone,
+                    _ => Destination::Peers,
+                };
+                out(Output::Radio { to, message: m })
+            }),
             _ => None,
         };
         self.stats.messages_out += sent;
-        if self.state == DroneState::Negotiating {
-            match self.negotiator().map_or(Phase::Idle, Negotiator::phase) {
-                Phase::Agreed => self.transition(now, Event::Agreed, outbox),
-                Phase::Failed(f) => {
-                    self.transition(now, Event::NegotiationFailed(Self::failure_code(f)), outbox)
+        if self.phase == Phase::Negotiating {
+            use crate::negotiation::Phase as Negotiation;
+            match self
+                .negotiator()
+                .map_or(Negotiation::Idle, Negotiator::phase)
+            {
+                Negotiation::Agreed => self.transition(now, Event::Agreed, out),
+                Negotiation::Failed(f) => {
+                    let code = error_code::of_failure(f);
+                    self.transition(now, Event::NegotiationFailed(code), out)
                 }
                 _ => {}
             }
         }
+        deadline
+    }
 
+    /// Plan acknowledgements to the ground.
+    fn serve_reception(
+        &mut self,
+        now: Instant,
+        out: &mut impl FnMut(Output<'_>),
+    ) -> Option<Instant> {
         let mut acks = 0u32;
-        let rec_deadline = self.reception.poll(now, &mut |m: &Message| {
+        let deadline = self.reception.poll(now, &mut |m: &Message| {
             acks += 1;
-            outbox(Output::Radio {
+            out(Output::Radio {
                 to: Destination::Ground,
                 message: m,
             })
         });
         self.stats.messages_out += acks;
+        deadline
+    }
 
-        if self.heartbeat_due || now >= self.next_heartbeat {
+    /// The radio HEARTBEAT, every period and at once on a state change.
+    fn send_heartbeat(&mut self, now: Instant, out: &mut impl FnMut(Output<'_>)) -> Instant {
+        if self.cadence.heartbeat.due(now) {
             let hb = Message::Heartbeat(self.heartbeat(now));
-            outbox(Output::Radio {
+            out(Output::Radio {
                 to: Destination::Everyone,
                 message: &hb,
             });
             self.stats.messages_out += 1;
-            self.heartbeat_due = false;
-            self.next_heartbeat = now + self.cfg.heartbeat_period;
+            self.cadence.heartbeat.sent(now);
         }
+        self.cadence.heartbeat.next()
+    }
 
-        if now >= self.next_ap_heartbeat {
-            let status = match self.state {
+    /// The companion HEARTBEAT to the autopilot.
+    fn send_autopilot_heartbeat(
+        &mut self,
+        now: Instant,
+        out: &mut impl FnMut(Output<'_>),
+    ) -> Instant {
+        if self.cadence.autopilot_heartbeat.due(now) {
+            let status = match self.phase.wire() {
                 DroneState::Flying
                 | DroneState::Holding
                 | DroneState::Finished
@@ -1065,79 +471,41 @@ impl<S: TrajectorySolver> Node<S> {
                 DroneState::Error { .. } => CompanionStatus::Critical,
                 _ => CompanionStatus::Standby,
             };
-            outbox(Output::Autopilot(AutopilotOutput::Heartbeat(status)));
-            self.next_ap_heartbeat = now + self.cfg.autopilot_heartbeat_period;
+            out(Output::Autopilot(AutopilotOutput::Heartbeat(status)));
+            self.cadence.autopilot_heartbeat.sent(now);
         }
+        self.cadence.autopilot_heartbeat.next()
+    }
 
-        let period = Duration::from_micros(1_000_000 / u64::from(self.cfg.setpoint_rate_hz));
-        let setpoint_deadline = if self.motion == Motion::None {
-            None
-        } else {
-            if now >= self.next_setpoint {
-                if let Some(enu) = self.setpoint_at(now) {
-                    let ned =
-                        PositionTargetNed::from_setpoint(&enu, &self.frame, now.millis() as u32);
-                    outbox(Output::Autopilot(AutopilotOutput::Setpoint { enu, ned }));
-                    self.stats.setpoints += 1;
-                }
-                // Keep the cadence; skip ticks missed by a late poll.
-                self.next_setpoint = self.next_setpoint + period;
-                if self.next_setpoint <= now {
-                    self.next_setpoint = now + period;
-                }
+    /// The setpoint stream, on its grid, once there is anything to hold or fly.
+    fn send_setpoint(&mut self, now: Instant, out: &mut impl FnMut(Output<'_>)) -> Option<Instant> {
+        if self.motion == Motion::None {
+            return None;
+        }
+        if self.cadence.setpoint.due(now) {
+            if let Some(enu) = self.setpoint_at(now) {
+                let ned = PositionTargetNed::from_setpoint(&enu, &self.frame, now.millis() as u32);
+                out(Output::Autopilot(AutopilotOutput::Setpoint { enu, ned }));
+                self.stats.setpoints += 1;
             }
-            Some(self.next_setpoint)
-        };
+            self.cadence.setpoint.ticked(now);
+        }
+        Some(self.cadence.setpoint.next())
+    }
 
-        let land_deadline = if self.lands_left > 0 {
-            if now >= self.next_land {
-                outbox(Output::Autopilot(AutopilotOutput::Land));
-                self.lands_left -= 1;
-                self.next_land = now + Duration::from_secs(1);
-            }
-            (self.lands_left > 0).then_some(self.next_land)
-        } else {
-            None
-        };
-
-        let state_work = match self.state {
-            DroneState::Planning => Some(now),
-            DroneState::Flying => Some(self.next_setpoint),
-            _ => None,
-        };
-        [
-            neg_deadline,
-            rec_deadline,
-            Some(self.next_heartbeat),
-            Some(self.next_ap_heartbeat),
-            setpoint_deadline,
-            land_deadline,
-            state_work,
-        ]
-        .into_iter()
-        .fold(None, earliest)
+    /// The land requests after an abort.
+    fn send_land(&mut self, now: Instant, out: &mut impl FnMut(Output<'_>)) -> Option<Instant> {
+        if self.cadence.land.due(now) {
+            out(Output::Autopilot(AutopilotOutput::Land));
+            self.cadence.land.sent(now);
+        }
+        self.cadence.land.next()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn error_codes_read_as_their_cause() {
-        use std::string::ToString;
-        let text = |c: u16| error_code::describe(c).to_string();
-        assert_eq!(text(0x0104), "negotiation stalled: nothing from drone 4");
-        assert_eq!(
-            error_code::TIMELINE
-                | error_code::timeline_detail(crate::timeline::TimelineError::TooLong),
-            0x0905
-        );
-        assert!(text(0x0905).contains("10 × t_s"), "{}", text(0x0905));
-        assert!(text(0x0613).contains("solver status 3"), "{}", text(0x0613));
-        assert_eq!(text(0x0800), "aborted by the ground");
-        assert_eq!(text(0xAB00), "unknown error");
-    }
 
     #[test]
     fn whole_node_fits_its_memory_budget() {
