@@ -4,7 +4,7 @@
 //! it is f32 on the workspace's fixed arrays.
 
 use super::cache::Cache;
-use super::{AdmmWorkspace, Residuals};
+use super::workspace::{AdmmWorkspace, Residuals};
 
 /// The Euclidean projection onto Q⁴ = {(t, u) : ‖u‖ ≤ t}. Inside (or in
 /// the polar cone) it decides on squares: the Cortex-M4F has no hardware

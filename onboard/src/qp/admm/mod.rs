@@ -30,83 +30,18 @@
 mod cache;
 mod iteration;
 mod settings;
+mod workspace;
 
 pub use cache::{Cache, MAX_POSITION_ROWS};
 pub use settings::{AdmmSettings, AdmmSettingsError};
+pub use workspace::AdmmWorkspace;
 
 use iteration::{iteration, pos, project_soc, residuals};
+use workspace::Residuals;
 
 use super::check::{self, Candidate};
-use super::problem::{slack_waypoint, QpInput, SetupError, MAX_SLACKS, MAX_SOC, MAX_VARS};
+use super::problem::{slack_waypoint, QpInput, SetupError};
 use super::solver::{Solution, Status};
-
-/// The iterate (x, s, y) and the scratch of one iteration, in f32.
-#[derive(Clone)]
-pub struct AdmmWorkspace {
-    /// x (n).
-    x: [f32; MAX_VARS],
-    /// The x-system's right side, then x̃ (n).
-    xt: [f32; MAX_VARS],
-    /// Residual scratch: P·x, then the dual residual (n).
-    work: [f32; MAX_VARS],
-    /// s and y of the slack bound rows δ, ε ≥ 1 (one per slack).
-    s_bound: [f32; MAX_SLACKS],
-    y_bound: [f32; MAX_SLACKS],
-    /// s and y of the position rows (lateral strips, half-planes).
-    s_prow: [f32; MAX_POSITION_ROWS],
-    y_prow: [f32; MAX_POSITION_ROWS],
-    /// s and y of the Q⁴ blocks (k × 4).
-    s_soc: [[f32; 4]; MAX_SOC],
-    y_soc: [[f32; 4]; MAX_SOC],
-    /// Whether (x, s, y) is the end of a solve of the loaded layout.
-    has_iterate: bool,
-}
-
-impl Default for AdmmWorkspace {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl AdmmWorkspace {
-    /// A zeroed workspace.
-    pub const fn new() -> Self {
-        Self {
-            x: [0.0; MAX_VARS],
-            xt: [0.0; MAX_VARS],
-            work: [0.0; MAX_VARS],
-            s_bound: [0.0; MAX_SLACKS],
-            y_bound: [0.0; MAX_SLACKS],
-            s_prow: [0.0; MAX_POSITION_ROWS],
-            y_prow: [0.0; MAX_POSITION_ROWS],
-            s_soc: [[0.0; 4]; MAX_SOC],
-            y_soc: [[0.0; 4]; MAX_SOC],
-            has_iterate: false,
-        }
-    }
-}
-
-/// Residuals of one iterate.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Residuals {
-    primal: f32,
-    primal_scale: f32,
-    dual: f32,
-    dual_scale: f32,
-    /// Largest a·x − b over the position rows, untightened (m; ≤ 0: all
-    /// hold).
-    hard: f32,
-}
-
-impl Residuals {
-    const ZERO: Self = Self {
-        primal: 0.0,
-        primal_scale: 0.0,
-        dual: 0.0,
-        dual_scale: 0.0,
-        hard: 0.0,
-    };
-}
 
 /// The first-order trajectory-QP solver: settings, cache, workspace and
 /// last solution in one fixed-size value. It shares nothing with the
