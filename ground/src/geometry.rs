@@ -164,7 +164,7 @@ mod tests {
     #[test]
     fn segment_distance_matches_dense_sampling() {
         let r = Rect::new([0.5, -0.25], [1.0, 0.75]);
-        let mut rng = crate::pillars::SplitMix(0x9e3779b97f4a7c15);
+        let mut rng = crate::rng::SplitMix64::new(0x9e3779b97f4a7c15);
         let mut next = || rng.unit() * 8.0 - 4.0;
         for _ in 0..500 {
             let a = [next(), next()];

@@ -17,6 +17,7 @@ pub mod milp;
 pub mod pillars;
 pub mod pipeline;
 pub mod plan;
+pub mod rng;
 pub mod scenario;
 pub mod station;
 pub mod svg;

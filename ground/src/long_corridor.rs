@@ -18,7 +18,7 @@
 
 use std::path::Path;
 
-use crate::pillars::SplitMix;
+use crate::rng::SplitMix64;
 use crate::scenario::{Scenario, ScenarioError};
 
 /// Distance between the starts of two narrow sections, m.
@@ -35,7 +35,7 @@ const LONG_BUDGET_ABOVE: usize = 150;
 pub fn sections(steps: usize, seed: u64) -> Vec<(f64, f64, f64)> {
     let goal_y = goal_y(steps);
     let count = ((goal_y - 5.0) / SECTION_PITCH).floor().max(0.0) as usize;
-    let mut rng = SplitMix(seed.wrapping_mul(7919).wrapping_add(steps as u64));
+    let mut rng = SplitMix64::new(seed.wrapping_mul(7919).wrapping_add(steps as u64));
     let mut x = 0.0;
     let mut out = Vec::with_capacity(count);
     for k in 0..count {

@@ -14,29 +14,13 @@ use crate::scenario::{Scenario, ScenarioError};
 
 const REFERENCE: &str = include_str!("../../scenarios/paper-corridor.toml");
 
-/// splitmix64: generated scenarios (here and in the tests) are reproducible
-/// from a seed without a dependency.
-pub struct SplitMix(pub u64);
-
-impl SplitMix {
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+/// The generator of generated scenarios, here and in the tests (the
+/// workspace's one SplitMix64, under the name these callers know).
+pub use crate::rng::SplitMix64 as SplitMix;
 
 /// The pillar centres of a field.
 pub fn centres(count: usize, seed: u64) -> Vec<[f64; 2]> {
-    let mut rng = SplitMix(seed.wrapping_mul(1000).wrapping_add(count as u64));
+    let mut rng = crate::rng::SplitMix64::new(seed.wrapping_mul(1000).wrapping_add(count as u64));
     let mut out: Vec<[f64; 2]> = Vec::with_capacity(count);
     for _ in 0..100_000 {
         if out.len() == count {

@@ -14,28 +14,9 @@
 //! the limits); those are counted and printed, not hidden.
 
 use ground::milp::{solve, MilpError, MilpOptions, MilpStatus};
-use ground::pillars::SplitMix;
+use ground::rng::SplitMix64;
 use ground::scenario::Scenario;
 use ground::verify::{verify, LIMIT_TOL_REL};
-
-/// The seeded generator of `ground::pillars`, so every case can be
-/// replayed from its index.
-struct Rng(SplitMix);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0.next_u64()
-    }
-    fn unit(&mut self) -> f64 {
-        self.0.unit()
-    }
-    fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-    fn pick(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Kind {
@@ -51,11 +32,11 @@ enum Kind {
 /// 11): v_max 1–10 m/s, a_max 0.2–4 m/s², t_s 0.1–1 s, 10–64 waypoints;
 /// half the cases start (and end) at the speed limit.
 fn scenario(seed: u64, kind: Kind) -> (String, Scenario) {
-    let mut r = Rng(SplitMix(seed));
+    let mut r = SplitMix64::new(seed);
     let v_max = r.range(1.0, 10.0);
     let a_max = r.range(0.2, 4.0);
     let dt = r.range(0.1, 1.0);
-    let steps = 10 + r.pick(55);
+    let steps = 10 + r.below(55) as usize;
     let window = (steps / 2).max(1);
     let at_limit = r.unit() < 0.5;
     let cruise = if at_limit {
@@ -67,7 +48,7 @@ fn scenario(seed: u64, kind: Kind) -> (String, Scenario) {
     // slower when that is the limit, to stay inside the facets' margin)
     // arrives at a waypoint of the window: open space and the gap always
     // have that trajectory.
-    let k = steps - 1 - r.pick(window);
+    let k = steps - 1 - r.below(window as u64) as usize;
     let slower = if at_limit { 1.0 - 1e-4 } else { 1.0 };
     let length = cruise * slower * k as f64 * dt;
     // Jogs may climb too; the others keep the straight trajectory feasible.

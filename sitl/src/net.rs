@@ -13,6 +13,8 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::fmt;
 
+use ground::rng::SplitMix64;
+
 /// Which drones can hear each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Topology {
@@ -244,31 +246,6 @@ impl NetworkConfig {
     }
 }
 
-/// SplitMix64: small, seedable, and good enough for link behaviour.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Node number of the ground station.
 pub const GROUND: usize = 0;
 
@@ -306,7 +283,7 @@ pub struct NetStats {
 }
 
 struct Link {
-    rng: Rng,
+    rng: SplitMix64,
     /// Latest delivery time scheduled in order (µs): FIFO unless reordered.
     last_us: u64,
 }
@@ -334,7 +311,7 @@ impl Network {
         let nodes = drones + 1;
         let links = (0..nodes * nodes)
             .map(|i| Link {
-                rng: Rng::new(
+                rng: SplitMix64::new(
                     config.seed.wrapping_mul(0x1000_0000_01B3)
                         ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 ),

@@ -24,7 +24,7 @@ use super::check::{check_configuration, CheckError, CheckReport};
 use super::fitness::{Bounds, Fitness, Space};
 use super::params::{GaParams, InvalidParam};
 use super::problem::Problem;
-use super::rng::Pcg32;
+use crate::rng::Pcg32;
 
 /// Why the search stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -30,7 +30,6 @@ mod fitness;
 pub mod ga;
 pub mod params;
 pub mod problem;
-mod rng;
 pub mod schedule;
 pub mod separation;
 pub mod svg;

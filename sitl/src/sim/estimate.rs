@@ -5,8 +5,9 @@
 //! noise. The controller closes its loops on this estimate, so the bias
 //! moves the vehicle itself; LOCAL_POSITION_NED carries it.
 
-use super::{gaussian, GaussMarkov, SimConfig};
-use crate::net::Rng;
+use ground::rng::SplitMix64;
+
+use super::{GaussMarkov, SimConfig};
 
 /// One drone's estimator error.
 #[derive(Debug, Clone)]
@@ -15,7 +16,7 @@ pub struct Estimate {
     velocity: [GaussMarkov; 3],
     bias: [f64; 3],
     bias_rate: f64,
-    rng: Rng,
+    rng: SplitMix64,
 }
 
 /// Correlation time of the velocity noise, s.
@@ -24,11 +25,11 @@ const VELOCITY_NOISE_TAU_S: f64 = 0.05;
 impl Estimate {
     /// Drone `k`'s estimator under `cfg`.
     pub fn new(cfg: &SimConfig, k: usize) -> Estimate {
-        let mut rng = Rng::new(
+        let mut rng = SplitMix64::new(
             cfg.seed.wrapping_mul(0xE703_7ED1_A0B4_28DB)
                 ^ (k as u64 + 1).wrapping_mul(0x8EBC_6AF0_9C88_C6E3),
         );
-        let gm = |s: f64, tau: f64, rng: &mut Rng| {
+        let gm = |s: f64, tau: f64, rng: &mut SplitMix64| {
             [
                 GaussMarkov::new(s, tau, rng),
                 GaussMarkov::new(s, tau, rng),
@@ -49,7 +50,7 @@ impl Estimate {
         let (mut pe, mut ve) = (p, v);
         for c in 0..3 {
             if c < 2 {
-                self.bias[c] += self.bias_rate * h.sqrt() * gaussian(&mut self.rng);
+                self.bias[c] += self.bias_rate * h.sqrt() * self.rng.gaussian();
             }
             pe[c] += self.bias[c] + self.position[c].step(h, &mut self.rng);
             ve[c] += self.velocity[c].step(h, &mut self.rng);

@@ -17,6 +17,8 @@ pub mod wind;
 
 pub use faults::{Fault, Faults};
 
+use ground::rng::SplitMix64;
+
 /// Which vehicle model the simulated autopilot flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
@@ -360,13 +362,6 @@ const NUMBER_FIELDS: [&str; 23] = [
     "bias_m_per_sqrt_s",
 ];
 
-/// A standard normal draw (Box–Muller on two uniforms of `rng`).
-pub fn gaussian(rng: &mut crate::net::Rng) -> f64 {
-    let u1 = rng.unit().max(1e-300);
-    let u2 = rng.unit();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
 /// A first-order Gauss–Markov process with stationary σ and correlation
 /// time τ, stepped exactly (the discrete AR(1) of the continuous process).
 #[derive(Debug, Clone)]
@@ -379,23 +374,23 @@ pub struct GaussMarkov {
 
 impl GaussMarkov {
     /// A process started in its stationary distribution.
-    pub fn new(sigma: f64, tau: f64, rng: &mut crate::net::Rng) -> GaussMarkov {
+    pub fn new(sigma: f64, tau: f64, rng: &mut SplitMix64) -> GaussMarkov {
         GaussMarkov {
             sigma,
             tau,
-            x: sigma * gaussian(rng),
+            x: sigma * rng.gaussian(),
         }
     }
 
     /// Advances by `h` s with time constant `tau` (s, > 0).
-    pub fn step_with(&mut self, h: f64, tau: f64, rng: &mut crate::net::Rng) -> f64 {
+    pub fn step_with(&mut self, h: f64, tau: f64, rng: &mut SplitMix64) -> f64 {
         let phi = (-h / tau).exp();
-        self.x = phi * self.x + self.sigma * (1.0 - phi * phi).sqrt() * gaussian(rng);
+        self.x = phi * self.x + self.sigma * (1.0 - phi * phi).sqrt() * rng.gaussian();
         self.x
     }
 
     /// Advances by `h` s.
-    pub fn step(&mut self, h: f64, rng: &mut crate::net::Rng) -> f64 {
+    pub fn step(&mut self, h: f64, rng: &mut SplitMix64) -> f64 {
         self.step_with(h, self.tau, rng)
     }
 }
@@ -443,7 +438,7 @@ mod tests {
 
     #[test]
     fn gauss_markov_keeps_its_stationary_sigma() {
-        let mut rng = crate::net::Rng::new(7);
+        let mut rng = SplitMix64::new(7);
         let mut g = GaussMarkov::new(0.5, 0.2, &mut rng);
         let n = 200_000;
         let (mut s, mut s2) = (0.0, 0.0);

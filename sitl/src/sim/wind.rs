@@ -8,8 +8,9 @@
 //! Dryden longitudinal spectrum is first order) with time constant L / V,
 //! L the length scale and V the drone's airspeed (at least 1 m/s).
 
+use ground::rng::SplitMix64;
+
 use super::{GaussMarkov, SimConfig};
-use crate::net::Rng;
 
 /// How far ahead the random gust schedule reaches, s after the launch.
 const GUST_HORIZON_S: f64 = 600.0;
@@ -40,7 +41,7 @@ pub struct Wind {
     gusts: Vec<Gust>,
     turbulence: [GaussMarkov; 3],
     length_m: f64,
-    rng: Rng,
+    rng: SplitMix64,
 }
 
 impl Wind {
@@ -56,7 +57,7 @@ impl Wind {
                 peak: [speed * dir.cos(), speed * dir.sin(), 0.0],
             });
         }
-        let mut rng = Rng::new(
+        let mut rng = SplitMix64::new(
             cfg.seed.wrapping_mul(0xA24B_AED4_963E_E407)
                 ^ (k as u64 + 1).wrapping_mul(0x9FB2_1C65_1E98_DF25),
         );
@@ -114,7 +115,7 @@ fn random_gusts(cfg: &SimConfig, dir: f64) -> Vec<Gust> {
     if cfg.gust_m_s <= 0.0 {
         return gusts;
     }
-    let mut rng = Rng::new(cfg.seed.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ 0x6A09_E667);
+    let mut rng = SplitMix64::new(cfg.seed.wrapping_mul(0xD1B5_4A32_D192_ED03) ^ 0x6A09_E667);
     let mut t = 0.0;
     loop {
         t += -cfg.gust_interval_s * (1.0 - rng.unit()).ln();
