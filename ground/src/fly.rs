@@ -538,26 +538,3 @@ pub fn ctrl_c_flag() -> Result<Arc<AtomicBool>, String> {
     .map_err(|e| format!("cannot catch Ctrl-C: {e}"))?;
     Ok(flag)
 }
-
-/// Reads a scenario for flight: the simulation-only tables (`[network]`,
-/// `[sim]`) that `sitl` reads are set aside.
-pub fn load_scenario(path: &Path) -> Result<Scenario, crate::scenario::ScenarioError> {
-    use crate::scenario::ScenarioError;
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    let mut table: toml::Table =
-        text.parse()
-            .map_err(|e: toml::de::Error| ScenarioError::Parse {
-                file: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
-    table.remove("network");
-    table.remove("sim");
-    let rest = toml::to_string(&table).map_err(|e| ScenarioError::Parse {
-        file: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    Scenario::from_toml(&rest, path)
-}

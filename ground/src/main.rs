@@ -575,7 +575,7 @@ fn run_fly(a: FlyArgs) -> ExitCode {
             "--uplink-timeout-s must be a positive number of seconds".into(),
         );
     }
-    let scenario = match ground::fly::load_scenario(&a.scenario) {
+    let scenario = match ground::scenario::Scenario::load(&a.scenario) {
         Ok(s) => s,
         Err(e) => return fail(2, e.to_string()),
     };

@@ -55,14 +55,36 @@ pub struct Scenario {
     pub time_reallocation: TimeReallocation,
     /// The simulated network of `sitl` (`[network]`); the ground station
     /// does not use it, and `sitl` validates it.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "network_table")]
     pub network: Option<toml::Table>,
     /// The simulated world of `sitl` (`[sim]`); the ground station does not
     /// use it either, and `sitl` validates it. Without it, `ground plan`
     /// refused a bundled scenario that carries its world
     /// (`scenarios/paper-corridor-wind.toml`) as an unknown field.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "sim_table")]
     pub sim: Option<toml::Table>,
+}
+
+/// `[network]` as a table; anything else is refused naming the table.
+fn network_table<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<toml::Table>, D::Error> {
+    sitl_table(d, "network")
+}
+
+/// `[sim]` as a table; anything else is refused naming the table.
+fn sim_table<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<toml::Table>, D::Error> {
+    sitl_table(d, "sim")
+}
+
+fn sitl_table<'de, D: serde::Deserializer<'de>>(
+    d: D,
+    name: &str,
+) -> Result<Option<toml::Table>, D::Error> {
+    match toml::Value::deserialize(d)? {
+        toml::Value::Table(t) => Ok(Some(t)),
+        other => Err(serde::de::Error::custom(format!(
+            "{name} = {other}: expected a [{name}] table"
+        ))),
+    }
 }
 
 /// Start and goal of the virtual leader (ENU, metres and m/s).

@@ -45,7 +45,7 @@ fn line(s: &Scores) -> String {
 
 fn main() -> Result<(), String> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/tuning-chicane.toml");
-    let sc = sitl::plans::load_scenario(&path)?.scenario;
+    let sc = ground::scenario::Scenario::load(&path).map_err(|e| e.to_string())?;
     let base = CompareOptions::default();
     let mut best: Option<(VfGains, Scores)> = None;
     for k_f in [0.5, 0.8, 1.2, 2.0] {

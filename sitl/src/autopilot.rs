@@ -1,11 +1,8 @@
 //! The simulated autopilot: a MAVLink 2 byte stream in (parsed by the
-//! `mavlink` crate's reader, exactly as a real link would be), a point mass
-//! out, flown by a position + velocity tracking controller with
-//! feed-forward acceleration and acceleration saturation.
-//!
-//! Controller, per physics step (`rate_hz`, ≥ 100):
-//! a = a_ff + k_p (p_sp − p) + k_d (v_sp − v), clipped to ‖a‖ ≤ a_sat,
-//! then v += a·h, p += v·h (semi-implicit Euler). Between setpoints the last
+//! `mavlink` crate's reader, exactly as a real link would be), a vehicle
+//! out ([`crate::sim::vehicle::Vehicle`]: the ideal point mass of
+//! [`crate::sim::point_mass`], or the PX4-like multicopter), stepped at
+//! `rate_hz` (≥ 100). Between setpoints the last
 //! one is extrapolated with its own velocity and acceleration (as a
 //! trajectory, not a step); when none has arrived for `setpoint_timeout_s`
 //! the autopilot fails safe: it holds where it is (what PX4 does when the
@@ -24,7 +21,9 @@ use mavlink::dialects::common::{MavFrame, MavMessage};
 use mavlink::{MavlinkReader, MavlinkVersion};
 
 use crate::mav::{self, ned_to_enu};
-use crate::sim::multicopter::{Multicopter, Target};
+use crate::sim::multicopter::Multicopter;
+use crate::sim::point_mass::PointMass;
+use crate::sim::vehicle::{Target, TimedSetpoint, Vehicle};
 use crate::sim::{Model, SimConfig};
 
 /// Controller and physics settings.
@@ -92,19 +91,6 @@ pub struct AutopilotStats {
     pub failsafes: u64,
 }
 
-/// A setpoint and when it became the autopilot's.
-#[derive(Debug, Clone, Copy)]
-pub struct TimedSetpoint {
-    /// When it took effect, s.
-    pub t: f64,
-    /// Position, ENU m.
-    pub p: [f64; 3],
-    /// Velocity, m/s.
-    pub v: [f64; 3],
-    /// Acceleration, m/s².
-    pub a: [f64; 3],
-}
-
 /// One simulated vehicle.
 pub struct Autopilot {
     sysid: u8,
@@ -126,8 +112,8 @@ pub struct Autopilot {
     next_heartbeat: f64,
     /// Counters.
     pub stats: AutopilotStats,
-    /// The PX4-like multicopter in place of the point mass (`None`: ideal).
-    vehicle: Option<Box<Multicopter>>,
+    /// The vehicle the autopilot flies.
+    vehicle: Box<dyn Vehicle>,
     spawn_t: f64,
 }
 
@@ -154,7 +140,7 @@ impl Autopilot {
             next_report: 0.0,
             next_heartbeat: 0.0,
             stats: AutopilotStats::default(),
-            vehicle: None,
+            vehicle: Box::new(PointMass::new(params.kp, params.kd, params.a_sat)),
             spawn_t: 0.0,
         }
     }
@@ -165,14 +151,9 @@ impl Autopilot {
     pub fn with_sim(sysid: u8, params: AutopilotParams, sim: &SimConfig, k: usize) -> Autopilot {
         let mut ap = Autopilot::new(sysid, params);
         if sim.model == Model::Px4 {
-            ap.vehicle = Some(Box::new(Multicopter::new(sim, k)));
+            ap.vehicle = Box::new(Multicopter::new(sim, k));
         }
         ap
-    }
-
-    /// The PX4-like vehicle, if that is the model.
-    pub fn vehicle(&self) -> Option<&Multicopter> {
-        self.vehicle.as_deref()
     }
 
     /// The physics step, s.
@@ -190,9 +171,7 @@ impl Autopilot {
         self.spawned = true;
         self.next_report = t;
         self.spawn_t = t;
-        if let Some(m) = &mut self.vehicle {
-            m.spawn(p, v);
-        }
+        self.vehicle.spawn(p, v);
     }
 
     /// Whether the vehicle is simulated.
@@ -238,10 +217,9 @@ impl Autopilot {
                         [0.0; 3]
                     },
                 };
-                match &mut self.vehicle {
-                    // The PX4-like model: the setpoint crosses the link's latency first.
-                    Some(m) => m.receive(now, sp),
-                    None => self.setpoint = Some(sp),
+                // The PX4-like model: the setpoint crosses the link's latency first.
+                if let Some(sp) = self.vehicle.receive(now, sp) {
+                    self.setpoint = Some(sp);
                 }
             }
             MavMessage::HEARTBEAT(_) => self.stats.heartbeats += 1,
@@ -262,10 +240,7 @@ impl Autopilot {
             if self.t >= self.next_report {
                 self.next_report += 1.0 / self.params.report_hz;
                 // What the autopilot believes, as a real one reports it.
-                let (p, v) = self
-                    .vehicle
-                    .as_ref()
-                    .map_or((self.p, self.v), |m| m.estimate);
+                let (p, v) = self.vehicle.estimate();
                 let msg = mav::local_position((self.t * 1e3) as u32, p, v);
                 mav::encode(out, self.sysid, mav::AUTOPILOT_COMPID, &mut self.seq, &msg);
             }
@@ -282,54 +257,23 @@ impl Autopilot {
         }
     }
 
+    /// One physics step: setpoints that crossed the link, a stall's hold,
+    /// the setpoint logic on what the vehicle believes, then the vehicle.
     fn physics_step(&mut self, h: f64) {
-        if self.vehicle.is_some() {
-            return self.vehicle_step(h);
-        }
-        let (p_sp, v_sp, a_ff) = self.target(self.p);
-        let mut a = [0.0; 3];
-        for c in 0..3 {
-            a[c] = a_ff[c]
-                + self.params.kp * (p_sp[c] - self.p[c])
-                + self.params.kd * (v_sp[c] - self.v[c]);
-        }
-        let n = crate::trajectory::norm(a);
-        if n > self.params.a_sat {
-            for x in &mut a {
-                *x *= self.params.a_sat / n;
-            }
-        }
-        for ((v, p), a) in self.v.iter_mut().zip(&mut self.p).zip(&a) {
-            *v += a * h;
-            *p += *v * h;
-        }
-        self.a = a;
-        self.t += h;
-    }
-
-    /// The PX4-like step: arrivals over the link, a stall's hold, the
-    /// common setpoint logic, then the multicopter.
-    fn vehicle_step(&mut self, h: f64) {
-        let Some(mut m) = self.vehicle.take() else {
-            return;
-        };
         let now = self.t;
-        for sp in m.arrived(now) {
+        if let Some(sp) = self.vehicle.arrived(now) {
             self.hold = None;
             self.setpoint = Some(sp);
         }
         let flight_t = now - self.spawn_t;
-        let (p, v, a) = match m.stalled(flight_t) {
+        let (p, v, a) = match self.vehicle.stalled(flight_t) {
             // Stalled: the stream still arrives (so no fail-safe), unfollowed.
             Some(here) => (here, [0.0; 3], [0.0; 3]),
-            None => self.target(m.estimate.0),
+            None => self.target(self.vehicle.estimate().0),
         };
-        m.step(h, flight_t, Target { p, v, a });
-        self.p = m.p;
-        self.v = m.v;
-        self.a = m.a;
+        self.vehicle.step(h, flight_t, Target { p, v, a });
+        (self.p, self.v, self.a) = self.vehicle.state();
         self.t += h;
-        self.vehicle = Some(m);
     }
 
     /// What the controller follows now: the hold, or the last setpoint
@@ -465,6 +409,6 @@ mod tests {
         let mut out = Vec::new();
         ap.advance(5.0, &mut out);
         assert_eq!(ap.stats.failsafes, 1);
-        assert!(crate::trajectory::norm(ap.v) < 0.05);
+        assert!(onboard::vec3::norm(ap.v) < 0.05);
     }
 }

@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
+use ground::scenario::Scenario;
+
 use crate::net::{NetworkConfig, Topology};
 use crate::runner::{self, Outcome, RunOptions};
 use crate::{flight, metrics, plans, report};
@@ -116,16 +118,9 @@ enum Command {
     Sweep(crate::sweep::SweepArgs),
 }
 
-/// The network of a scenario file, as `sitl run` builds it without flags.
-pub fn scenario_network(file: &plans::ScenarioFile) -> Result<NetworkConfig, String> {
-    network(file, &NetArgs::default())
-}
-
-fn network(file: &plans::ScenarioFile, a: &NetArgs) -> Result<NetworkConfig, String> {
-    let mut c = NetworkConfig::default();
-    if let Some(t) = &file.network {
-        c = c.apply_table(t)?;
-    }
+/// The scenario's `[network]` table, then the flags, validated.
+fn network(scenario: &Scenario, a: &NetArgs) -> Result<NetworkConfig, String> {
+    let mut c = NetworkConfig::from_table(scenario.network.as_ref())?;
     if let Some(v) = a.seed {
         c.seed = v;
     }
@@ -150,8 +145,13 @@ fn network(file: &plans::ScenarioFile, a: &NetArgs) -> Result<NetworkConfig, Str
     if let Some(v) = &a.cut_off {
         c.cut_off = v.clone();
     }
-    c.validate(file.scenario.drones.slots.len())?;
+    c.validate(scenario.drones.slots.len())?;
     Ok(c)
+}
+
+/// Reads the scenario file at `path` (exit 2 when it cannot be read or is invalid).
+fn load(path: &Path) -> Result<Scenario, (i32, String)> {
+    Scenario::load(path).map_err(|e| (2, e.to_string()))
 }
 
 fn parse_mavlink(s: &str) -> Result<(String, u16), String> {
@@ -240,15 +240,18 @@ fn run(
     setpoint_hz: f64,
     quiet: bool,
 ) -> Result<i32, (i32, String)> {
-    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
-    let network = network(&file, net).map_err(|e| (2, e))?;
-    let sim = sim.config(&file).map_err(|e| (2, e))?;
+    let scenario = load(path)?;
+    let network = network(&scenario, net).map_err(|e| (2, e))?;
+    let drones = scenario.drones.slots.len();
+    let sim = sim
+        .config(scenario.sim.as_ref(), drones)
+        .map_err(|e| (2, e))?;
     if processes {
         sim.faults.processes_ok().map_err(|e| (2, e))?;
     }
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
-    let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
+    let ground = plans::plan(scenario).map_err(|e| (3, e))?;
     let opts = RunOptions {
         network,
         mavlink_out,
@@ -303,8 +306,8 @@ fn compare(
     setpoint_hz: f64,
     quiet: bool,
 ) -> Result<i32, (i32, String)> {
-    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
-    let network = network(&file, net).map_err(|e| (2, e))?;
+    let scenario = load(path)?;
+    let network = network(&scenario, net).map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
     // `sitl run` refuses this network when it runs (exit 5); here before anything flies.
     ground::station::check_launch_margin(network.delay_ms, network.jitter_ms)
@@ -315,7 +318,7 @@ fn compare(
         verbose: !quiet,
         ..Default::default()
     };
-    let c = crate::compare::compare(&file.scenario, &opts)?;
+    let c = crate::compare::compare(&scenario, &opts)?;
     let written = crate::compare::write(out, &c).map_err(|e| (5, e))?;
     print!("{}", crate::compare::summary(&c.file));
     if !quiet {
@@ -323,16 +326,11 @@ fn compare(
             println!("wrote {}", w.display());
         }
     }
-    let ours = &c.file.methods[0];
-    if ours.outcome != "flown" {
-        eprintln!("error: ours: {}", ours.message);
-        return Ok(match ours.outcome.as_str() {
-            "uplink_failed" => 6,
-            "negotiation_failed" => 7,
-            _ => 8,
-        });
+    let code = c.exit_code();
+    if code != 0 {
+        eprintln!("error: ours: {}", c.file.methods[0].message);
     }
-    Ok(0)
+    Ok(code)
 }
 
 fn summary(f: &flight::FlightFile, m: &metrics::Metrics) -> String {
@@ -459,10 +457,10 @@ fn bench_scale(
 }
 
 fn bench(path: &Path, net: &NetArgs) -> Result<i32, (i32, String)> {
-    let file = plans::load_scenario(path).map_err(|e| (2, e))?;
-    let network = network(&file, net).map_err(|e| (2, e))?;
+    let scenario = load(path)?;
+    let network = network(&scenario, net).map_err(|e| (2, e))?;
     let t0 = std::time::Instant::now();
-    let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
+    let ground = plans::plan(scenario).map_err(|e| (3, e))?;
     let (qp, clarabel) = runner::bench_qp(&ground.drone_plans).map_err(|e| (5, e))?;
     let planned_s = t0.elapsed().as_secs_f64();
     let (milp_s, ga_s) = (ground.milp_s, ground.ga_s);

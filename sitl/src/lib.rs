@@ -7,8 +7,10 @@
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
 //! `flight.json` ([`flight`]) and `report.html` ([`report`]).
-//! [`runner`] ties it together; [`ground`] runs `ground::station`'s
-//! ground station the same way in both modes. `--processes`
+//! [`runner`] ties it together: [`options`] say how to run, [`ground_station`]
+//! runs `ground::station`'s ground station and [`fleet`] the autopilots the
+//! same way in both modes, [`phases`] logs the progress and [`result`] is
+//! what a run produced. `--processes`
 //! runs the real `onboard` binary per drone instead ([`process`]), the same
 //! network between them as a UDP relay ([`relay`]). `sitl compare` flies
 //! our method against the basic MILP and two online baselines ([`compare`]). [`sim`] is the
@@ -21,16 +23,20 @@ pub mod autopilot;
 pub mod cli;
 pub mod compare;
 pub mod drone;
+pub mod fleet;
 pub mod flight;
-pub mod ground;
+pub mod ground_station;
 pub mod mav;
 pub mod metrics;
 pub mod net;
 pub mod onboard_node;
+pub mod options;
+pub mod phases;
 pub mod plans;
 pub mod process;
 pub mod relay;
 pub mod report;
+pub mod result;
 pub mod runner;
 pub mod scale;
 pub mod sim;

@@ -187,6 +187,14 @@ impl NetworkConfig {
         Ok(())
     }
 
+    /// The defaults with the scenario's `[network]` table (if any) over them.
+    pub fn from_table(table: Option<&toml::Table>) -> Result<NetworkConfig, String> {
+        match table {
+            Some(t) => NetworkConfig::default().apply_table(t),
+            None => Ok(NetworkConfig::default()),
+        }
+    }
+
     /// Reads the optional `[network]` table of a scenario file. Returns the
     /// table's settings applied over `self`.
     pub fn apply_table(mut self, table: &toml::Table) -> Result<NetworkConfig, String> {

@@ -1,10 +1,10 @@
 //! Ground side: scenario → MILP → formation → one [`DronePlan`] per drone.
 //!
-//! Scenario files with a `[network]` section are read here: the section is
-//! taken out before the text reaches `ground::scenario::Scenario` (whose
-//! fields are `deny_unknown_fields`).
+//! Scenario files are read by `ground::scenario::Scenario::load`, the one
+//! loader: it keeps sitl's `[network]` and `[sim]` tables as they are, and
+//! sitl reads them from it ([`crate::net::NetworkConfig::from_table`],
+//! [`crate::sim::SimConfig::from_table`]).
 
-use std::path::Path;
 use std::time::Instant;
 
 use ground::formation::FormationPlan;
@@ -12,46 +12,6 @@ use ground::milp::MilpOptions;
 use ground::pipeline::{self, Planned};
 use ground::scenario::Scenario;
 use protocol::DronePlan;
-
-/// A scenario file split into the ground's scenario and sitl's `[network]`.
-pub struct ScenarioFile {
-    /// The validated scenario.
-    pub scenario: Scenario,
-    /// The `[network]` table, if any.
-    pub network: Option<toml::Table>,
-    /// The `[sim]` table (the simulated world, `crate::sim`), if any.
-    pub sim: Option<toml::Table>,
-}
-
-/// Reads `path`, takes out `[network]`, validates the rest with `ground`.
-pub fn load_scenario(path: &Path) -> Result<ScenarioFile, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read scenario: {e}", path.display()))?;
-    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-        format!("{}: {}", path.display(), e.to_string().trim_end())
-    })?;
-    let mut section = |name: &str| match table.remove(name) {
-        None => Ok(None),
-        Some(toml::Value::Table(t)) => Ok(Some(t)),
-        Some(other) => Err(format!(
-            "{}: {name} = {other}: expected a [{name}] table",
-            path.display()
-        )),
-    };
-    let network = section("network")?;
-    let sim = section("sim")?;
-    let rest = if network.is_some() || sim.is_some() {
-        toml::to_string(&table).map_err(|e| e.to_string())?
-    } else {
-        text
-    };
-    let scenario = Scenario::from_toml(&rest, path).map_err(|e| e.to_string())?;
-    Ok(ScenarioFile {
-        scenario,
-        network,
-        sim,
-    })
-}
 
 /// Everything the ground computes before the uplink.
 #[derive(Clone)]

@@ -20,6 +20,11 @@
 //! on the wall clock; the counters end in `network_stats` as in thread mode.
 //! The Launch goes out as in thread mode too ([`ground::station::LAUNCH_COPIES`]
 //! copies, the start [`ground::station::LAUNCH_LEAD_S`] after the first).
+//!
+//! The ground station's step and the autopilots' are thread mode's code
+//! ([`crate::ground_station::Ground`], [`crate::fleet::Fleet`]); what is this
+//! driver's own is here: the processes, their sockets and report files, and
+//! the wall clock.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
@@ -28,17 +33,18 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use onboard::host::NodeReportFile;
-use protocol::Timestamp;
+use onboard::timeline::Limits;
+use protocol::{SigningKey, Timestamp};
 
-use crate::autopilot::Autopilot;
 use crate::drone::{NegotiationReport, NodeReport, NodeState, QpReport};
-use crate::ground::{station, Ground};
+use crate::fleet::{pause_slack_s, Fleet};
+use crate::ground_station::{station, Ground};
+use crate::options::{sitl_key, RunOptions, MAX_RUN_S};
+use crate::phases::{progress, Phase};
 use crate::plans::GroundPlan;
 use crate::relay::{Relay, MAX_DATAGRAM};
-use crate::runner::{progress, sitl_key, DroneRun, Outcome, RunOptions, RunResult, MAX_RUN_S};
+use crate::result::{Outcome, RunResult};
 use crate::trajectory::Trajectory;
-use onboard::timeline::Limits;
-
 /// The `onboard` executable: `ONBOARD_BIN`, or `onboard` next to this
 /// program or one directory up (test binaries live in `target/*/deps`).
 pub fn onboard_exe() -> Result<PathBuf, String> {
@@ -166,16 +172,37 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     let key_path = dir.join("key.hex");
     std::fs::write(&key_path, hex(key.as_bytes())).map_err(|e| e.to_string())?;
     let mut phases = Vec::new();
-    progress(
-        opts.verbose,
-        &mut phases,
-        wall0,
-        "plan",
-        0.0,
-        &ground.summary(),
-    );
+    let summary = ground.summary();
+    progress(opts.verbose, &mut phases, wall0, "plan", 0.0, &summary);
+    let (relay, drones) = start_drones(k_count, opts, &dir, &key_path, &exe)?;
+    // Let the processes bind their sockets.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut h = Processes::new(&ground, opts, (wall0, phases), (relay, drones), &key)?;
+    loop {
+        let now = h.t0.elapsed().as_secs_f64();
+        if now > MAX_RUN_S {
+            return Err(format!("the run exceeded {MAX_RUN_S} s"));
+        }
+        if h.tick(now) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let result = h.finish(ground);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(result)
+}
 
-    // Endpoints, then processes.
+/// The relay between the drones, and the drones' processes: drone k
+/// listens on its own port, reaches its topology neighbours and the ground
+/// through the relay, and sends its MAVLink stream to a sitl-owned socket.
+fn start_drones(
+    k_count: usize,
+    opts: &RunOptions,
+    dir: &Path,
+    key_path: &Path,
+    exe: &Path,
+) -> Result<(Relay, Vec<Drone>), String> {
     let ports: Vec<u16> = (0..k_count)
         .map(|_| free_port())
         .collect::<Result<_, _>>()?;
@@ -183,7 +210,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .iter()
         .map(|&p| SocketAddr::from(([127, 0, 0, 1], p)))
         .collect();
-    let mut relay =
+    let relay =
         Relay::new(opts.network.clone(), listen.clone()).map_err(|e| format!("UDP relay: {e}"))?;
     let mut drones: Vec<Drone> = Vec::new();
     for (k, addr) in listen.iter().enumerate() {
@@ -213,7 +240,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             args.push("--peer".into());
             args.push(peer.to_string());
         }
-        let child = Proc::new(&exe)
+        let child = Proc::new(exe)
             .args(&args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
@@ -230,182 +257,225 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             report,
         });
     }
-    // Let the processes bind their sockets.
-    std::thread::sleep(Duration::from_millis(300));
+    Ok((relay, drones))
+}
 
-    let mut ap_params = opts.autopilot;
-    ap_params.rate_hz = 1.0 / opts.tick_s;
-    // Where each onboard process sends its MAVLink from (learnt from its
-    // first frame): the simulated autopilot answers there.
-    let mut node_ap: Vec<Option<SocketAddr>> = vec![None; k_count];
-    let mut flight_end: Option<f64> = None;
-    let mut autopilots: Vec<Autopilot> = (0..k_count)
-        .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
-        .collect();
-    let mut runs: Vec<DroneRun> = (0..k_count)
-        .map(|k| DroneRun::waiting(&ground, k))
-        .collect();
-    let mut neg_reported = false;
-    let mut reports: Vec<Option<NodeReportFile>> = vec![None; k_count];
-    let mut next_report_read = 0.0;
-    let t0 = Instant::now();
-    let swarm0 = swarm_now();
-    let mut g = Ground::new(&ground.drone_plans, opts, swarm0, &key)?;
-    let a_max: Vec<f64> = ground
-        .drone_plans
-        .iter()
-        .map(|p| Limits::from_plan(p.params.v_max, p.params.a_max).a_max)
-        .collect();
-    let mut sim = 0.0f64; // autopilot time, s since t0
-    let record_s = 1.0 / opts.record_hz;
-    let mut buf = [0u8; MAX_DATAGRAM];
-    loop {
-        let now = t0.elapsed().as_secs_f64();
-        let now_us = (now * 1e6) as u64;
-        if now > MAX_RUN_S {
-            return Err(format!("the run exceeded {MAX_RUN_S} s"));
-        }
+/// A `--processes` run in progress, on the wall clock from `t0`.
+struct Processes<'a> {
+    opts: &'a RunOptions,
+    wall0: Instant,
+    phases: Vec<Phase>,
+    relay: Relay,
+    drones: Vec<Drone>,
+    fleet: Fleet,
+    /// Where each onboard process sends its MAVLink from (learnt from its
+    /// first frame): the simulated autopilot answers there.
+    node_ap: Vec<Option<SocketAddr>>,
+    reports: Vec<Option<NodeReportFile>>,
+    next_report_read: f64,
+    flight_end: Option<f64>,
+    neg_reported: bool,
+    t0: Instant,
+    /// The swarm clock at `t0`, µs.
+    swarm0: u64,
+    g: Ground,
+    /// Every node's acceleration limit (it brakes with it after its trajectory).
+    a_max: Vec<f64>,
+    /// The autopilots' time, s since `t0`.
+    sim: f64,
+    buf: Vec<u8>,
+}
+
+impl<'a> Processes<'a> {
+    fn new(
+        ground: &GroundPlan,
+        opts: &'a RunOptions,
+        (wall0, phases): (Instant, Vec<Phase>),
+        (relay, drones): (Relay, Vec<Drone>),
+        key: &SigningKey,
+    ) -> Result<Processes<'a>, String> {
+        let k_count = drones.len();
+        let fleet = Fleet::new(ground, opts);
+        let t0 = Instant::now();
+        let swarm0 = swarm_now();
+        let g = Ground::new(&ground.drone_plans, opts, swarm0, key)?;
+        let a_max = ground
+            .drone_plans
+            .iter()
+            .map(|p| Limits::from_plan(p.params.v_max, p.params.a_max).a_max)
+            .collect();
+        Ok(Processes {
+            opts,
+            wall0,
+            phases,
+            relay,
+            drones,
+            fleet,
+            node_ap: vec![None; k_count],
+            reports: vec![None; k_count],
+            next_report_read: 0.0,
+            flight_end: None,
+            neg_reported: false,
+            t0,
+            swarm0,
+            g,
+            a_max,
+            sim: 0.0,
+            buf: vec![0u8; MAX_DATAGRAM],
+        })
+    }
+
+    /// One pass at wall-clock `now` (s since `t0`); whether the run is over.
+    fn tick(&mut self, now: f64) -> bool {
         // Ground: what it heard; uplink, resend, launch; then the relay
         // delivers.
-        let at = (now, now_us);
-        g.step(
-            &mut relay,
+        let at = (now, (now * 1e6) as u64);
+        let (verbose, wall0) = (self.opts.verbose, self.wall0);
+        let phases = &mut self.phases;
+        self.g.step(
+            &mut self.relay,
             at,
             Timestamp::now(),
-            opts.verbose,
-            &mut phases,
+            verbose,
+            phases,
             wall0,
         );
-        if !neg_reported && g.gs.all_ready() {
-            neg_reported = true;
-            progress(
-                opts.verbose,
-                &mut phases,
-                wall0,
-                "negotiation",
-                now,
-                "every drone reports Ready (committed the same intervals)",
-            );
+        if !self.neg_reported && self.g.gs.all_ready() {
+            self.neg_reported = true;
+            let line = "every drone reports Ready (committed the same intervals)";
+            progress(verbose, phases, wall0, "negotiation", now, line);
         }
         // Autopilots: MAVLink bytes in, physics on the wall clock.
-        for (k, d) in drones.iter().enumerate() {
-            while let Ok((n, from)) = d.autopilot.recv_from(&mut buf) {
-                autopilots[k].receive(now, &buf[..n]);
-                node_ap[k] = Some(from);
+        for (k, d) in self.drones.iter().enumerate() {
+            while let Ok((n, from)) = d.autopilot.recv_from(&mut self.buf) {
+                self.fleet.receive(k, now, &self.buf[..n]);
+                self.node_ap[k] = Some(from);
             }
         }
-        if now >= next_report_read {
-            next_report_read = now + 0.05;
-            for k in 0..k_count {
-                if let Some(v) = read_report(&drones[k].report) {
-                    reports[k] = Some(v);
-                }
+        if now >= self.next_report_read {
+            self.next_report_read = now + 0.05;
+            self.read_reports();
+        }
+        while self.sim + self.opts.tick_s <= now {
+            let next = self.sim + self.opts.tick_s;
+            self.step_autopilots(next);
+            self.sim = next;
+        }
+        self.schedule_end();
+        self.flight_end.is_some_and(|e| now > e) || self.g.gs.end_time().is_some_and(|e| now > e)
+    }
+
+    fn read_reports(&mut self) {
+        for (r, d) in self.reports.iter_mut().zip(&self.drones) {
+            if let Some(v) = read_report(&d.report) {
+                *r = Some(v);
             }
         }
-        while sim + opts.tick_s <= now {
-            let next = sim + opts.tick_s;
-            for k in 0..k_count {
-                if let (Some(start), false) =
-                    (g.gs.launch().map(|l| l.start_s), autopilots[k].is_flying())
-                {
-                    if next + 1e-9 >= start {
-                        // The agreed trajectory's first state (as in
-                        // thread mode: the node holds its first point until
-                        // the start), else the plan's start at rest.
-                        let (p, v) = reports[k]
-                            .as_ref()
-                            .and_then(|r| node_report(r, swarm0, a_max[k]).trajectory)
-                            .map_or((runs[k].start, [0.0; 3]), |tr| {
-                                let (p, v, _) = tr.sample(0.0);
-                                (p, v)
-                            });
-                        autopilots[k].spawn(start, p, v);
-                        runs[k].record(&autopilots[k], record_s);
-                    }
-                }
-                let mut back = Vec::new();
-                autopilots[k].advance(next, &mut back);
-                // Its position reports and heartbeats go back to the node,
-                // which feeds its in-flight monitor with them.
-                if let (Some(to), false) = (node_ap[k], back.is_empty()) {
-                    let _ = drones[k].autopilot.send_to(&back, to);
-                }
-                runs[k].record(&autopilots[k], record_s);
-            }
-            sim = next;
-        }
-        // The flight ends when the longest agreed trajectory does, later by
-        // the longest pause (holds, the monitor's rule) a drone reports.
-        if let (Some(l), None) = (g.gs.launch(), g.gs.outcome()) {
-            let ends: Vec<f64> = reports
-                .iter()
-                .filter_map(|r| {
-                    let r = r.as_ref()?;
-                    r.start_swarm_us?;
-                    let paused = r.paused_s.unwrap_or(0.0);
-                    let late = if paused > 0.0 { paused + 0.1 } else { 0.0 };
-                    Some(r.intervals.as_ref()?.iter().sum::<f64>() + late)
+    }
+
+    /// The autopilots to `next`: at the ground's launch time each is
+    /// spawned in its agreed trajectory's first state (as in thread mode:
+    /// the node holds its first point until the start), else at the plan's
+    /// start at rest.
+    fn step_autopilots(&mut self, next: f64) {
+        let start_s = self.g.gs.launch().map(|l| l.start_s);
+        for k in 0..self.drones.len() {
+            let (report, swarm0, a_max) = (&self.reports[k], self.swarm0, self.a_max[k]);
+            let start = self.fleet.start(k);
+            let launch = start_s.map(|l| {
+                (l, move || {
+                    report
+                        .as_ref()
+                        .and_then(|r| node_report(r, swarm0, a_max).trajectory)
+                        .map_or((start, [0.0; 3]), |tr| {
+                            let (p, v, _) = tr.sample(0.0);
+                            (p, v)
+                        })
                 })
-                .collect();
-            if ends.len() == k_count {
-                flight_end = Some(l.start_s + ends.iter().copied().fold(0.0, f64::max));
+            });
+            let back = self.fleet.advance(k, next, launch);
+            // Its position reports and heartbeats go back to the node,
+            // which feeds its in-flight monitor with them.
+            if let (Some(to), false) = (self.node_ap[k], back.is_empty()) {
+                let _ = self.drones[k].autopilot.send_to(&back, to);
             }
         }
-        if flight_end.is_some_and(|e| now > e) {
-            break;
-        }
-        if let Some(e) = g.gs.end_time() {
-            if now > e {
-                break;
-            }
-        }
-        std::thread::sleep(Duration::from_millis(1));
     }
-    for k in 0..k_count {
-        if let Some(v) = read_report(&drones[k].report) {
-            reports[k] = Some(v);
+
+    /// The flight ends when the longest agreed trajectory does, later by
+    /// the longest pause (holds, the monitor's rule) a drone reports.
+    fn schedule_end(&mut self) {
+        let Some(l) = self.g.gs.launch() else {
+            return;
+        };
+        if self.g.gs.outcome().is_some() {
+            return;
         }
-        if let Some(v) = &reports[k] {
-            runs[k].report = node_report(v, swarm0, a_max[k]);
+        let ends: Vec<f64> = self
+            .reports
+            .iter()
+            .filter_map(|r| {
+                let r = r.as_ref()?;
+                r.start_swarm_us?;
+                let late = pause_slack_s(r.paused_s.unwrap_or(0.0));
+                Some(r.intervals.as_ref()?.iter().sum::<f64>() + late)
+            })
+            .collect();
+        if ends.len() == self.drones.len() {
+            self.flight_end = Some(l.start_s + ends.iter().copied().fold(0.0, f64::max));
         }
-        runs[k].autopilot = autopilots[k].stats;
     }
-    let outcome = g.gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
-    let launch_s =
-        g.gs.launch()
+
+    /// Stops the processes and gathers the result from their last reports.
+    fn finish(mut self, ground: GroundPlan) -> RunResult {
+        self.read_reports();
+        let finals = self
+            .reports
+            .iter()
+            .zip(&self.a_max)
+            .map(|(v, &a_max)| Some(node_report(v.as_ref()?, self.swarm0, a_max)))
+            .collect();
+        let runs = self.fleet.finish(finals);
+        let outcome = self.g.failure();
+        let launch_s = self
+            .g
+            .gs
+            .launch()
             .map(|l| l.start_s)
             .filter(|_| outcome.is_none());
-    if let Some(l) = launch_s {
-        let skew = runs
-            .iter()
-            .filter_map(|r| r.report.launch_at)
-            .fold(0.0f64, |m, x| m.max((x - l).abs()));
-        progress(
-            opts.verbose,
-            &mut phases,
-            wall0,
-            "flight",
-            t0.elapsed().as_secs_f64(),
-            &format!(
-                "flown by {k_count} onboard processes (launch at t = {l:.3} s, start skew {:.3} ms)",
+        if let Some(l) = launch_s {
+            let skew = runs
+                .iter()
+                .filter_map(|r| r.report.launch_at)
+                .fold(0.0f64, |m, x| m.max((x - l).abs()));
+            let line = format!(
+                "flown by {} onboard processes (launch at t = {l:.3} s, start skew {:.3} ms)",
+                runs.len(),
                 skew * 1e3
-            ),
-        );
+            );
+            let t = self.t0.elapsed().as_secs_f64();
+            progress(
+                self.opts.verbose,
+                &mut self.phases,
+                self.wall0,
+                "flight",
+                t,
+                &line,
+            );
+        }
+        drop(self.drones);
+        RunResult {
+            ground,
+            drones: runs,
+            outcome: outcome.unwrap_or(Outcome::Flown),
+            phases: self.phases,
+            uplink: self.g.gs.uplink().stats,
+            net: self.relay.stats(),
+            ground_network: self.opts.network.clone(),
+            launch_s,
+            wall_s: self.wall0.elapsed().as_secs_f64(),
+        }
     }
-    drop(drones);
-    let _ = std::fs::remove_dir_all(&dir);
-    let uplink = g.gs.uplink().stats;
-    Ok(RunResult {
-        ground,
-        drones: runs,
-        outcome: outcome.unwrap_or(Outcome::Flown),
-        phases,
-        uplink,
-        net: relay.stats(),
-        ground_network: opts.network.clone(),
-        launch_s,
-        wall_s: wall0.elapsed().as_secs_f64(),
-    })
 }
 
 #[cfg(test)]

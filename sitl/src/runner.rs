@@ -9,201 +9,34 @@
 //! and outbox, so the run is deterministic for a given seed however the
 //! threads are scheduled.
 
+//!
+//! The per-tick work that `--processes` ([`crate::process`]) shares is
+//! written once: the ground station's step ([`crate::ground_station::Ground`]) and
+//! the autopilots' ([`crate::fleet::Fleet`]). What is thread mode's own is
+//! here: the drones' threads and channels, the lockstep clock, and how
+//! their reports end the phases.
+
 use std::net::UdpSocket;
 use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-use protocol::{CommandAction, SigningKey, Timestamp};
+use protocol::{CommandAction, Timestamp};
 
-use crate::autopilot::{Autopilot, AutopilotParams, AutopilotStats};
 use crate::drone::{Input, NodeConfig, NodeReport, NodeState, Output};
-use crate::ground::{Ground, SimLink};
-use crate::net::{drone_node, Network, NetworkConfig, GROUND};
+use crate::fleet::{pause_slack_s, Fleet};
+use crate::ground_station::{Ground, SimLink};
+use crate::net::{drone_node, Network, GROUND};
 use crate::onboard_node::OnboardAdapter;
+use crate::phases::progress;
 use crate::plans::GroundPlan;
+use crate::sim::Faults;
 
+pub use crate::fleet::DroneRun;
+pub use crate::options::{sitl_key, RunOptions, CLOCK_BASE_TICKS, MAX_RUN_S, RADIO_HEARTBEAT_S};
+pub use crate::phases::Phase;
+pub use crate::result::{Outcome, RunResult, UplinkStats};
 pub use ground::station::GROUND_SYSID;
-/// Longest a run may take, s (simulated in thread mode, wall clock with
-/// `--processes`, where every `onboard` process also stops then).
-pub const MAX_RUN_S: f64 = 600.0;
-/// Every drone's radio heartbeat period, s: the `onboard` binary's default,
-/// in both modes.
-pub const RADIO_HEARTBEAT_S: f64 =
-    onboard::NodeConfig::new(1).heartbeat_period.micros() as f64 * 1e-6;
-/// Signing timestamp of shared-clock 0 in thread mode (2026-01-01, fixed so runs repeat).
-pub const CLOCK_BASE_TICKS: u64 = 34_712_640_000_000;
-/// How to run.
-#[derive(Debug, Clone)]
-pub struct RunOptions {
-    /// The network.
-    pub network: NetworkConfig,
-    /// Lockstep tick and autopilot physics step, s.
-    pub tick_s: f64,
-    /// Autopilot settings (its `rate_hz` must be 1 / `tick_s`).
-    pub autopilot: AutopilotParams,
-    /// The simulated world: vehicle model, wind, estimate noise, faults.
-    pub sim: crate::sim::SimConfig,
-    /// Setpoint rate, Hz.
-    pub setpoint_hz: f64,
-    /// Recording rate of the flown states, Hz.
-    pub record_hz: f64,
-    /// The ground names drones that have not confirmed their plan by then, s.
-    pub uplink_timeout_s: f64,
-    /// Drones give up negotiating this long after their QP, s.
-    pub negotiation_timeout_s: f64,
-    /// Mirror every drone's MAVLink stream to UDP `host:port + k` (and pace the run in real time).
-    pub mavlink_out: Option<(String, u16)>,
-    /// Print progress.
-    pub verbose: bool,
-    /// Run every drone as the real `onboard` binary in its own OS process,
-    /// talking UDP on 127.0.0.1 in real time ([`crate::process`]).
-    pub processes: bool,
-}
-
-impl Default for RunOptions {
-    fn default() -> Self {
-        RunOptions {
-            network: NetworkConfig::default(),
-            tick_s: 0.005,
-            autopilot: AutopilotParams::default(),
-            sim: crate::sim::SimConfig::default(),
-            setpoint_hz: 20.0,
-            record_hz: 50.0,
-            uplink_timeout_s: 10.0,
-            negotiation_timeout_s: 15.0,
-            mavlink_out: None,
-            verbose: true,
-            processes: false,
-        }
-    }
-}
-
-pub use ground::station::Outcome;
-
-/// What one drone did.
-#[derive(Debug, Clone)]
-pub struct DroneRun {
-    /// The onboard instance's final report.
-    pub report: NodeReport,
-    /// Shared-clock times of the flown samples, s.
-    pub flown_t: Vec<f64>,
-    /// Flown positions, ENU m.
-    pub flown_p: Vec<[f64; 3]>,
-    /// Flown velocities, m/s.
-    pub flown_v: Vec<[f64; 3]>,
-    /// Flown accelerations (commanded, after saturation), m/s².
-    pub flown_a: Vec<[f64; 3]>,
-    /// The autopilot's counters.
-    pub autopilot: AutopilotStats,
-    /// The drone's start, ENU m.
-    pub start: [f64; 3],
-    /// When [`record`](Self::record) takes the next sample (autopilot
-    /// clock, s); `None` until the autopilot is spawned.
-    next_sample_s: Option<f64>,
-}
-
-impl DroneRun {
-    /// Drone `k` of `ground`'s formation before anything happened.
-    pub fn waiting(ground: &GroundPlan, k: usize) -> DroneRun {
-        DroneRun::at(crate::plans::start_position(&ground.formation, k))
-    }
-
-    /// A drone at `start` before anything happened (`sitl compare`'s
-    /// online baselines, which have no ground plan).
-    pub fn at(start: [f64; 3]) -> DroneRun {
-        DroneRun {
-            report: NodeReport::waiting(),
-            flown_t: Vec::new(),
-            flown_p: Vec::new(),
-            flown_v: Vec::new(),
-            flown_a: Vec::new(),
-            autopilot: AutopilotStats::default(),
-            start,
-            next_sample_s: None,
-        }
-    }
-
-    /// Records `ap`'s state every `period_s` of its clock, the first sample
-    /// being the state it was spawned in. Both harnesses call it after the
-    /// spawn and after every advance: a call finds a sample due or not, so
-    /// no instant is recorded twice, whoever calls it how often (the spawn
-    /// state used to be pushed by the spawn and again by the tick-counting
-    /// recorder, since the spawn tick runs no physics step).
-    ///
-    /// # Panics
-    /// If `period_s` is not > 0.
-    pub fn record(&mut self, ap: &Autopilot, period_s: f64) {
-        assert!(period_s > 0.0, "the recording period must be > 0");
-        if !ap.is_flying() {
-            return;
-        }
-        let due = *self.next_sample_s.get_or_insert(ap.t);
-        // The autopilot's clock is a sum of physics steps: half a step of
-        // slack takes the step nearest to each sampling instant.
-        let slack = 0.5 * ap.step_s();
-        if ap.t + slack < due {
-            return;
-        }
-        self.flown_t.push(ap.t);
-        self.flown_p.push(ap.p);
-        self.flown_v.push(ap.v);
-        self.flown_a.push(ap.a);
-        let mut next = due + period_s;
-        while next <= ap.t + slack {
-            next += period_s;
-        }
-        self.next_sample_s = Some(next);
-    }
-}
-
-/// A phase and when it ended.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Phase {
-    /// Name.
-    pub name: String,
-    /// Shared-clock time at its end, s.
-    pub sim_s: f64,
-    /// Wall-clock time since the start of the run, s.
-    pub wall_s: f64,
-}
-
-pub use ground::station::UplinkStats;
-
-/// Everything a run produced.
-pub struct RunResult {
-    /// The ground's plan.
-    pub ground: GroundPlan,
-    /// Per drone.
-    pub drones: Vec<DroneRun>,
-    /// How it ended.
-    pub outcome: Outcome,
-    /// The phases, in order.
-    pub phases: Vec<Phase>,
-    /// Uplink figures.
-    pub uplink: UplinkStats,
-    /// Network counters.
-    pub net: crate::net::NetStats,
-    /// The network configuration used.
-    pub ground_network: NetworkConfig,
-    /// Launch time on the shared clock, s (if launched).
-    pub launch_s: Option<f64>,
-    /// Wall time of the whole run, s.
-    pub wall_s: f64,
-}
-
-impl RunResult {
-    /// Wall time from the run's start until every drone had committed the
-    /// same intervals (the end of the "negotiation" phase), s; NaN when
-    /// they never did.
-    pub fn wall_to_commit_s(&self) -> f64 {
-        self.phases
-            .iter()
-            .find(|p| p.name == "negotiation")
-            .map_or(f64::NAN, |p| p.wall_s)
-    }
-}
-
 /// Harness → drone, once per tick (over a channel, or as JSON in a UDP
 /// datagram to a drone process).
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
@@ -309,289 +142,328 @@ fn spawn_thread(cfg: NodeConfig) -> Result<DroneHandle, String> {
     Ok((tx, brx, handle))
 }
 
-/// The run's signing key (a SITL key; a real swarm reads its key from configuration).
-pub fn sitl_key(seed: u64) -> SigningKey {
-    let mut k = [0u8; 32];
-    for (i, b) in k.iter_mut().enumerate() {
-        *b = (seed.rotate_left(i as u32 * 7) as u8) ^ (0x5A + i as u8);
-    }
-    SigningKey::new(k)
-}
-
-pub(crate) fn progress(
-    verbose: bool,
-    phases: &mut Vec<Phase>,
-    wall0: Instant,
-    name: &str,
-    sim: f64,
-    detail: &str,
-) {
-    let wall = wall0.elapsed().as_secs_f64();
-    if verbose {
-        eprintln!("[{wall:>7.3} s wall | t = {sim:>7.3} s] {name:<13} {detail}");
-    }
-    phases.push(Phase {
-        name: name.to_string(),
-        sim_s: sim,
-        wall_s: wall,
-    });
-}
-
-/// Flies `ground`'s plan.
+/// Flies `ground`'s plan (in thread mode, or with `opts.processes` one
+/// `onboard` process per drone).
 pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
     if opts.processes {
         return crate::process::run(ground, opts);
     }
-    let wall0 = Instant::now();
-    let k_count = ground.drone_plans.len();
-    opts.network.validate(k_count)?;
-    let mut ap_params = opts.autopilot;
-    ap_params.rate_hz = 1.0 / opts.tick_s;
-    let key = sitl_key(opts.network.seed);
-    let mut phases = Vec::new();
-    progress(
-        opts.verbose,
-        &mut phases,
-        wall0,
-        "plan",
-        0.0,
-        &ground.summary(),
-    );
-
-    let mut link = SimLink {
-        net: Network::new(opts.network.clone(), k_count),
-        for_drones: Vec::new(),
-    };
-    let mut drones = Vec::new();
-    for k in 0..k_count {
-        drones.push(spawn_thread(NodeConfig {
-            sysid: (k + 1) as u8,
-            setpoint_hz: opts.setpoint_hz,
-            heartbeat_s: RADIO_HEARTBEAT_S,
-            key: key.clone(),
-            clock_base_ticks: CLOCK_BASE_TICKS,
-        })?);
-    }
-    let mut autopilots: Vec<Autopilot> = (0..k_count)
-        .map(|k| Autopilot::with_sim((k + 1) as u8, ap_params, &opts.sim, k))
-        .collect();
-    let mut ap_to_node: Vec<Vec<u8>> = vec![Vec::new(); k_count];
-    let mut reports: Vec<Option<NodeReport>> = vec![None; k_count];
-    let mut runs: Vec<DroneRun> = (0..k_count)
-        .map(|k| DroneRun::waiting(&ground, k))
-        .collect();
-    let udp = match &opts.mavlink_out {
-        Some(_) => Some(
-            UdpSocket::bind("0.0.0.0:0")
-                .map_err(|e| format!("--mavlink: cannot open a UDP socket: {e}"))?,
-        ),
-        None => None,
-    };
-
-    // Ground station state.
-    // Every drone starts LAUNCH_LEAD_S after the first copy on the shared
-    // clock, whatever its link delay.
-    let mut g = Ground::new(&ground.drone_plans, opts, CLOCK_BASE_TICKS * 10, &key)?;
-    let mut launch_s: Option<f64> = None;
-    let mut qp_reported = false;
-    let mut neg_reported = false;
-    let stamp = |now: f64| Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
-    let record_s = 1.0 / opts.record_hz;
-
+    let mut h = Threads::new(&ground, opts)?;
     let mut pace0: Option<Instant> = None;
     let mut tick: u64 = 0;
     loop {
         let now = tick as f64 * opts.tick_s;
-        let now_us = (now * 1e6).round() as u64;
         if now > MAX_RUN_S {
-            let longest = reports
-                .iter()
-                .filter_map(|r| r.as_ref()?.trajectory.as_ref().map(|t| t.duration()))
-                .fold(0.0, f64::max);
-            return Err(format!(
-                "the run exceeded {MAX_RUN_S} s of simulated time (longest agreed trajectory: {longest:.1} s)"
-            ));
+            return Err(h.too_long());
         }
-        crate::sim::faults::silence_radios(&opts.sim.faults, launch_s, now, &mut link.net);
-        // 1. Ground station: what it heard last tick; uplink, resend,
-        // launch; then the network delivers.
+        if h.tick(now, tick)? {
+            break;
+        }
+        h.pace(now + opts.tick_s, &mut pace0);
+        tick += 1;
+    }
+    Ok(h.finish(ground, tick as f64 * opts.tick_s))
+}
+
+/// A thread-mode run in progress: the ground, the drones' threads and
+/// what they last reported, the autopilots.
+struct Threads<'a> {
+    opts: &'a RunOptions,
+    wall0: Instant,
+    phases: Vec<Phase>,
+    link: SimLink,
+    drones: Vec<DroneHandle>,
+    fleet: Fleet,
+    /// The autopilots' bytes for their nodes' next tick.
+    ap_to_node: Vec<Vec<u8>>,
+    reports: Vec<Option<NodeReport>>,
+    udp: Option<UdpSocket>,
+    g: Ground,
+    launch_s: Option<f64>,
+    qp_reported: bool,
+    neg_reported: bool,
+}
+
+impl<'a> Threads<'a> {
+    fn new(ground: &GroundPlan, opts: &'a RunOptions) -> Result<Threads<'a>, String> {
+        let wall0 = Instant::now();
+        let k_count = ground.drone_plans.len();
+        opts.network.validate(k_count)?;
+        let key = sitl_key(opts.network.seed);
+        let mut phases = Vec::new();
+        let summary = ground.summary();
+        progress(opts.verbose, &mut phases, wall0, "plan", 0.0, &summary);
+        let link = SimLink {
+            net: Network::new(opts.network.clone(), k_count),
+            for_drones: Vec::new(),
+        };
+        let drones = (0..k_count)
+            .map(|k| {
+                spawn_thread(NodeConfig {
+                    sysid: (k + 1) as u8,
+                    setpoint_hz: opts.setpoint_hz,
+                    heartbeat_s: RADIO_HEARTBEAT_S,
+                    key: key.clone(),
+                    clock_base_ticks: CLOCK_BASE_TICKS,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let fleet = Fleet::new(ground, opts);
+        let udp = match &opts.mavlink_out {
+            Some(_) => Some(
+                UdpSocket::bind("0.0.0.0:0")
+                    .map_err(|e| format!("--mavlink: cannot open a UDP socket: {e}"))?,
+            ),
+            None => None,
+        };
+        // Every drone starts LAUNCH_LEAD_S after the first copy on the
+        // shared clock, whatever its link delay.
+        let g = Ground::new(&ground.drone_plans, opts, CLOCK_BASE_TICKS * 10, &key)?;
+        Ok(Threads {
+            opts,
+            wall0,
+            phases,
+            link,
+            drones,
+            fleet,
+            ap_to_node: vec![Vec::new(); k_count],
+            reports: vec![None; k_count],
+            udp,
+            g,
+            launch_s: None,
+            qp_reported: false,
+            neg_reported: false,
+        })
+    }
+
+    /// One lockstep tick at `now` (tick number `tick`); whether the run is over.
+    fn tick(&mut self, now: f64, tick: u64) -> Result<bool, String> {
+        silence_radios(
+            &self.opts.sim.faults,
+            self.launch_s,
+            now,
+            &mut self.link.net,
+        );
+        let inboxes = self.ground_step(now);
+        self.poll_drones(now, inboxes)?;
+        self.report_phases(now);
+        self.fail_on_holding_drones(now);
+        if std::env::var_os("SITL_DEBUG").is_some() && tick.is_multiple_of(200) {
+            self.debug(now);
+        }
+        let next = now + self.opts.tick_s;
+        self.step_autopilots(next);
+        self.schedule_end();
+        Ok(self.ended(next))
+    }
+
+    /// The ground station: what it heard last tick; uplink, resend,
+    /// launch; then the network delivers. Returns every drone's inbox.
+    fn ground_step(&mut self, now: f64) -> Vec<Vec<Input>> {
+        let now_us = (now * 1e6).round() as u64;
+        let stamp = Timestamp::from_ticks(CLOCK_BASE_TICKS + (now * 1e5) as u64);
+        let (verbose, wall0) = (self.opts.verbose, self.wall0);
         let at = (now, now_us);
-        if let Some(start) = g.step(&mut link, at, stamp(now), opts.verbose, &mut phases, wall0) {
-            launch_s = Some(start);
+        if let Some(start) =
+            self.g
+                .step(&mut self.link, at, stamp, verbose, &mut self.phases, wall0)
+        {
+            self.launch_s = Some(start);
         }
-        let mut inboxes: Vec<Vec<Input>> = vec![Vec::new(); k_count];
-        for d in link.for_drones.drain(..) {
+        let mut inboxes: Vec<Vec<Input>> = vec![Vec::new(); self.drones.len()];
+        for d in self.link.for_drones.drain(..) {
             inboxes[d.to - 1].push(Input::Radio(d.bytes));
         }
-        for k in 0..k_count {
-            if !ap_to_node[k].is_empty() {
-                inboxes[k].push(Input::Autopilot(std::mem::take(&mut ap_to_node[k])));
+        for (inbox, bytes) in inboxes.iter_mut().zip(&mut self.ap_to_node) {
+            if !bytes.is_empty() {
+                inbox.push(Input::Autopilot(std::mem::take(bytes)));
             }
         }
+        inboxes
+    }
 
-        // 3. Drones: one tick each, in lockstep.
+    /// Every drone's node: one tick each, in lockstep; what they send goes
+    /// on the network or to their autopilot.
+    fn poll_drones(&mut self, now: f64, inboxes: Vec<Vec<Input>>) -> Result<(), String> {
+        let now_us = (now * 1e6).round() as u64;
         for (k, inbox) in inboxes.into_iter().enumerate() {
-            drones[k]
+            self.drones[k]
                 .0
                 .send(ToDrone::Tick(now, inbox))
                 .map_err(|_| format!("drone {k}'s thread stopped"))?;
         }
-        for k in 0..k_count {
-            let reply = drones[k]
+        for k in 0..self.drones.len() {
+            let reply = self.drones[k]
                 .1
                 .recv()
                 .map_err(|_| format!("drone {k}'s thread stopped"))?;
             if let Some(r) = reply.report {
-                reports[k] = Some(r);
+                self.reports[k] = Some(r);
             }
             for o in reply.outputs {
                 match o {
                     Output::Radio(bytes) => {
-                        link.net.send(now_us, drone_node(k), GROUND, &bytes);
-                        for n in link.net.drone_neighbours(drone_node(k)) {
-                            link.net.send(now_us, drone_node(k), n, &bytes);
+                        let net = &mut self.link.net;
+                        net.send(now_us, drone_node(k), GROUND, &bytes);
+                        for n in net.drone_neighbours(drone_node(k)) {
+                            net.send(now_us, drone_node(k), n, &bytes);
                         }
                     }
                     Output::Autopilot(bytes) => {
-                        autopilots[k].receive(now, &bytes);
-                        if let (Some(sock), Some((host, port))) = (&udp, &opts.mavlink_out) {
+                        self.fleet.receive(k, now, &bytes);
+                        if let (Some(sock), Some((host, port))) =
+                            (&self.udp, &self.opts.mavlink_out)
+                        {
                             let _ = sock.send_to(&bytes, (host.as_str(), port + k as u16));
                         }
                     }
                 }
             }
         }
+        Ok(())
+    }
 
-        // Phase reports from the drones' state.
-        if !qp_reported
+    /// Phase lines from the drones' reports: every QP solved, every drone committed.
+    fn report_phases(&mut self, now: f64) {
+        let (verbose, wall0) = (self.opts.verbose, self.wall0);
+        let reports = &self.reports;
+        if !self.qp_reported
             && reports
                 .iter()
                 .all(|r| r.as_ref().is_some_and(|r| r.qp.is_some()))
         {
-            qp_reported = true;
+            self.qp_reported = true;
             let ms: Vec<String> = reports
                 .iter()
-                .map(|r| format!("{:.2}", r.as_ref().unwrap().qp.as_ref().unwrap().ms))
+                .filter_map(|r| r.as_ref()?.qp.as_ref())
+                .map(|qp| format!("{:.2}", qp.ms))
                 .collect();
-            progress(
-                opts.verbose,
-                &mut phases,
-                wall0,
-                "qp",
-                now,
-                &format!(
-                    "every drone solved its QP (ms per drone: {})",
-                    ms.join(", ")
-                ),
+            let line = format!(
+                "every drone solved its QP (ms per drone: {})",
+                ms.join(", ")
             );
+            progress(verbose, &mut self.phases, wall0, "qp", now, &line);
         }
-        if !neg_reported
+        if !self.neg_reported
             && reports.iter().all(|r| {
                 r.as_ref()
                     .is_some_and(|r| r.negotiation.committed_at.is_some())
             })
         {
-            neg_reported = true;
+            self.neg_reported = true;
             let rounds = reports
                 .iter()
-                .map(|r| r.as_ref().unwrap().negotiation.rounds)
+                .filter_map(|r| Some(r.as_ref()?.negotiation.rounds))
                 .max()
                 .unwrap_or(0);
-            progress(
-                opts.verbose,
-                &mut phases,
-                wall0,
-                "negotiation",
-                now,
-                &format!("every drone committed the same intervals ({rounds} rounds)"),
-            );
+            let line = format!("every drone committed the same intervals ({rounds} rounds)");
+            progress(verbose, &mut self.phases, wall0, "negotiation", now, &line);
         }
-        if g.gs.outcome().is_none() {
-            let failed: Vec<(usize, String)> = reports
-                .iter()
-                .enumerate()
-                .filter_map(|(k, r)| match r.as_ref().map(|r| &r.state) {
-                    Some(NodeState::Holding(why)) => Some((k, why.clone())),
-                    _ => None,
-                })
-                .collect();
-            // A drone without its plan is the root cause when there is one:
-            // the others stall negotiating without it (3 s), but the run
-            // reports the uplink failure (at `uplink_timeout_s`).
-            let uplink_done = g.gs.uplink().stats.complete_s.is_some();
-            if !failed.is_empty() && g.gs.launch().is_none() && uplink_done {
-                g.gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
-            }
-        }
+    }
 
-        if std::env::var_os("SITL_DEBUG").is_some() && tick.is_multiple_of(200) {
-            let st: Vec<String> = reports
-                .iter()
-                .map(|r| {
-                    r.as_ref().map_or("-".into(), |r| {
-                        format!("{:?} launch {:?}", r.state, r.launch_at)
-                    })
+    /// Ends the mission when a drone holds before the launch.
+    fn fail_on_holding_drones(&mut self, now: f64) {
+        if self.g.gs.outcome().is_some() {
+            return;
+        }
+        let failed: Vec<(usize, String)> = self
+            .reports
+            .iter()
+            .enumerate()
+            .filter_map(|(k, r)| match r.as_ref().map(|r| &r.state) {
+                Some(NodeState::Holding(why)) => Some((k, why.clone())),
+                _ => None,
+            })
+            .collect();
+        // A drone without its plan is the root cause when there is one:
+        // the others stall negotiating without it (3 s), but the run
+        // reports the uplink failure (at `uplink_timeout_s`).
+        let gs = &mut self.g.gs;
+        let uplink_done = gs.uplink().stats.complete_s.is_some();
+        if !failed.is_empty() && gs.launch().is_none() && uplink_done {
+            gs.fail(Outcome::NegotiationFailed(failed), CommandAction::Hold, now);
+        }
+    }
+
+    fn debug(&self, now: f64) {
+        let st: Vec<String> = self
+            .reports
+            .iter()
+            .map(|r| {
+                r.as_ref().map_or("-".into(), |r| {
+                    format!("{:?} launch {:?}", r.state, r.launch_at)
                 })
-                .collect();
-            let seen: Vec<_> = (0..k_count).map(|k| g.gs.state(k)).collect();
-            eprintln!("t = {now:.2}: ground sees {seen:?}; drones {st:?}");
-        }
-        // 4. Autopilots.
-        let next = now + opts.tick_s;
-        for k in 0..k_count {
-            if let Some(r) = &reports[k] {
-                if let (Some(l), Some(tr), false) =
-                    (r.launch_at, &r.trajectory, autopilots[k].is_flying())
-                {
-                    if next + 1e-9 >= l {
+            })
+            .collect();
+        let seen: Vec<_> = (0..self.drones.len()).map(|k| self.g.gs.state(k)).collect();
+        eprintln!("t = {now:.2}: ground sees {seen:?}; drones {st:?}");
+    }
+
+    /// The autopilots to `next`: a drone whose node has its trajectory and
+    /// launch time is spawned in the trajectory's first state.
+    fn step_autopilots(&mut self, next: f64) {
+        for k in 0..self.drones.len() {
+            let launch = self.reports[k]
+                .as_ref()
+                .and_then(|r| Some((r.launch_at?, r.trajectory.as_ref()?)))
+                .map(|(l, tr)| {
+                    (l, move || {
                         let (p, v, _) = tr.sample(0.0);
-                        autopilots[k].spawn(l, p, v);
-                        runs[k].record(&autopilots[k], record_s);
-                    }
-                }
-            }
-            let mut back = Vec::new();
-            autopilots[k].advance(next, &mut back);
-            ap_to_node[k].extend(back);
-            runs[k].record(&autopilots[k], record_s);
-        }
-        if let (Some(_), None) = (launch_s, g.gs.end_time()) {
-            let launched = reports.iter().all(|r| {
-                r.as_ref()
-                    .is_some_and(|r| r.trajectory.is_some() && r.launch_at.is_some())
-            });
-            if launched {
-                let end = reports
-                    .iter()
-                    .map(|r| {
-                        let r = r.as_ref().unwrap();
-                        r.launch_at.unwrap() + r.trajectory.as_ref().unwrap().duration()
+                        (p, v)
                     })
-                    .fold(0.0, f64::max);
-                if std::env::var_os("SITL_DEBUG").is_some() {
-                    let r = reports[0].as_ref().unwrap();
-                    eprintln!("end at {end}: intervals {:?}", r.negotiation.intervals);
-                    eprintln!(
-                        "drone 0 waypoints {:?}",
-                        &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
-                    );
-                }
-                g.gs.end_at(end);
+                });
+            let back = self.fleet.advance(k, next, launch);
+            self.ap_to_node[k].extend(back);
+        }
+    }
+
+    /// Once every drone has its trajectory and launch time, the flight's
+    /// end: the last drone's launch plus its trajectory.
+    fn schedule_end(&mut self) {
+        if self.launch_s.is_none() || self.g.gs.end_time().is_some() {
+            return;
+        }
+        let ends: Option<Vec<f64>> = self
+            .reports
+            .iter()
+            .map(|r| {
+                let r = r.as_ref()?;
+                Some(r.launch_at? + r.trajectory.as_ref()?.duration())
+            })
+            .collect();
+        let Some(ends) = ends else {
+            return;
+        };
+        let end = ends.into_iter().fold(0.0, f64::max);
+        if std::env::var_os("SITL_DEBUG").is_some() {
+            if let Some(r) = &self.reports[0] {
+                eprintln!("end at {end}: intervals {:?}", r.negotiation.intervals);
+                eprintln!(
+                    "drone 0 waypoints {:?}",
+                    &r.qp_waypoints[..r.qp_waypoints.len().min(30)]
+                );
             }
         }
-        if let Some(e) = g.gs.end_time() {
-            // Paused flight clocks (holds, the monitor's rule) arrive later.
-            let paused = reports
-                .iter()
-                .filter_map(|r| r.as_ref().map(|r| r.paused_s))
-                .fold(0.0, f64::max);
-            // (The reports say it to 0.1 s: that much more.)
-            let late = if paused > 0.0 { paused + 0.1 } else { 0.0 };
-            if next > e + late + 1e-9 {
-                break;
-            }
-        }
-        if let (Some(_), Some(l)) = (&opts.mavlink_out, g.gs.launch()) {
+        self.g.gs.end_at(end);
+    }
+
+    /// Whether the run is over at `next`: past the end, later by the
+    /// longest pause a drone reports.
+    fn ended(&self, next: f64) -> bool {
+        let Some(e) = self.g.gs.end_time() else {
+            return false;
+        };
+        let paused = self
+            .reports
+            .iter()
+            .filter_map(|r| r.as_ref().map(|r| r.paused_s))
+            .fold(0.0, f64::max);
+        next > e + pause_slack_s(paused) + 1e-9
+    }
+
+    /// With `--mavlink`, the flight in real time from the launch.
+    fn pace(&self, next: f64, pace0: &mut Option<Instant>) {
+        if let (Some(_), Some(l)) = (&self.opts.mavlink_out, self.g.gs.launch()) {
             let target = Duration::from_secs_f64((next - l.first_s).max(0.0));
             let pace0 = *pace0.get_or_insert_with(Instant::now);
             let elapsed = pace0.elapsed();
@@ -599,54 +471,83 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
                 thread::sleep(target - elapsed);
             }
         }
-        tick += 1;
     }
-    let launches: Vec<f64> = reports
-        .iter()
-        .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
-        .collect();
-    let launch_s = launch_s.and(launches.iter().copied().reduce(f64::min));
-    let outcome = g.gs.outcome().filter(|o| **o != Outcome::Flown).cloned();
-    if let (None, Some(l)) = (&outcome, launch_s) {
-        let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
-        progress(
-            opts.verbose,
-            &mut phases,
-            wall0,
-            "flight",
-            tick as f64 * opts.tick_s,
-            &format!(
+
+    fn too_long(&self) -> String {
+        let longest = self
+            .reports
+            .iter()
+            .filter_map(|r| r.as_ref()?.trajectory.as_ref().map(|t| t.duration()))
+            .fold(0.0, f64::max);
+        format!(
+            "the run exceeded {MAX_RUN_S} s of simulated time (longest agreed trajectory: {longest:.1} s)"
+        )
+    }
+
+    /// Stops the drones and gathers the result; `end_t` is the last tick's time, s.
+    fn finish(mut self, ground: GroundPlan, end_t: f64) -> RunResult {
+        let k_count = self.drones.len();
+        let launches: Vec<f64> = self
+            .reports
+            .iter()
+            .filter_map(|r| r.as_ref().and_then(|r| r.launch_at))
+            .collect();
+        let launch_s = self.launch_s.and(launches.iter().copied().reduce(f64::min));
+        let outcome = self.g.failure();
+        if let (None, Some(l)) = (&outcome, launch_s) {
+            let skew = launches.iter().fold(0.0f64, |m, &x| m.max(x - l));
+            let line = format!(
                 "{:.2} s flown by {k_count} drones (launch at t = {l:.3} s, skew {:.0} ms)",
-                tick as f64 * opts.tick_s - l,
+                end_t - l,
                 skew * 1e3
-            ),
-        );
-    }
-    for (k, d) in drones.into_iter().enumerate() {
-        let _ = d.0.send(ToDrone::Finish);
-        if let Ok(FromDrone {
-            report: Some(r), ..
-        }) = d.1.recv()
-        {
-            runs[k].report = r;
+            );
+            progress(
+                self.opts.verbose,
+                &mut self.phases,
+                self.wall0,
+                "flight",
+                end_t,
+                &line,
+            );
         }
-        let _ = d.2.join();
-        runs[k].autopilot = autopilots[k].stats;
+        let finals: Vec<Option<NodeReport>> = self
+            .drones
+            .into_iter()
+            .map(|(tx, rx, handle)| {
+                let _ = tx.send(ToDrone::Finish);
+                let report = match rx.recv() {
+                    Ok(FromDrone {
+                        report: Some(r), ..
+                    }) => Some(r),
+                    _ => None,
+                };
+                let _ = handle.join();
+                report
+            })
+            .collect();
+        RunResult {
+            ground,
+            drones: self.fleet.finish(finals),
+            outcome: outcome.unwrap_or(Outcome::Flown),
+            phases: self.phases,
+            uplink: self.g.gs.uplink().stats,
+            net: self.link.net.stats,
+            ground_network: self.opts.network.clone(),
+            launch_s,
+            wall_s: self.wall0.elapsed().as_secs_f64(),
+        }
     }
-    let uplink = g.gs.uplink().stats;
-    Ok(RunResult {
-        ground,
-        drones: runs,
-        outcome: outcome.unwrap_or(Outcome::Flown),
-        phases,
-        uplink,
-        net: link.net.stats,
-        ground_network: opts.network.clone(),
-        launch_s,
-        wall_s: wall0.elapsed().as_secs_f64(),
-    })
 }
 
+/// Silences on `net` every radio that `faults` lose by `now`, once the
+/// swarm has a launch time (`launch_s`, shared clock).
+fn silence_radios(faults: &Faults, launch_s: Option<f64>, now: f64, net: &mut Network) {
+    if let Some(l) = launch_s {
+        for k in faults.radio_silent(now - l) {
+            net.silence(k);
+        }
+    }
+}
 /// Times every drone's QP with our solver and with Clarabel on the same
 /// input, in the same process: (ours ms, Clarabel ms) per drone.
 pub fn bench_qp(plans: &[protocol::DronePlan]) -> Result<(Vec<f64>, Vec<f64>), String> {
@@ -679,54 +580,4 @@ pub fn bench_qp(plans: &[protocol::DronePlan]) -> Result<(Vec<f64>, Vec<f64>), S
         theirs.push(f64::NAN);
     }
     Ok((ours, theirs))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn nothing_flown() -> DroneRun {
-        DroneRun {
-            report: NodeReport::waiting(),
-            flown_t: Vec::new(),
-            flown_p: Vec::new(),
-            flown_v: Vec::new(),
-            flown_a: Vec::new(),
-            autopilot: AutopilotStats::default(),
-            start: [0.0; 3],
-            next_sample_s: None,
-        }
-    }
-
-    #[test]
-    fn the_spawn_state_is_recorded_once_then_every_period() {
-        let (tick, period) = (0.005, 0.02);
-        let mut ap = Autopilot::new(1, AutopilotParams::default());
-        let mut run = nothing_flown();
-        let mut out = Vec::new();
-        run.record(&ap, period);
-        assert!(
-            run.flown_t.is_empty(),
-            "nothing is recorded before the spawn"
-        );
-        ap.spawn(1.0, [0.5, 0.0, 2.0], [0.0, 3.5, 0.0]);
-        run.record(&ap, period);
-        // The spawn tick runs no physics step; the harness records again.
-        ap.advance(1.0, &mut out);
-        run.record(&ap, period);
-        for i in 1..=398 {
-            ap.advance(1.0 + i as f64 * tick, &mut out);
-            run.record(&ap, period);
-            run.record(&ap, period);
-        }
-        assert_eq!(run.flown_t[0], 1.0);
-        assert_eq!(run.flown_p[0], [0.5, 0.0, 2.0]);
-        assert_eq!(run.flown_v[0], [0.0, 3.5, 0.0]);
-        assert_eq!(run.flown_t.len(), 100, "1.00, 1.02, …, 2.98 s");
-        for w in run.flown_t.windows(2) {
-            assert!((w[1] - w[0] - period).abs() < 1e-9, "{w:?}");
-        }
-        let n = run.flown_t.len();
-        assert!(run.flown_p.len() == n && run.flown_v.len() == n && run.flown_a.len() == n);
-    }
 }

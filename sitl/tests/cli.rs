@@ -59,6 +59,23 @@ fn network_section_of_a_scenario_is_read_and_checked() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("network.latency"));
+    // Not a table: refused by the one scenario loader, naming the table.
+    let not_table = dir.join("network-not-a-table.toml");
+    std::fs::write(
+        &not_table,
+        format!(
+            "network = 5
+{text}"
+        ),
+    )
+    .unwrap();
+    let out = sitl()
+        .args(["run", not_table.to_str().unwrap(), "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("expected a [network] table"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -55,7 +55,7 @@ fn read(p: &Path) -> Value {
 fn the_table_is_what_each_flight_json_scores() {
     let (out, stdout) = compared();
     let c = read(&out.join("compare.json"));
-    let sc = sitl::plans::load_scenario(&small()).unwrap().scenario;
+    let sc = ground::scenario::Scenario::load(&small()).unwrap();
     let rows = c["methods"].as_array().unwrap();
     assert_eq!(
         rows.iter()
@@ -229,5 +229,40 @@ fn bad_input_exits_2_and_writes_nothing() {
         .filter(|e| e.file_name().to_string_lossy().contains("partial"))
         .collect();
     assert!(left.is_empty(), "staging left behind: {left:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A scenario the planner refuses (a wall across the whole gate): `sitl
+/// compare` exits 3 as `sitl run` does, before anything flies, and writes
+/// nothing, not even a staging directory.
+#[test]
+fn a_scenario_the_planner_refuses_exits_3_and_writes_nothing() {
+    let dir = out_dir("refused");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(small()).unwrap();
+    let gate = "center = [-7.5, 10.0]\nhalf_size = [5.0, 2.0]";
+    assert!(text.contains(gate));
+    let wall = dir.join("wall.toml");
+    let walled = text.replace(gate, "center = [0.0, 10.0]\nhalf_size = [60.0, 2.0]");
+    std::fs::write(&wall, walled).unwrap();
+    let out = dir.join("out");
+    let run = sitl()
+        .arg("compare")
+        .arg(&wall)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(3), "{err}");
+    assert!(err.contains("planning failed"), "{err}");
+    assert!(!out.exists(), "wrote {}", out.display());
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name() != "wall.toml")
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,6 +7,7 @@ use std::path::Path;
 use std::process::Command;
 use std::sync::OnceLock;
 
+use ground::scenario::Scenario;
 use sitl::metrics::{self, Metrics};
 use sitl::plans::{self, GroundPlan};
 use sitl::runner::{self, Outcome, RunOptions, RunResult};
@@ -20,8 +21,8 @@ const SCENARIO: &str = concat!(
 fn plan() -> GroundPlan {
     static PLAN: OnceLock<GroundPlan> = OnceLock::new();
     PLAN.get_or_init(|| {
-        let file = plans::load_scenario(Path::new(SCENARIO)).expect("scenario loads");
-        plans::plan(file.scenario).expect("plans")
+        let scenario = Scenario::load(Path::new(SCENARIO)).expect("scenario loads");
+        plans::plan(scenario).expect("plans")
     })
     .clone()
 }

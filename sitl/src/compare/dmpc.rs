@@ -542,7 +542,7 @@ mod tests {
     fn corridor() -> ground::scenario::Scenario {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../scenarios/paper-corridor.toml");
-        crate::plans::load_scenario(&path).unwrap().scenario
+        ground::scenario::Scenario::load(&path).unwrap()
     }
 
     fn drone(sc: &ground::scenario::Scenario, obstacles: Vec<Rect>) -> Dmpc {

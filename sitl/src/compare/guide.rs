@@ -176,7 +176,7 @@ mod tests {
     fn corridor() -> Scenario {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../scenarios/paper-corridor.toml");
-        crate::plans::load_scenario(&path).unwrap().scenario
+        ground::scenario::Scenario::load(&path).unwrap()
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use std::fmt::Write;
 
-use super::{CompareFile, METHODS};
+use super::file::{CompareFile, METHODS};
 use crate::flight::FlightFile;
 use crate::metrics::{formation_error, interpolate};
 

@@ -16,6 +16,7 @@
 
 mod baseline_flight;
 pub mod dmpc;
+mod file;
 pub mod guide;
 pub mod html;
 pub mod online;
@@ -27,13 +28,15 @@ use std::sync::Arc;
 
 use ground::milp::MilpOptions;
 use ground::scenario::Scenario;
-use serde::Serialize;
 
 use crate::flight::{self, FlightFile};
 use crate::metrics;
 use crate::net::NetworkConfig;
+use crate::options::RunOptions;
 use crate::plans;
-use crate::runner::{self, Outcome, RunOptions};
+use crate::result::Outcome;
+use crate::runner;
+pub use file::{CompareFile, Comparison, ComputeTime, GainsInfo, MethodRow, PaperRow, METHODS};
 pub use output::{summary, write};
 
 use dmpc::{Dmpc, DmpcGains};
@@ -41,9 +44,6 @@ use guide::Guide;
 use online::{Controller, FlySettings};
 use score::Scores;
 use vector_field::{VectorField, VfGains};
-
-/// The methods, in the table's order.
-pub const METHODS: [&str; 4] = ["ours", "basic-milp", "vector-field", "dmpc"];
 
 /// How to compare.
 #[derive(Debug, Clone)]
@@ -72,91 +72,6 @@ impl Default for CompareOptions {
     }
 }
 
-/// Compute time of one method.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct ComputeTime {
-    /// Planning before the flight (the ground's MILP and formation search), s;
-    /// 0 for an online method.
-    pub offline_s: f64,
-    /// The onboard QP every drone solves once before the flight, largest
-    /// over the drones, ms (null for an online method).
-    pub onboard_once_ms: Option<f64>,
-    /// Per control step per drone: mean over every drone's computing steps, ms
-    /// (null for ours: the node samples its agreed trajectory).
-    pub step_ms_mean: Option<f64>,
-    /// The same, largest, ms.
-    pub step_ms_max: Option<f64>,
-    /// Computing steps timed, all drones.
-    pub steps: usize,
-}
-
-/// One method's row.
-#[derive(Debug, Clone, Serialize)]
-pub struct MethodRow {
-    /// `ours`, `basic-milp`, `vector-field` or `dmpc`.
-    pub method: String,
-    /// `flown`, or why it did not fly (`planning_failed`, the run's outcome).
-    pub outcome: String,
-    /// One line.
-    pub message: String,
-    /// The figures (null if nobody flew).
-    pub scores: Option<Scores>,
-    /// Compute time.
-    pub compute: ComputeTime,
-    /// Wall time of the method's run, s.
-    pub wall_s: f64,
-}
-
-/// compare.json.
-#[derive(Debug, Clone, Serialize)]
-pub struct CompareFile {
-    /// Format version.
-    pub format: u32,
-    /// Scenario name.
-    pub scenario: String,
-    /// The network every method flew over.
-    pub network: flight::NetworkInfo,
-    /// Setpoint rate, Hz.
-    pub setpoint_hz: f64,
-    /// The rows, in [`METHODS`] order.
-    pub methods: Vec<MethodRow>,
-    /// The paper's figures (its own corridor, not this scenario).
-    pub paper: PaperRow,
-    /// The baselines' gains.
-    pub gains: GainsInfo,
-}
-
-/// The paper's table.
-#[derive(Debug, Clone, Serialize)]
-pub struct PaperRow {
-    /// Vector field, m² and s.
-    pub vector_field: (f64, f64),
-    /// Distributed MPC, m² and s.
-    pub dmpc: (f64, f64),
-    /// Its method, m² and s.
-    pub ours: (f64, f64),
-}
-
-/// The gains the baselines flew with.
-#[derive(Debug, Clone, Serialize)]
-pub struct GainsInfo {
-    /// Vector field: k_f, k_o, r_s, k_n, r_n, k_v.
-    pub vector_field: [f64; 6],
-    /// DMPC: horizon, step, w_track, w_terminal, w_vel, w_accel, w_jerk, obstacle margin, slack weight.
-    pub dmpc: [f64; 9],
-    /// The leader guide's cruise speed, m/s.
-    pub guide_speed: f64,
-}
-
-/// Everything a comparison produced.
-pub struct Comparison {
-    /// compare.json.
-    pub file: CompareFile,
-    /// Every method's flight.json content, in [`METHODS`] order (none for a
-    /// method whose planning failed).
-    pub flights: Vec<Option<FlightFile>>,
-}
-
 fn log(verbose: bool, s: &str) {
     if verbose {
         eprintln!("{s}");
@@ -179,6 +94,7 @@ fn run_pipeline(
                     outcome: "planning_failed".into(),
                     message: e,
                     scores: None,
+                    run: None,
                     compute: ComputeTime {
                         offline_s: wall0.elapsed().as_secs_f64(),
                         onboard_once_ms: None,
@@ -210,6 +126,7 @@ fn run_pipeline(
         outcome: f.outcome.clone(),
         message: f.message.clone(),
         scores,
+        run: Some(result.outcome.clone()),
         compute: ComputeTime {
             offline_s,
             onboard_once_ms: Some(qp),
@@ -304,6 +221,7 @@ pub fn run_online(
         outcome: "flown".into(),
         message: f.message.clone(),
         scores: Some(scores),
+        run: None,
         compute: ComputeTime {
             offline_s: 0.0,
             onboard_once_ms: None,

@@ -3,7 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{html, CompareFile, Comparison, METHODS};
+use super::file::{CompareFile, Comparison, METHODS};
+use super::html;
 
 fn fmt(v: Option<f64>, digits: usize) -> String {
     match v {

@@ -195,7 +195,7 @@ mod tests {
     fn arrival_is_the_last_drone_crossing_its_goal_plane() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../scenarios/paper-corridor.toml");
-        let sc = crate::plans::load_scenario(&path).unwrap().scenario;
+        let sc = ground::scenario::Scenario::load(&path).unwrap();
         let (slots, dir) = goal_slots(&sc);
         assert_eq!(dir, Some([0.0, 1.0, 0.0]));
         // Every drone flies north through its goal slot at 2 m/s, drone k

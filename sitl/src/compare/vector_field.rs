@@ -237,7 +237,7 @@ mod tests {
     fn the_field_repels_within_r_s_and_the_loop_keeps_a_max() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../scenarios/paper-corridor.toml");
-        let sc = crate::plans::load_scenario(&path).unwrap().scenario;
+        let sc = ground::scenario::Scenario::load(&path).unwrap();
         let guide = Arc::new(Guide::new(&sc, 30.0));
         let slot = sc.drones.slots[0];
         let (p_s, v_s) = guide.slot(0.0, slot);

@@ -4,7 +4,6 @@
 use clap::Args;
 
 use super::{Fault, Faults, Model, SimConfig};
-use crate::plans::ScenarioFile;
 
 /// `sitl run`'s world flags (over the scenario's `[sim]` table).
 #[derive(Args, Clone, Default, Debug)]
@@ -44,13 +43,10 @@ pub fn parse_model(s: &str) -> Result<Model, String> {
 }
 
 impl SimArgs {
-    /// The scenario's `[sim]` table, then these flags, validated against the
-    /// scenario's drones.
-    pub fn config(&self, file: &ScenarioFile) -> Result<SimConfig, String> {
-        let mut c = SimConfig::default();
-        if let Some(t) = &file.sim {
-            c = c.apply_table(t)?;
-        }
+    /// The scenario's `[sim]` table (`table`), then these flags, validated
+    /// for a formation of `drones`.
+    pub fn config(&self, table: Option<&toml::Table>, drones: usize) -> Result<SimConfig, String> {
+        let mut c = SimConfig::from_table(table)?;
         if let Some(m) = &self.model {
             c.model = parse_model(m)?;
         }
@@ -72,13 +68,14 @@ impl SimArgs {
         for s in &self.gust {
             c.faults.0.push(Fault::parse_gust(s)?);
         }
-        finish(c, file)
+        finish(c, drones)
     }
 }
 
-/// Validates `c` for `file`'s drones; the faults of the vehicle model need it.
-pub fn finish(c: SimConfig, file: &ScenarioFile) -> Result<SimConfig, String> {
-    c.validate(file.scenario.drones.slots.len())?;
+/// Validates `c` for a formation of `drones`; the faults of the vehicle
+/// model need the px4 model.
+pub fn finish(c: SimConfig, drones: usize) -> Result<SimConfig, String> {
+    c.validate(drones)?;
     let needs_px4 = c
         .faults
         .0

@@ -2,7 +2,7 @@
 //! Times are seconds after the launch (the trajectory's t = 0), so "mid
 //! corridor" is the same instant in every run whatever the negotiation took.
 
-use super::MAX_WIND_M_S;
+use super::limits::MAX_WIND_M_S;
 
 /// One fault.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,21 +200,6 @@ impl Faults {
     /// Whether any radio is lost (thread mode only simulates it).
     pub fn has_radio_loss(&self) -> bool {
         self.0.iter().any(|f| matches!(f, Fault::RadioLoss { .. }))
-    }
-}
-
-/// Silences on `net` every radio that `faults` lose by `now`, once the
-/// swarm has a launch time (`launch_s`, shared clock).
-pub fn silence_radios(
-    faults: &Faults,
-    launch_s: Option<f64>,
-    now: f64,
-    net: &mut crate::net::Network,
-) {
-    if let Some(l) = launch_s {
-        for k in faults.radio_silent(now - l) {
-            net.silence(k);
-        }
     }
 }
 

@@ -1,28 +1,34 @@
 //! The simulated world beyond the ideal point mass: a PX4-like multicopter
 //! ([`multicopter`]), the wind it flies in ([`wind`]), the noisy state
 //! estimate it reports ([`estimate`]) and injected faults ([`faults`]).
+//! The multicopter and the ideal [`point_mass`] are one [`vehicle::Vehicle`]
+//! to the autopilot that flies them (`sitl/src/autopilot.rs`).
 //!
 //! [`SimConfig`] is the scenario's `[sim]` table and the `sitl run` /
 //! `sitl sweep` flags, validated with the field named in every error.
-//! `model = "ideal"` (the default) keeps the point mass of
-//! [`crate::autopilot`] bit for bit; `model = "px4"` flies
+//! `model = "ideal"` (the default) flies the point mass of
+//! [`point_mass`]; `model = "px4"` flies
 //! [`multicopter::Multicopter`]. Every random draw comes from `seed`, so a
 //! run repeats exactly; `docs/metrics.md` documents the defaults.
 
 pub mod args;
 pub mod estimate;
 pub mod faults;
+pub mod limits;
 pub mod multicopter;
+pub mod point_mass;
+pub mod vehicle;
 pub mod wind;
 
 pub use faults::{Fault, Faults};
+pub use limits::MAX_WIND_M_S;
 
 use ground::rng::SplitMix64;
 
 /// Which vehicle model the simulated autopilot flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
-    /// The point mass under a PD law (`sitl/src/autopilot.rs`).
+    /// The point mass under a PD law ([`point_mass`]).
     Ideal,
     /// The PX4-like multicopter ([`multicopter`]).
     Px4,
@@ -124,10 +130,6 @@ impl Default for SimConfig {
         }
     }
 }
-
-/// The largest wind or gust speed accepted, m/s (a small multirotor cannot
-/// fly in more; the number guards against unit mistakes).
-pub const MAX_WIND_M_S: f64 = 30.0;
 
 impl SimConfig {
     /// The turbulence σ in use, m/s.
@@ -263,6 +265,14 @@ impl SimConfig {
             "must be in [0, 1]",
         )?;
         self.faults.validate(drones)
+    }
+
+    /// The defaults with the scenario's `[sim]` table (if any) over them.
+    pub fn from_table(table: Option<&toml::Table>) -> Result<SimConfig, String> {
+        match table {
+            Some(t) => SimConfig::default().apply_table(t),
+            None => Ok(SimConfig::default()),
+        }
     }
 
     /// Applies the scenario's `[sim]` table over `self`.

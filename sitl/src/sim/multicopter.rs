@@ -25,10 +25,12 @@
 
 use std::collections::VecDeque;
 
+use onboard::vec3::{self, sub};
+
 use super::estimate::Estimate;
+use super::vehicle::{Target, TimedSetpoint, Vehicle};
 use super::wind::Wind;
 use super::SimConfig;
-use crate::autopilot::TimedSetpoint;
 
 /// Gravity, m/s².
 pub const G: f64 = 9.81;
@@ -38,17 +40,6 @@ const VEL_MAX_Z: f64 = 3.0;
 const BRAKED_M_S: f64 = 0.3;
 /// The integrator's largest magnitude per axis, m/s².
 const INTEGRATOR_LIMIT: f64 = 5.0;
-
-/// What the position controller is asked to follow at one instant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
-    /// Position, ENU m.
-    pub p: [f64; 3],
-    /// Velocity feed-forward, m/s.
-    pub v: [f64; 3],
-    /// Acceleration feed-forward, m/s².
-    pub a: [f64; 3],
-}
 
 /// One simulated multicopter with its controller, wind and estimator.
 #[derive(Debug, Clone)]
@@ -104,92 +95,9 @@ impl Multicopter {
         self.cfg.drag_n_per_m_s / self.cfg.mass_kg
     }
 
-    /// Starts flying at `p` with velocity `v`, trimmed against the mean wind.
-    pub fn spawn(&mut self, p: [f64; 3], v: [f64; 3]) {
-        self.p = p;
-        self.v = v;
-        let w = self.wind.shared_at(0.0);
-        let d = self.drag();
-        for c in 0..3 {
-            self.a_ctrl[c] = d * (v[c] - w[c]);
-            self.integrator[c] = self.a_ctrl[c].clamp(-INTEGRATOR_LIMIT, INTEGRATOR_LIMIT);
-        }
-        self.estimate = (p, v);
-    }
-
     /// The companion link's latency, s.
     pub fn latency_s(&self) -> f64 {
         self.cfg.latency_ms * 1e-3
-    }
-
-    /// A setpoint received at `now`: it reaches the controller after the latency.
-    pub fn receive(&mut self, now: f64, sp: TimedSetpoint) {
-        let at = now + self.latency_s();
-        self.in_transit.push_back((at, sp));
-    }
-
-    /// The setpoints that have arrived by `now`, oldest first.
-    pub fn arrived(&mut self, now: f64) -> impl Iterator<Item = TimedSetpoint> + '_ {
-        let n = self
-            .in_transit
-            .iter()
-            .take_while(|(at, _)| *at <= now + 1e-12)
-            .count();
-        self.in_transit.drain(..n).map(|(at, mut sp)| {
-            sp.t = at;
-            sp
-        })
-    }
-
-    /// Whether the autopilot ignores setpoints at `t` s after the launch.
-    /// Stalled, it does what PX4's Hold does: brakes (the target follows
-    /// the estimate while faster than 0.3 m/s) and holds where it stopped.
-    pub fn stalled(&mut self, t: f64) -> Option<[f64; 3]> {
-        let inside = self.stalls.iter().any(|&(a, b)| t >= a && t < b);
-        if !inside {
-            self.stall_hold = None;
-            return None;
-        }
-        self.stalled_steps += 1;
-        let (here, v) = self.estimate;
-        if crate::trajectory::norm(v) > BRAKED_M_S {
-            self.stall_hold = None;
-            return Some(here);
-        }
-        Some(*self.stall_hold.get_or_insert(here))
-    }
-
-    /// One physics step of `h` s at `t` s after the launch, following `target`.
-    pub fn step(&mut self, h: f64, t: f64, target: Target) {
-        let airspeed = crate::trajectory::norm(sub(self.v, self.wind_now));
-        self.wind_now = self.wind.step(t, h, airspeed);
-        self.estimate = self.estimator.step(h, self.p, self.v);
-        let e = self.velocity_error(target);
-        let a_sp = self.velocity_loop(e, target);
-        let (a_cmd, limited) = self.thrust_limits(a_sp);
-        for c in 0..3 {
-            if !limited[c] {
-                let gain = if c < 2 {
-                    self.cfg.vel_i
-                } else {
-                    self.cfg.vel_i_z
-                };
-                self.integrator[c] = (self.integrator[c] + gain * e[c] * h)
-                    .clamp(-INTEGRATOR_LIMIT, INTEGRATOR_LIMIT);
-            }
-        }
-        let lag = if self.cfg.attitude_tau_s > 0.0 {
-            1.0 - (-h / self.cfg.attitude_tau_s).exp()
-        } else {
-            1.0
-        };
-        let d = self.drag();
-        for c in 0..3 {
-            self.a_ctrl[c] += (a_cmd[c] - self.a_ctrl[c]) * lag;
-            self.a[c] = self.a_ctrl[c] - d * (self.v[c] - self.wind_now[c]);
-            self.v[c] += self.a[c] * h;
-            self.p[c] += self.v[c] * h;
-        }
     }
 
     fn velocity_command(&self, target: Target) -> [f64; 3] {
@@ -243,8 +151,95 @@ impl Multicopter {
     }
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+impl Vehicle for Multicopter {
+    /// Starts flying at `p` with velocity `v`, trimmed against the mean wind.
+    fn spawn(&mut self, p: [f64; 3], v: [f64; 3]) {
+        self.p = p;
+        self.v = v;
+        let w = self.wind.shared_at(0.0);
+        let d = self.drag();
+        for c in 0..3 {
+            self.a_ctrl[c] = d * (v[c] - w[c]);
+            self.integrator[c] = self.a_ctrl[c].clamp(-INTEGRATOR_LIMIT, INTEGRATOR_LIMIT);
+        }
+        self.estimate = (p, v);
+    }
+
+    /// The setpoint reaches the controller after the link's latency.
+    fn receive(&mut self, now: f64, sp: TimedSetpoint) -> Option<TimedSetpoint> {
+        let at = now + self.latency_s();
+        self.in_transit.push_back((at, sp));
+        None
+    }
+
+    fn arrived(&mut self, now: f64) -> Option<TimedSetpoint> {
+        let n = self
+            .in_transit
+            .iter()
+            .take_while(|(at, _)| *at <= now + 1e-12)
+            .count();
+        self.in_transit.drain(..n).next_back().map(|(at, mut sp)| {
+            sp.t = at;
+            sp
+        })
+    }
+
+    /// Stalled, it does what PX4's Hold does: brakes (the target follows
+    /// the estimate while faster than 0.3 m/s) and holds where it stopped.
+    fn stalled(&mut self, t: f64) -> Option<[f64; 3]> {
+        let inside = self.stalls.iter().any(|&(a, b)| t >= a && t < b);
+        if !inside {
+            self.stall_hold = None;
+            return None;
+        }
+        self.stalled_steps += 1;
+        let (here, v) = self.estimate;
+        if vec3::norm(v) > BRAKED_M_S {
+            self.stall_hold = None;
+            return Some(here);
+        }
+        Some(*self.stall_hold.get_or_insert(here))
+    }
+
+    fn step(&mut self, h: f64, t: f64, target: Target) {
+        let airspeed = vec3::norm(sub(self.v, self.wind_now));
+        self.wind_now = self.wind.step(t, h, airspeed);
+        self.estimate = self.estimator.step(h, self.p, self.v);
+        let e = self.velocity_error(target);
+        let a_sp = self.velocity_loop(e, target);
+        let (a_cmd, limited) = self.thrust_limits(a_sp);
+        for c in 0..3 {
+            if !limited[c] {
+                let gain = if c < 2 {
+                    self.cfg.vel_i
+                } else {
+                    self.cfg.vel_i_z
+                };
+                self.integrator[c] = (self.integrator[c] + gain * e[c] * h)
+                    .clamp(-INTEGRATOR_LIMIT, INTEGRATOR_LIMIT);
+            }
+        }
+        let lag = if self.cfg.attitude_tau_s > 0.0 {
+            1.0 - (-h / self.cfg.attitude_tau_s).exp()
+        } else {
+            1.0
+        };
+        let d = self.drag();
+        for c in 0..3 {
+            self.a_ctrl[c] += (a_cmd[c] - self.a_ctrl[c]) * lag;
+            self.a[c] = self.a_ctrl[c] - d * (self.v[c] - self.wind_now[c]);
+            self.v[c] += self.a[c] * h;
+            self.p[c] += self.v[c] * h;
+        }
+    }
+
+    fn estimate(&self) -> ([f64; 3], [f64; 3]) {
+        self.estimate
+    }
+
+    fn state(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        (self.p, self.v, self.a)
+    }
 }
 
 #[cfg(test)]
@@ -276,7 +271,7 @@ mod tests {
             };
             m.step(h, t, target);
             let tp = [0.0, 3.0 * (t + h), 2.0];
-            worst = worst.max(crate::trajectory::norm(sub(m.p, tp)));
+            worst = worst.max(vec3::norm(sub(m.p, tp)));
         }
         (m, worst)
     }

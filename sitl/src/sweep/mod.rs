@@ -9,7 +9,10 @@
 //! `sweep.json` and `sweep.html` ([`html`]).
 
 pub mod html;
+mod setup;
 pub mod stats;
+
+pub use setup::Sweep;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -18,8 +21,12 @@ use std::time::Instant;
 
 use clap::Args;
 
-use crate::plans::{self, GroundPlan};
-use crate::runner::{self, RunOptions};
+use ground::scenario::Scenario;
+
+use crate::net::NetworkConfig;
+use crate::options::RunOptions;
+use crate::plans;
+use crate::runner;
 use crate::sim::args::{finish, parse_model};
 use crate::sim::{Fault, SimConfig};
 use stats::{RunSummary, SweepReport};
@@ -64,27 +71,10 @@ pub struct SweepArgs {
     pub quiet: bool,
 }
 
-/// Everything a sweep needs, checked.
-pub struct Sweep {
-    /// The plan, made once.
-    pub ground: GroundPlan,
-    /// Run options of run 0 (the world's seed is set per run).
-    pub opts: RunOptions,
-    /// Number of runs.
-    pub runs: usize,
-    /// Seed of run 0.
-    pub seed: u64,
-    /// Worker threads.
-    pub jobs: usize,
-}
-
 impl SweepArgs {
     /// The world of every run: the scenario's `[sim]`, then the flags.
-    pub fn world(&self, file: &plans::ScenarioFile) -> Result<SimConfig, String> {
-        let mut c = SimConfig::default();
-        if let Some(t) = &file.sim {
-            c = c.apply_table(t)?;
-        }
+    pub fn world(&self, scenario: &Scenario) -> Result<SimConfig, String> {
+        let mut c = SimConfig::from_table(scenario.sim.as_ref())?;
         c.model = parse_model(&self.model)?;
         if let Some(v) = self.wind {
             c.wind_m_s = v;
@@ -101,14 +91,16 @@ impl SweepArgs {
         for s in &self.radio_loss {
             c.faults.0.push(Fault::parse_radio_loss(s)?);
         }
-        finish(c, file)
+        finish(c, scenario.drones.slots.len())
     }
 
     /// Loads, checks and plans (exit 2 for bad input, 3 for a failed plan).
     pub fn prepare(&self) -> Result<Sweep, (i32, String)> {
-        let file = plans::load_scenario(&self.scenario).map_err(|e| (2, e))?;
-        let network = crate::cli::scenario_network(&file).map_err(|e| (2, e))?;
-        let sim = self.world(&file).map_err(|e| (2, e))?;
+        let scenario = Scenario::load(&self.scenario).map_err(|e| (2, e.to_string()))?;
+        let network = NetworkConfig::from_table(scenario.network.as_ref())
+            .and_then(|c| c.validate(scenario.drones.slots.len()).map(|()| c))
+            .map_err(|e| (2, e))?;
+        let sim = self.world(&scenario).map_err(|e| (2, e))?;
         if !(1..=100_000).contains(&self.runs) {
             return Err((2, format!("--runs {}: must be in [1, 100000]", self.runs)));
         }
@@ -117,7 +109,7 @@ impl SweepArgs {
         if !(1..=256).contains(&jobs) {
             return Err((2, format!("--jobs {jobs}: must be in [1, 256]")));
         }
-        let ground = plans::plan(file.scenario).map_err(|e| (3, e))?;
+        let ground = plans::plan(scenario).map_err(|e| (3, e))?;
         let opts = RunOptions {
             network,
             sim,

@@ -7,13 +7,13 @@
 use std::time::Instant;
 
 pub use ground::station::GroundRadio;
-use ground::station::{check_launch_margin, Event, GroundStation, PlanIds, StationConfig};
+use ground::station::{check_launch_margin, Event, GroundStation, Outcome, PlanIds, StationConfig};
 use protocol::{DronePlan, SigningKey, Timestamp};
 
 use crate::net::{drone_node, Datagram, Network, GROUND};
+use crate::options::RunOptions;
+use crate::phases::{progress, Phase};
 use crate::relay::Relay;
-
-use crate::runner::{progress, Phase, RunOptions};
 
 /// The ground of one run: plan ids from 1 (runs repeat), `opts`'
 /// timeouts, the Launch's start on the swarm clock `swarm0_us` + t.
@@ -124,6 +124,11 @@ impl Ground {
             gs: station(plans, opts, swarm0_us)?,
             radio: GroundRadio::new(Some(key)),
         })
+    }
+
+    /// How the mission failed, if it did (`None` while it runs or once flown).
+    pub fn failure(&self) -> Option<Outcome> {
+        self.gs.outcome().filter(|o| **o != Outcome::Flown).cloned()
     }
 
     /// One step at `now` (s; `now_us` on the transport's clock, frames
