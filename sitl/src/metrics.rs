@@ -7,7 +7,7 @@
 use serde::Serialize;
 
 use crate::runner::RunResult;
-use crate::trajectory::{discrete_limits, norm};
+use crate::trajectory::discrete_limits;
 
 /// The seed's cumulative formation error for its method, m².
 pub const SEED_FORMATION_ERROR_M2: f64 = 70.943;
@@ -99,6 +99,13 @@ pub fn interpolate(ts: &[f64], ps: &[[f64; 3]], t: f64) -> [f64; 3] {
         a[1] + u * (b[1] - a[1]),
         a[2] + u * (b[2] - a[2]),
     ]
+}
+
+// The distances below are this file's own, not `onboard::vec3`: the
+// metrics check the plan's safety claims (collisions, separation,
+// clearance, speeds flown), and a shared helper's bug would hide itself.
+fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -8,6 +8,8 @@
 
 use std::fmt::Write;
 
+use onboard::vec3;
+
 use crate::flight::FlightFile;
 use crate::metrics::interpolate;
 
@@ -380,10 +382,6 @@ fn interval_chart(f: &FlightFile) -> String {
     s
 }
 
-fn norm(v: &[f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
 /// Renders the page.
 pub fn render(f: &FlightFile) -> String {
     let mut h = String::new();
@@ -504,7 +502,7 @@ svg {{ display: block; max-width: 100%; height: auto; }}
                 .t
                 .iter()
                 .zip(&d.flown.v)
-                .map(|(&t, v)| (t, norm(v)))
+                .map(|(&t, v)| (t, vec3::norm(*v)))
                 .collect()
         },
     );
@@ -535,7 +533,7 @@ svg {{ display: block; max-width: 100%; height: auto; }}
                 .t
                 .iter()
                 .zip(&d.flown.a)
-                .map(|(&t, a)| (t, norm(a)))
+                .map(|(&t, a)| (t, vec3::norm(*a)))
                 .collect()
         },
     );

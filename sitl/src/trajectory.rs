@@ -15,6 +15,7 @@
 
 use onboard::setpoint;
 use onboard::timeline::{encode_interval, Intervals, Timeline, Waypoints};
+use onboard::vec3::{scale, sub};
 
 /// A trajectory in ENU metres, time from the launch.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -29,18 +30,8 @@ pub struct Trajectory {
     pub a_max: f64,
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-/// Euclidean norm.
-pub fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
+/// Euclidean norm (the workspace's one, re-exported for sitl's callers).
+pub use onboard::vec3::norm;
 
 /// Segment velocities s_i.
 pub fn segment_velocities(p: &[[f64; 3]], dt: &[f64]) -> Vec<[f64; 3]> {

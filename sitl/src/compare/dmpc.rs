@@ -42,7 +42,7 @@ use ground::geometry::Rect;
 use super::guide::Guide;
 use super::online::{decode_f64s, encode_f64s, Command, Controller, State};
 use super::vector_field::away_from;
-use crate::trajectory::norm;
+use onboard::vec3::{dist, norm, sub};
 
 /// A neighbour's prediction older than this at the solve is ignored, s.
 const MAX_PREDICTION_AGE_S: f64 = 2.0;
@@ -391,7 +391,7 @@ impl Dmpc {
                     continue;
                 }
                 let qk = pred.at(tk);
-                let r = [pbar[0] - qk[0], pbar[1] - qk[1], pbar[2] - qk[2]];
+                let r = sub(pbar, qk);
                 let d = norm(r);
                 if d <= 1e-6 {
                     continue;
@@ -491,7 +491,7 @@ impl Controller for Dmpc {
             computed = true;
             self.next_solve += self.gains.step_s;
             let (pp, pv, pa) = self.plan.sample(t);
-            let drift = norm([pp[0] - own.p[0], pp[1] - own.p[1], pp[2] - own.p[2]]);
+            let drift = dist(pp, own.p);
             let (p0, mut v0) = if drift > self.gains.reset_m {
                 self.stats.resets += 1;
                 (own.p, own.v)

@@ -12,7 +12,7 @@
 
 use ground::scenario::Scenario;
 
-use crate::trajectory::norm;
+use onboard::vec3::{dot, norm, sub};
 
 /// Integration step of the guide, s.
 const GUIDE_STEP_S: f64 = 0.01;
@@ -28,14 +28,6 @@ pub struct Guide {
     v: Vec<[f64; 3]>,
     /// Heading of travel at the start, rad (kept while the leader is slow).
     heading0: f64,
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// The cruise speed the guide flies at, m/s.

@@ -19,7 +19,7 @@ use serde::Serialize;
 
 use crate::flight::Flown;
 use crate::metrics::{flown_figures, FlownFigures, FlownPath};
-use crate::trajectory::norm;
+use onboard::vec3::norm;
 
 /// The figures of one method on one scenario.
 #[derive(Debug, Clone, Serialize, PartialEq)]

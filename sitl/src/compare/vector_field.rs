@@ -21,7 +21,7 @@ use ground::geometry::Rect;
 
 use super::guide::Guide;
 use super::online::{decode_f64s, encode_f64s, Command, Controller, State};
-use crate::trajectory::norm;
+use onboard::vec3::{norm, sub};
 
 /// Smallest distance the repulsion is evaluated at, m (the potential is
 /// singular at contact; the saturation bounds the result anyway).
@@ -146,7 +146,7 @@ impl VectorField {
         for h in self.neighbours.iter().flatten() {
             let age = (t - h.t).max(0.0);
             let q = [0, 1, 2].map(|c| h.p[c] + h.v[c] * age);
-            let r = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+            let r = sub(p, q);
             let d = norm(r);
             if d < g.r_n && d > 0.0 {
                 let m = g.k_n * 0.5 * (1.0 / d.max(D_MIN).powi(2) - 1.0 / (g.r_n * g.r_n));
