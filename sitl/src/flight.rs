@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use crate::metrics::Metrics;
-use crate::runner::RunResult;
+use crate::result::RunResult;
 
 /// The whole file.
 #[derive(Debug, Clone, Serialize)]

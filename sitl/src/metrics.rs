@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::runner::RunResult;
+use crate::result::RunResult;
 use crate::trajectory::discrete_limits;
 
 /// The seed's cumulative formation error for its method, m².

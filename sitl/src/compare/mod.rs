@@ -205,7 +205,7 @@ pub fn run_online(
         min_s,
         max_s,
     };
-    let done = |runs: &[runner::DroneRun]| {
+    let done = |runs: &[crate::fleet::DroneRun]| {
         let paths: Vec<(&[f64], &[[f64; 3]])> = runs
             .iter()
             .map(|r| (r.flown_t.as_slice(), r.flown_p.as_slice()))

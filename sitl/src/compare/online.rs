@@ -22,9 +22,9 @@ use onboard::mavlink_out::{
 };
 use onboard::setpoint::Setpoint;
 
+use crate::fleet::DroneRun;
 use crate::mav::ned_to_enu;
 use crate::net::{drone_node, NetStats, Network, NetworkConfig};
-use crate::runner::DroneRun;
 
 /// A drone's state as its autopilot reports it.
 #[derive(Debug, Clone, Copy, PartialEq)]
