@@ -13,6 +13,8 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::fmt;
 
+use ground::rng::SplitMix64;
+
 /// Which drones can hear each other.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Topology {
@@ -185,6 +187,14 @@ impl NetworkConfig {
         Ok(())
     }
 
+    /// The defaults with the scenario's `[network]` table (if any) over them.
+    pub fn from_table(table: Option<&toml::Table>) -> Result<NetworkConfig, String> {
+        match table {
+            Some(t) => NetworkConfig::default().apply_table(t),
+            None => Ok(NetworkConfig::default()),
+        }
+    }
+
     /// Reads the optional `[network]` table of a scenario file. Returns the
     /// table's settings applied over `self`.
     pub fn apply_table(mut self, table: &toml::Table) -> Result<NetworkConfig, String> {
@@ -244,31 +254,6 @@ impl NetworkConfig {
     }
 }
 
-/// SplitMix64: small, seedable, and good enough for link behaviour.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    /// A generator from a seed.
-    pub fn new(seed: u64) -> Self {
-        Rng(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// Node number of the ground station.
 pub const GROUND: usize = 0;
 
@@ -306,7 +291,7 @@ pub struct NetStats {
 }
 
 struct Link {
-    rng: Rng,
+    rng: SplitMix64,
     /// Latest delivery time scheduled in order (µs): FIFO unless reordered.
     last_us: u64,
 }
@@ -334,7 +319,7 @@ impl Network {
         let nodes = drones + 1;
         let links = (0..nodes * nodes)
             .map(|i| Link {
-                rng: Rng::new(
+                rng: SplitMix64::new(
                     config.seed.wrapping_mul(0x1000_0000_01B3)
                         ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 ),

@@ -1,26 +1,34 @@
 //! The simulated world beyond the ideal point mass: a PX4-like multicopter
 //! ([`multicopter`]), the wind it flies in ([`wind`]), the noisy state
 //! estimate it reports ([`estimate`]) and injected faults ([`faults`]).
+//! The multicopter and the ideal [`point_mass`] are one [`vehicle::Vehicle`]
+//! to the autopilot that flies them (`sitl/src/autopilot.rs`).
 //!
 //! [`SimConfig`] is the scenario's `[sim]` table and the `sitl run` /
 //! `sitl sweep` flags, validated with the field named in every error.
-//! `model = "ideal"` (the default) keeps the point mass of
-//! [`crate::autopilot`] bit for bit; `model = "px4"` flies
+//! `model = "ideal"` (the default) flies the point mass of
+//! [`point_mass`]; `model = "px4"` flies
 //! [`multicopter::Multicopter`]. Every random draw comes from `seed`, so a
 //! run repeats exactly; `docs/metrics.md` documents the defaults.
 
 pub mod args;
 pub mod estimate;
 pub mod faults;
+pub mod limits;
 pub mod multicopter;
+pub mod point_mass;
+pub mod vehicle;
 pub mod wind;
 
 pub use faults::{Fault, Faults};
+pub use limits::MAX_WIND_M_S;
+
+use ground::rng::SplitMix64;
 
 /// Which vehicle model the simulated autopilot flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Model {
-    /// The point mass under a PD law (`sitl/src/autopilot.rs`).
+    /// The point mass under a PD law ([`point_mass`]).
     Ideal,
     /// The PX4-like multicopter ([`multicopter`]).
     Px4,
@@ -122,10 +130,6 @@ impl Default for SimConfig {
         }
     }
 }
-
-/// The largest wind or gust speed accepted, m/s (a small multirotor cannot
-/// fly in more; the number guards against unit mistakes).
-pub const MAX_WIND_M_S: f64 = 30.0;
 
 impl SimConfig {
     /// The turbulence σ in use, m/s.
@@ -263,6 +267,14 @@ impl SimConfig {
         self.faults.validate(drones)
     }
 
+    /// The defaults with the scenario's `[sim]` table (if any) over them.
+    pub fn from_table(table: Option<&toml::Table>) -> Result<SimConfig, String> {
+        match table {
+            Some(t) => SimConfig::default().apply_table(t),
+            None => Ok(SimConfig::default()),
+        }
+    }
+
     /// Applies the scenario's `[sim]` table over `self`.
     pub fn apply_table(mut self, table: &toml::Table) -> Result<SimConfig, String> {
         for (key, value) in table {
@@ -360,13 +372,6 @@ const NUMBER_FIELDS: [&str; 23] = [
     "bias_m_per_sqrt_s",
 ];
 
-/// A standard normal draw (Box–Muller on two uniforms of `rng`).
-pub fn gaussian(rng: &mut crate::net::Rng) -> f64 {
-    let u1 = rng.unit().max(1e-300);
-    let u2 = rng.unit();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
 /// A first-order Gauss–Markov process with stationary σ and correlation
 /// time τ, stepped exactly (the discrete AR(1) of the continuous process).
 #[derive(Debug, Clone)]
@@ -379,23 +384,23 @@ pub struct GaussMarkov {
 
 impl GaussMarkov {
     /// A process started in its stationary distribution.
-    pub fn new(sigma: f64, tau: f64, rng: &mut crate::net::Rng) -> GaussMarkov {
+    pub fn new(sigma: f64, tau: f64, rng: &mut SplitMix64) -> GaussMarkov {
         GaussMarkov {
             sigma,
             tau,
-            x: sigma * gaussian(rng),
+            x: sigma * rng.gaussian(),
         }
     }
 
     /// Advances by `h` s with time constant `tau` (s, > 0).
-    pub fn step_with(&mut self, h: f64, tau: f64, rng: &mut crate::net::Rng) -> f64 {
+    pub fn step_with(&mut self, h: f64, tau: f64, rng: &mut SplitMix64) -> f64 {
         let phi = (-h / tau).exp();
-        self.x = phi * self.x + self.sigma * (1.0 - phi * phi).sqrt() * gaussian(rng);
+        self.x = phi * self.x + self.sigma * (1.0 - phi * phi).sqrt() * rng.gaussian();
         self.x
     }
 
     /// Advances by `h` s.
-    pub fn step(&mut self, h: f64, rng: &mut crate::net::Rng) -> f64 {
+    pub fn step(&mut self, h: f64, rng: &mut SplitMix64) -> f64 {
         self.step_with(h, self.tau, rng)
     }
 }
@@ -443,7 +448,7 @@ mod tests {
 
     #[test]
     fn gauss_markov_keeps_its_stationary_sigma() {
-        let mut rng = crate::net::Rng::new(7);
+        let mut rng = SplitMix64::new(7);
         let mut g = GaussMarkov::new(0.5, 0.2, &mut rng);
         let n = 200_000;
         let (mut s, mut s2) = (0.0, 0.0);
