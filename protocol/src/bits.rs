@@ -13,7 +13,7 @@ use serde::ser::SerializeSeq;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::capacity::WIRE;
-use crate::plan::{WORDS_PER_DRONE, WORDS_PER_WAYPOINT};
+pub use crate::capacity::WIRE_MAX_UPLINK_MESSAGES;
 
 /// A set of `32 * W` bits (at most 256: elements are `u8`, like drone
 /// indices on the wire); bit `k` is element `k`.
@@ -28,11 +28,6 @@ pub const DRONE_MASK_WORDS: usize = WIRE.drones.div_ceil(32);
 /// A set of uplink message indices (bit 0 the header, bit 1 + i chunk i),
 /// up to the largest plan the wire carries.
 pub type MessageMask = Bits<MESSAGE_MASK_WORDS>;
-/// Most messages of an uplink the wire can describe: header and chunks of
-/// a plan of [`WIRE`] size.
-pub const WIRE_MAX_UPLINK_MESSAGES: usize = 1
-    + (WORDS_PER_WAYPOINT * WIRE.waypoints + WORDS_PER_DRONE * WIRE.drones)
-        .div_ceil(crate::messages::WORDS_PER_CHUNK);
 /// Words of a [`MessageMask`].
 pub const MESSAGE_MASK_WORDS: usize = WIRE_MAX_UPLINK_MESSAGES.div_ceil(32);
 

@@ -8,6 +8,11 @@
 //! [`HOST`]. The wire format is the same in every profile and carries up to
 //! [`WIRE`], so a drone of any profile can decode any plan header and answer
 //! a plan too large for it with its capacity (`Refusal::Capacity`).
+//!
+//! The sizes of the uplink's word layout (words per waypoint, per drone and
+//! per chunk) live here too: the plan layout, the chunk message and the
+//! uplink's message bit set are all sized from them, so they sit below all
+//! three.
 
 /// How many drones and waypoints a plan may have.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -90,6 +95,31 @@ pub const BUILD_NAME: &str = if cfg!(feature = "capacity-host") {
 } else {
     "embedded"
 };
+
+// ---------------------------------------------------------------------------
+// Word layout of the chunked uplink (wire format)
+// ---------------------------------------------------------------------------
+//
+// These sizes are part of the wire format and are needed both by the plan
+// layout (`plan`), by the chunk message (`messages`) and by the bit set that
+// tracks an uplink's messages (`bits`); they live here, below all three.
+
+/// Words per waypoint: leader p (3) + leader v (3) + corridor (1).
+pub const WORDS_PER_WAYPOINT: usize = 7;
+/// Words per drone: segment (4).
+pub const WORDS_PER_DRONE: usize = 4;
+/// `f32` words per plan chunk.
+pub const WORDS_PER_CHUNK: usize = 60;
+
+/// Number of words of a plan with `n` waypoints and `m` drones.
+pub const fn word_count(n: usize, m: usize) -> usize {
+    WORDS_PER_WAYPOINT * n + WORDS_PER_DRONE * m
+}
+
+/// Most messages of an uplink the wire can describe: header and chunks of
+/// a plan of [`WIRE`] size.
+pub const WIRE_MAX_UPLINK_MESSAGES: usize =
+    1 + word_count(WIRE.waypoints, WIRE.drones).div_ceil(WORDS_PER_CHUNK);
 
 // Every profile is something the wire can carry, and the host covers the
 // microcontroller (a plan made for `embedded` flies on either).

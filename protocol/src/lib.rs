@@ -11,7 +11,8 @@
 //! - [`crc`], [`frame`], [`sign`]: checksums, frame layout and [`Encoder`],
 //!   MAVLink 2 signing and the replay guard;
 //! - [`capacity`]: the build's capacity profile (how many drones and
-//!   waypoints every buffer holds) and what the wire can carry;
+//!   waypoints every buffer holds), what the wire can carry, and the sizes
+//!   of the uplink's word layout;
 //! - [`bits`]: the drone and message bit sets;
 //! - [`messages`]: the catalogue, with stable ids and compile-time maximum sizes;
 //! - [`decode`]: the streaming [`Decoder`];

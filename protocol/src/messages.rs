@@ -27,8 +27,7 @@ pub const MSG_ID_BASE: u32 = 0x53_5700;
 /// Last message id of the private range.
 pub const MSG_ID_LAST: u32 = MSG_ID_BASE + 0xFF;
 
-/// `f32` words per plan chunk.
-pub const WORDS_PER_CHUNK: usize = 60;
+pub use crate::capacity::WORDS_PER_CHUNK;
 /// Interval codes per proposal part (the most that fit a frame with the
 /// largest [`DroneMask`]; a const assert below checks it).
 pub const PROPOSAL_PART_LEN: usize = 39;
@@ -40,15 +39,15 @@ pub const WIRE_MAX_INTERVALS: usize = WIRE.waypoints - 1;
 
 pub use crate::bits::DroneMask;
 use crate::bits::MessageMask;
-use crate::capacity::WIRE;
+use crate::capacity::{WIRE, WIRE_MAX_UPLINK_MESSAGES};
 
 // Drone indices travel as u8, with 255 reserved for "none".
 const _: () = assert!(WIRE.drones <= Heartbeat::NO_INDEX as usize);
 const _: () = assert!(DroneMask::CAPACITY >= WIRE.drones);
 // Waypoint counts, interval counts and offsets travel as u16, chunk indices too.
 const _: () = assert!(WIRE.waypoints <= u16::MAX as usize);
-const _: () = assert!(crate::bits::WIRE_MAX_UPLINK_MESSAGES <= u16::MAX as usize);
-const _: () = assert!(MessageMask::CAPACITY >= crate::bits::WIRE_MAX_UPLINK_MESSAGES);
+const _: () = assert!(WIRE_MAX_UPLINK_MESSAGES <= u16::MAX as usize);
+const _: () = assert!(MessageMask::CAPACITY >= WIRE_MAX_UPLINK_MESSAGES);
 
 // ---------------------------------------------------------------------------
 // Status and safety

@@ -319,17 +319,10 @@ impl core::error::Error for PlanError {}
 // Word layout (wire format of the chunked uplink)
 // ---------------------------------------------------------------------------
 
-/// Words per waypoint: leader p (3) + leader v (3) + corridor (1).
-pub const WORDS_PER_WAYPOINT: usize = 7;
-/// Words per drone: segment (4).
-pub const WORDS_PER_DRONE: usize = 4;
+pub use crate::capacity::{word_count, WORDS_PER_DRONE, WORDS_PER_WAYPOINT};
+
 /// Largest number of `f32` words a plan flattens into.
 pub const MAX_PLAN_WORDS: usize = WORDS_PER_WAYPOINT * MAX_WAYPOINTS + WORDS_PER_DRONE * MAX_DRONES;
-
-/// Number of words of a plan with `n` waypoints and `m` drones.
-pub const fn word_count(n: usize, m: usize) -> usize {
-    WORDS_PER_WAYPOINT * n + WORDS_PER_DRONE * m
-}
 
 /// Where word `w` lives. The sections follow each other in this order, each
 /// row-major: leader_p (N×3), leader_v (N×3), corridor (N), segments (M×4).
