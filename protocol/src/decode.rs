@@ -12,7 +12,7 @@
 use crate::crc::Crc16;
 use crate::frame::{frame_len, CRC_LEN, HEADER_LEN, INCOMPAT_SIGNED, STX};
 use crate::messages::{crc_extra, Message, MessageId, MSG_ID_BASE, MSG_ID_LAST, PROTOCOL_VERSION};
-use crate::sign::{ct_eq, signature, ReplayGuard, SigningKey, Timestamp};
+use crate::sign::{ct_eq, signature, ReplayError, ReplayGuard, SigningKey, Timestamp};
 use crate::MAX_FRAME_LEN;
 
 /// Why a candidate frame was rejected.
@@ -102,6 +102,15 @@ impl core::fmt::Display for DecodeError {
 }
 
 impl core::error::Error for DecodeError {}
+
+impl From<ReplayError> for DecodeError {
+    fn from(e: ReplayError) -> Self {
+        match e {
+            ReplayError::Replay { msg_id } => DecodeError::Replay { msg_id },
+            ReplayError::StreamTableFull => DecodeError::StreamTableFull,
+        }
+    }
+}
 
 /// Signature trailer of a received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -104,5 +104,5 @@ pub use messages::{
 };
 pub use negotiation::{split_proposal, ProposalMeta};
 pub use plan::{DronePlan, PlanError, QpParams};
-pub use sign::{ReplayGuard, SigningKey, Timestamp};
+pub use sign::{ReplayError, ReplayGuard, SigningKey, Timestamp};
 pub use uplink::{PlanAssembler, PlanUplink};

@@ -9,8 +9,6 @@
 
 use sha2::{Digest, Sha256};
 
-use crate::decode::DecodeError;
-
 /// A 32-byte shared secret. Its `Debug` output never shows the bytes.
 #[derive(Clone, PartialEq, Eq)]
 pub struct SigningKey([u8; 32]);
@@ -74,6 +72,32 @@ impl Timestamp {
     }
 }
 
+/// Why the replay guard refused a correctly signed frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplayError {
+    /// Timestamp not newer than the last accepted of its stream, or too old
+    /// for a new stream.
+    Replay {
+        /// Message id in the header.
+        msg_id: u32,
+    },
+    /// From a new stream while every stream slot is taken.
+    StreamTableFull,
+}
+
+impl core::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match *self {
+            ReplayError::Replay { msg_id } => {
+                write!(f, "replayed or stale timestamp (msg {msg_id:#08x})")
+            }
+            ReplayError::StreamTableFull => f.write_str("signed-stream table full"),
+        }
+    }
+}
+
+impl core::error::Error for ReplayError {}
+
 /// Frames from a stream not seen before are accepted only if their timestamp
 /// is at most this far (60 s, MAVLink's rule) behind the receiver's clock.
 pub const NEW_STREAM_WINDOW_TICKS: u64 = 6_000_000;
@@ -115,7 +139,8 @@ struct Stream {
 /// A stream occupies a slot only once one of its frames has been accepted,
 /// which requires the key, so only key holders can fill the table. When it is
 /// full, frames of further streams are rejected with
-/// [`DecodeError::StreamTableFull`] (never by evicting a stream, which would
+/// [`ReplayError::StreamTableFull`], which the decoder reports as
+/// `DecodeError::StreamTableFull` (never by evicting a stream, which would
 /// reopen it to replay); [`ReplayGuard::forget_all`] empties it.
 #[derive(Debug, Clone)]
 pub struct ReplayGuard {
@@ -177,23 +202,23 @@ impl ReplayGuard {
         link_id: u8,
         ts: u64,
         msg_id: u32,
-    ) -> Result<Admit, DecodeError> {
+    ) -> Result<Admit, ReplayError> {
         match self.find(sysid, compid, link_id) {
             Some(slot) => {
                 let last = self.streams[slot].map_or(0, |s| s.last);
                 if ts > last {
                     Ok(Admit { slot, new: false })
                 } else {
-                    Err(DecodeError::Replay { msg_id })
+                    Err(ReplayError::Replay { msg_id })
                 }
             }
             None => {
                 if ts.saturating_add(NEW_STREAM_WINDOW_TICKS) < self.clock {
-                    return Err(DecodeError::Replay { msg_id });
+                    return Err(ReplayError::Replay { msg_id });
                 }
                 match self.streams.iter().position(Option::is_none) {
                     Some(slot) => Ok(Admit { slot, new: true }),
-                    None => Err(DecodeError::StreamTableFull),
+                    None => Err(ReplayError::StreamTableFull),
                 }
             }
         }
