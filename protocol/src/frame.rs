@@ -1,5 +1,8 @@
 //! MAVLink 2 framing: byte layout, checksum and signature trailer, and the
-//! encoder that turns a [`Message`] into frame bytes in a caller's buffer.
+//! encoder that wraps a serialised payload into frame bytes in a caller's
+//! buffer. Framing knows message ids, CRC_EXTRA bytes and payload bytes, not
+//! the message catalogue: `messages` serialises a message and hands its
+//! bytes to [`Encoder::encode_bytes`] (that is [`Encoder::encode`]).
 //!
 //! ```text
 //! 0     STX 0xFD
@@ -15,7 +18,6 @@
 //! +13   signature, if signed: link id, 48-bit timestamp (LE), 6-byte signature
 //! ```
 
-use crate::messages::Message;
 use crate::sign::{signature, SigningKey, Timestamp};
 use crate::{crc::Crc16, MAX_FRAME_LEN, MAX_PAYLOAD_LEN};
 
@@ -182,27 +184,30 @@ impl Encoder {
         self.signing.is_some()
     }
 
-    /// Writes `msg` as one frame into `out` and returns its length (at most
-    /// [`MAX_FRAME_LEN`]). When signing, the frame's timestamp is `now`, or
-    /// one tick after the previous frame's if `now` is not later (timestamps
-    /// of a link must strictly increase); unsigned encoders ignore `now`.
-    pub fn encode(
+    /// Writes one frame of message id `msg_id` around `payload` (already
+    /// serialised; `crc_extra` is its message's CRC_EXTRA) into `out` and
+    /// returns its length (at most [`MAX_FRAME_LEN`]). When signing, the
+    /// frame's timestamp is `now`, or one tick after the previous frame's if
+    /// `now` is not later (timestamps of a link must strictly increase);
+    /// unsigned encoders ignore `now`. Typed messages go through
+    /// [`Encoder::encode`], which serialises them and calls this.
+    pub fn encode_bytes(
         &mut self,
-        msg: &Message,
+        msg_id: u32,
+        crc_extra: u8,
+        payload: &[u8],
         now: Timestamp,
         out: &mut [u8],
     ) -> Result<usize, EncodeError> {
-        let mut payload = [0u8; MAX_PAYLOAD_LEN];
-        let len = msg.encode_payload(&mut payload)?;
         let header = RawHeader {
             seq: self.seq,
             sysid: self.sysid,
             compid: self.compid,
-            msg_id: msg.id().id(),
+            msg_id,
         };
-        let extra = msg.id().crc_extra();
+        let extra = crc_extra;
         let written = match &mut self.signing {
-            None => encode_raw(header, extra, &payload[..len], None, out)?,
+            None => encode_raw(header, extra, payload, None, out)?,
             Some(s) => {
                 let ts = match s.last {
                     Some(last) if now.ticks() <= last => {
@@ -218,7 +223,7 @@ impl Encoder {
                     link_id: s.link_id,
                     timestamp: Timestamp::from_ticks(ts),
                 };
-                let n = encode_raw(header, extra, &payload[..len], Some(sign), out)?;
+                let n = encode_raw(header, extra, payload, Some(sign), out)?;
                 s.last = Some(ts);
                 n
             }

@@ -12,6 +12,7 @@ use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 use crate::crc::Crc16;
+use crate::frame::{EncodeError, Encoder};
 use crate::plan::{PlanError, QpParams};
 use crate::{MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
 
@@ -40,6 +41,7 @@ pub const WIRE_MAX_INTERVALS: usize = WIRE.waypoints - 1;
 pub use crate::bits::DroneMask;
 use crate::bits::MessageMask;
 use crate::capacity::{WIRE, WIRE_MAX_UPLINK_MESSAGES};
+use crate::sign::Timestamp;
 
 // Drone indices travel as u8, with 255 reserved for "none".
 const _: () = assert!(WIRE.drones <= Heartbeat::NO_INDEX as usize);
@@ -489,10 +491,8 @@ impl Message {
     /// Writes the payload (version byte + postcard body) into `out`; returns
     /// its length. Fails only if `out` is too short; a buffer of
     /// [`MAX_PAYLOAD_LEN`] bytes always suffices.
-    pub fn encode_payload(&self, out: &mut [u8]) -> Result<usize, crate::EncodeError> {
-        let (first, body) = out
-            .split_first_mut()
-            .ok_or(crate::EncodeError::BufferTooSmall)?;
+    pub fn encode_payload(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+        let (first, body) = out.split_first_mut().ok_or(EncodeError::BufferTooSmall)?;
         *first = PROTOCOL_VERSION;
         let written = match self {
             Message::Heartbeat(m) => postcard::to_slice(m, body).map(|s| s.len()),
@@ -506,7 +506,7 @@ impl Message {
         };
         written
             .map(|n| n + 1)
-            .map_err(|_| crate::EncodeError::BufferTooSmall)
+            .map_err(|_| EncodeError::BufferTooSmall)
     }
 
     /// Parses a payload (version byte + postcard body) of message `id`.
@@ -535,6 +535,27 @@ impl Message {
             MessageId::ProposalAck => Message::ProposalAck(strict(body)?),
             MessageId::Commit => Message::Commit(strict(body)?),
         })
+    }
+}
+
+// Serialising a message is this module's job; framing it is `frame`'s, which
+// takes the id, CRC_EXTRA and payload bytes and never sees a `Message`.
+impl Encoder {
+    /// Writes `msg` as one frame into `out` and returns its length (at most
+    /// [`MAX_FRAME_LEN`](crate::MAX_FRAME_LEN)). When signing, the frame's
+    /// timestamp is `now`, or one tick after the previous frame's if `now` is
+    /// not later (timestamps of a link must strictly increase); unsigned
+    /// encoders ignore `now`.
+    pub fn encode(
+        &mut self,
+        msg: &Message,
+        now: Timestamp,
+        out: &mut [u8],
+    ) -> Result<usize, EncodeError> {
+        let mut payload = [0u8; MAX_PAYLOAD_LEN];
+        let len = msg.encode_payload(&mut payload)?;
+        let id = msg.id();
+        self.encode_bytes(id.id(), id.crc_extra(), &payload[..len], now, out)
     }
 }
 
