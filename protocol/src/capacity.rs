@@ -78,6 +78,14 @@ pub const BUILD: Capacity = EMBEDDED;
 #[cfg(feature = "capacity-host")]
 pub const BUILD: Capacity = HOST;
 
+/// Most waypoints N of a plan in this build ([`BUILD`]).
+pub const MAX_WAYPOINTS: usize = BUILD.waypoints;
+/// Most drones M of a formation in this build ([`BUILD`]).
+pub const MAX_DRONES: usize = BUILD.drones;
+
+// This build's buffers hold nothing the wire cannot describe.
+const _: () = assert!(WIRE.covers(BUILD));
+
 /// This build's most inter-drone constraints per waypoint.
 pub const BUILD_NEIGHBOURS: usize = if cfg!(feature = "capacity-host") {
     HOST_NEIGHBOURS

@@ -10,10 +10,9 @@
 //! protocol version, length and postcard body have all passed.
 
 use crate::crc::Crc16;
-use crate::frame::{frame_len, CRC_LEN, HEADER_LEN, INCOMPAT_SIGNED, STX};
+use crate::frame::{frame_len, CRC_LEN, HEADER_LEN, INCOMPAT_SIGNED, MAX_FRAME_LEN, STX};
 use crate::messages::{crc_extra, Message, MessageId, MSG_ID_BASE, MSG_ID_LAST, PROTOCOL_VERSION};
 use crate::sign::{ct_eq, signature, ReplayError, ReplayGuard, SigningKey, Timestamp};
-use crate::MAX_FRAME_LEN;
 
 /// Why a candidate frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -18,8 +18,13 @@
 //! +13   signature, if signed: link id, 48-bit timestamp (LE), 6-byte signature
 //! ```
 
+use crate::crc::Crc16;
 use crate::sign::{signature, SigningKey, Timestamp};
-use crate::{crc::Crc16, MAX_FRAME_LEN, MAX_PAYLOAD_LEN};
+
+/// Longest frame on the wire: 10 header + 255 payload + 2 CRC + 13 signature.
+pub const MAX_FRAME_LEN: usize = 280;
+/// Longest payload of a MAVLink 2 frame.
+pub const MAX_PAYLOAD_LEN: usize = 255;
 
 /// MAVLink 2 start byte.
 pub const STX: u8 = 0xFD;

@@ -82,22 +82,12 @@ pub mod plan;
 pub mod sign;
 pub mod uplink;
 
-/// Most waypoints N of a plan in this build ([`capacity::BUILD`]).
-pub const MAX_WAYPOINTS: usize = capacity::BUILD.waypoints;
-/// Most drones M of a formation in this build ([`capacity::BUILD`]).
-pub const MAX_DRONES: usize = capacity::BUILD.drones;
-/// Longest frame on the wire: 10 header + 255 payload + 2 CRC + 13 signature.
-pub const MAX_FRAME_LEN: usize = 280;
-/// Longest payload of a MAVLink 2 frame.
-pub const MAX_PAYLOAD_LEN: usize = 255;
-
-// This build's buffers hold nothing the wire cannot describe.
-const _: () = assert!(capacity::WIRE.covers(capacity::BUILD));
-
+// The root defines nothing of its own: every item lives in the layer it
+// belongs to and is re-exported here, so no module depends on the root.
 pub use bits::{DroneMask, MessageMask};
-pub use capacity::Capacity;
+pub use capacity::{Capacity, MAX_DRONES, MAX_WAYPOINTS};
 pub use decode::{DecodeError, Decoder, Frame, Frames, SignatureInfo};
-pub use frame::{EncodeError, Encoder};
+pub use frame::{EncodeError, Encoder, MAX_FRAME_LEN, MAX_PAYLOAD_LEN};
 pub use messages::{
     AckStatus, Command, CommandAction, Commit, DroneState, Heartbeat, Message, MessageId, PlanAck,
     PlanChunk, PlanHeader, Proposal, ProposalAck, Refusal, PROTOCOL_VERSION,

@@ -11,10 +11,10 @@ use heapless::Vec;
 use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
+use crate::capacity::MAX_WAYPOINTS;
 use crate::crc::Crc16;
-use crate::frame::{EncodeError, Encoder};
+use crate::frame::{EncodeError, Encoder, MAX_PAYLOAD_LEN};
 use crate::plan::{PlanError, QpParams};
-use crate::{MAX_PAYLOAD_LEN, MAX_WAYPOINTS};
 
 /// Version of this protocol. First byte of every payload, and folded into
 /// every CRC_EXTRA. Bump it whenever any message layout changes (the golden
@@ -231,8 +231,8 @@ pub enum Refusal {
 impl Refusal {
     /// The refusal that names this build's capacity.
     pub const BUILD_CAPACITY: Refusal = Refusal::Capacity {
-        drones: crate::MAX_DRONES as u8,
-        waypoints: crate::MAX_WAYPOINTS as u16,
+        drones: crate::capacity::MAX_DRONES as u8,
+        waypoints: MAX_WAYPOINTS as u16,
     };
 }
 
@@ -542,7 +542,7 @@ impl Message {
 // takes the id, CRC_EXTRA and payload bytes and never sees a `Message`.
 impl Encoder {
     /// Writes `msg` as one frame into `out` and returns its length (at most
-    /// [`MAX_FRAME_LEN`](crate::MAX_FRAME_LEN)). When signing, the frame's
+    /// [`MAX_FRAME_LEN`](crate::frame::MAX_FRAME_LEN)). When signing, the frame's
     /// timestamp is `now`, or one tick after the previous frame's if `now` is
     /// not later (timestamps of a link must strictly increase); unsigned
     /// encoders ignore `now`.

@@ -9,9 +9,9 @@
 
 use heapless::Vec;
 
+use crate::capacity::MAX_DRONES;
 use crate::crc::Crc32;
 use crate::messages::{DroneMask, Proposal, MAX_INTERVALS, PROPOSAL_PART_LEN, WIRE_MAX_INTERVALS};
-use crate::MAX_DRONES;
 
 /// Most parts one proposal needs in this build (2 for 63 intervals, 14
 /// for 511).

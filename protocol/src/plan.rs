@@ -12,8 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::capacity::{Capacity, BUILD};
-use crate::{MAX_DRONES, MAX_WAYPOINTS};
+use crate::capacity::{Capacity, BUILD, MAX_DRONES, MAX_WAYPOINTS};
 
 /// Parameters of the onboard trajectory QP and of the time reallocation.
 #[derive(

@@ -104,7 +104,7 @@ pub const NEW_STREAM_WINDOW_TICKS: u64 = 6_000_000;
 
 /// Number of `(sysid, compid, link id)` streams whose last timestamp a
 /// receiver remembers: two links per drone.
-pub const MAX_SIGNED_STREAMS: usize = 2 * crate::MAX_DRONES;
+pub const MAX_SIGNED_STREAMS: usize = 2 * crate::capacity::MAX_DRONES;
 
 /// The 6-byte signature over `signed` (frame bytes from the start byte up to
 /// and including the timestamp).

@@ -14,11 +14,11 @@ use serde::Serialize;
 
 use crate::bits::{MessageMask, WIRE_MAX_UPLINK_MESSAGES};
 use crate::capacity::{BUILD, WIRE};
+use crate::frame::MAX_PAYLOAD_LEN;
 use crate::messages::{
     AckStatus, Message, PlanAck, PlanChunk, PlanHeader, Refusal, WORDS_PER_CHUNK,
 };
 use crate::plan::{check_dimensions, word_count, DronePlan, PlanError, MAX_PLAN_WORDS};
-use crate::MAX_PAYLOAD_LEN;
 
 /// Most chunks a plan of this build needs (9 for 64 waypoints and 16
 /// drones, 60 for 512 and 64).
