@@ -14,9 +14,10 @@ use cortex_m::peripheral::SYST;
 use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::{debug, hio};
 
-use firmware::replay::{run, Session};
+use firmware::replay::run;
 use firmware::resolve::Resolve;
 use firmware::script::Script;
+use firmware::session::Session;
 
 /// The word the free stack is painted with.
 const PAINT: u32 = 0xC0FF_EE55;

@@ -3,7 +3,8 @@
 //!
 //! [`script`] is the recorded input (what drone 0's radio received during
 //! a recorded run of the paper corridor, then corrupted frames);
-//! [`replay`] steps the real `onboard` node over it and prints a report:
+//! [`session`] is one drone's real `onboard` node with its signed link;
+//! [`replay`] steps that session over the script and prints a report:
 //! QP status, iterations, objective, hashes of the waypoints, the committed
 //! intervals, the first setpoints and every frame the node sent, and the
 //! link's rejections; [`resolve`] then re-solves the flying node's QP
@@ -17,6 +18,7 @@
 pub mod replay;
 pub mod resolve;
 pub mod script;
+pub mod session;
 
 /// The recorded paper-corridor session (`tests/recording.rs` writes it).
 pub const PAPER_CORRIDOR: &[u8] = include_bytes!("../data/paper-corridor.replay");

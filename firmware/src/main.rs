@@ -14,9 +14,10 @@
 
 #[cfg(not(target_os = "none"))]
 fn main() {
-    use firmware::replay::{run, Session};
+    use firmware::replay::run;
     use firmware::resolve::Resolve;
     use firmware::script::Script;
+    use firmware::session::Session;
 
     struct Stdout(String);
     impl core::fmt::Write for Stdout {

@@ -11,7 +11,7 @@ use core::fmt::{self, Write};
 use onboard::node::build_qp;
 use onboard::qp::{AdmmSolver, QpInput, ResolvePath, Solution};
 
-use crate::replay::{Cycles, Fnv, Session};
+use crate::session::{Cycles, Fnv, Session};
 
 /// The start state's shift of the warm re-solve (m, east and north).
 pub const START_SHIFT: [f64; 2] = [0.2, -0.1];

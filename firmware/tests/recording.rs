@@ -20,8 +20,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use firmware::replay::{run, timestamp, Event, Fnv, Session, KEY};
+use firmware::replay::run;
 use firmware::script::{record_header, script_header, Script, BAD_INPUT};
+use firmware::session::{timestamp, Event, Fnv, Session, KEY};
 use onboard::node::Destination;
 use protocol::{
     Command, CommandAction, DroneMask, DroneState, Encoder, Heartbeat, Message, PlanUplink,
