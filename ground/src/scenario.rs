@@ -182,11 +182,21 @@ pub struct MilpParams {
     pub threads: u32,
     /// Waypoints per window of the long-horizon decomposition
     /// (`milp::window`); `None` decides by the horizon: the monolithic model
-    /// up to [`crate::milp::window::MONOLITHIC_MAX_STEPS`] waypoints,
-    /// windows of [`crate::milp::window::DEFAULT_WINDOW`] above. A window of
-    /// `horizon.steps` or more is the monolithic model.
+    /// up to [`MONOLITHIC_MAX_STEPS`] waypoints, windows of
+    /// [`DEFAULT_WINDOW`] above. A window of `horizon.steps` or more is the
+    /// monolithic model; it has at least [`MIN_WINDOW`] waypoints.
     pub window: Option<usize>,
 }
+
+// The limits of `milp.window` belong to the schema that documents and
+// validates the field; the solver (`milp::window`) reads them from here.
+
+/// Largest horizon solved as one model when `milp.window` is not set.
+pub const MONOLITHIC_MAX_STEPS: usize = 100;
+/// Waypoints per window when the horizon is longer.
+pub const DEFAULT_WINDOW: usize = 30;
+/// Fewest waypoints a window may have.
+pub const MIN_WINDOW: usize = 20;
 
 impl Default for MilpParams {
     fn default() -> Self {
@@ -491,7 +501,7 @@ impl Scenario {
             return Err(v.err("milp.threads", "0", "must be at least 1"));
         }
         if let Some(w) = m.window {
-            let least = crate::milp::window::MIN_WINDOW;
+            let least = MIN_WINDOW;
             if w < least {
                 return Err(v.err(
                     "milp.window",

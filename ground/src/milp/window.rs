@@ -29,12 +29,9 @@ use super::{
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
-/// Largest horizon solved as one model when `milp.window` is not set.
-pub const MONOLITHIC_MAX_STEPS: usize = 100;
-/// Waypoints per window when the horizon is longer.
-pub const DEFAULT_WINDOW: usize = 30;
-/// Fewest waypoints a window may have.
-pub const MIN_WINDOW: usize = 20;
+// The window limits are the schema's (`milp.window`'s); re-exported here
+// so that `milp::window::DEFAULT_WINDOW` keeps working.
+pub use crate::scenario::{DEFAULT_WINDOW, MIN_WINDOW, MONOLITHIC_MAX_STEPS};
 
 /// The window length for `scenario`, or `None` for the monolithic model:
 /// `milp.window` if set, else [`DEFAULT_WINDOW`] above
