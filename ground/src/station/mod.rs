@@ -28,17 +28,14 @@ mod radio;
 mod uplink;
 
 pub use ids::{Exhausted, PlanIds, EPOCH_UNIX_S};
-pub use radio::GroundRadio;
+pub use radio::{GroundRadio, GROUND_COMPID, GROUND_SYSID};
 pub use uplink::{AckOutcome, GroundUplink, UplinkStats, RESEND_S, SETTLE_S};
 
 use protocol::{
-    AckStatus, Command, CommandAction, Commit, DroneMask, DronePlan, DroneState, Heartbeat, Message,
+    AckStatus, Command, CommandAction, Commit, DroneMask, DronePlan, DroneState, Heartbeat,
+    Message, Timestamp, MAX_FRAME_LEN,
 };
 
-/// The ground's MAVLink system id.
-pub const GROUND_SYSID: u8 = 255;
-/// The ground's MAVLink component id (MAV_COMP_ID_MISSIONPLANNER).
-pub const GROUND_COMPID: u8 = 190;
 /// Copies of the Launch command the ground sends (each may be lost).
 pub const LAUNCH_COPIES: u32 = 5;
 /// Spacing of the Launch's copies, s.
@@ -750,6 +747,31 @@ pub fn refusal_reason(status: AckStatus) -> String {
         AckStatus::Rejected(e) => format!("rejected the plan: {e}"),
         AckStatus::Refused(r) => format!("refused the plan: {r}"),
         AckStatus::Incomplete | AckStatus::Complete => format!("{status:?}"),
+    }
+}
+
+// The radio's glue to the station sits beside the station, so that the
+// radio (frames in, frames out) never names the station.
+impl GroundRadio {
+    /// Polls the station with what was heard and hands every frame it sends
+    /// to `send` (drone index, bytes), counting the uplink's.
+    pub fn poll(
+        &mut self,
+        gs: &mut GroundStation,
+        now: f64,
+        stamp: Timestamp,
+        mut send: impl FnMut(usize, &[u8]),
+    ) {
+        let mut out = Vec::new();
+        let heard = self.take_heard();
+        gs.poll(now, heard.iter().map(|(k, m)| (*k, m)), &mut out);
+        for (k, m) in out {
+            let mut frame = [0u8; MAX_FRAME_LEN];
+            if let Ok(n) = self.encode(&m, stamp, &mut frame) {
+                gs.count_sent(&m, n);
+                send(k, &frame[..n]);
+            }
+        }
     }
 }
 

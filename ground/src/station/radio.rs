@@ -1,10 +1,15 @@
 //! The ground's radio, without I/O: the station's messages encoded into
 //! signed frames for the driver to carry, and the bytes the driver heard
 //! decoded and authenticated into (drone index, message) for the station.
+//! The radio knows frames, not the station: the glue that polls the station
+//! with what was heard ([`GroundRadio::poll`]) lives beside the station.
 
-use protocol::{Decoder, Encoder, Message, SigningKey, Timestamp, MAX_FRAME_LEN};
+use protocol::{Decoder, EncodeError, Encoder, Message, SigningKey, Timestamp};
 
-use super::{GroundStation, GROUND_COMPID, GROUND_SYSID};
+/// The ground's MAVLink system id.
+pub const GROUND_SYSID: u8 = 255;
+/// The ground's MAVLink component id (MAV_COMP_ID_MISSIONPLANNER).
+pub const GROUND_COMPID: u8 = 190;
 
 /// The ground's radio: signed frames out, authenticated frames in.
 pub struct GroundRadio {
@@ -44,24 +49,19 @@ impl GroundRadio {
         }
     }
 
-    /// Polls the station with what was heard and hands every frame it sends
-    /// to `send` (drone index, bytes), counting the uplink's.
-    pub fn poll(
+    /// Takes what was heard since the last call, for the station
+    /// ([`GroundRadio::poll`], beside the station in `station/mod.rs`).
+    pub(super) fn take_heard(&mut self) -> Vec<(usize, Message)> {
+        std::mem::take(&mut self.heard)
+    }
+
+    /// Writes `m` as one frame signed at `stamp` into `frame`.
+    pub(super) fn encode(
         &mut self,
-        gs: &mut GroundStation,
-        now: f64,
+        m: &Message,
         stamp: Timestamp,
-        mut send: impl FnMut(usize, &[u8]),
-    ) {
-        let mut out = Vec::new();
-        let heard = std::mem::take(&mut self.heard);
-        gs.poll(now, heard.iter().map(|(k, m)| (*k, m)), &mut out);
-        for (k, m) in out {
-            let mut frame = [0u8; MAX_FRAME_LEN];
-            if let Ok(n) = self.enc.encode(&m, stamp, &mut frame) {
-                gs.count_sent(&m, n);
-                send(k, &frame[..n]);
-            }
-        }
+        frame: &mut [u8],
+    ) -> Result<usize, EncodeError> {
+        self.enc.encode(m, stamp, frame)
     }
 }
