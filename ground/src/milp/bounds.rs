@@ -20,9 +20,11 @@
 #[cfg(test)]
 use super::cells::decompose;
 use super::cells::{self, Cell};
+use super::model::{
+    likely_infeasibility_cause, xy, MilpError, SegmentGuard, D_SAFE_CAP, FEASIBILITY_TOL,
+};
 use super::reach::{reach_within, ReachInput, StateBox};
 use super::walls::{self, Separation, Tube};
-use super::{likely_infeasibility_cause, xy, MilpError, SegmentGuard, D_SAFE_CAP};
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
@@ -185,7 +187,7 @@ pub fn bounds_capped(
         // vertex weight's bound (see `super::vertex_margin`).
         let [az, bands] = w.accel_facets;
         let vertices = super::polytope::vertex_count(az, bands) as f64;
-        let per_row = super::FEASIBILITY_TOL * (scenario.limits.a_max * (1.0 + vertices)).max(1.0);
+        let per_row = FEASIBILITY_TOL * (scenario.limits.a_max * (1.0 + vertices)).max(1.0);
         3.0 * n as f64 * per_row * w.smooth_weight
     } else {
         0.0

@@ -25,7 +25,8 @@ use std::time::Instant;
 use highs::{HighsModelStatus, Sense};
 
 use super::bounds::Bounds;
-use super::{highs_ffi, set, without_weights, Built, MilpError, FEASIBILITY_TOL};
+use super::highs_ffi;
+use super::model::{set, without_weights, Built, MilpError, FEASIBILITY_TOL};
 use crate::scenario::Scenario;
 
 /// Slices tried, at most.

@@ -23,9 +23,9 @@
 
 use highs::{Col, RowProblem};
 
-use super::{sides, Columns, Guide, Side};
+use super::model::{sides, Columns, Guide, Side};
+use super::reach::StateBox;
 use crate::geometry::Rect;
-use crate::milp::reach::StateBox;
 
 /// Whether every velocity box of waypoints `span` keeps its `axis`
 /// component strictly on the side of `sign`, so that every trajectory

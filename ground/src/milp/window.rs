@@ -21,11 +21,11 @@
 
 use std::time::{Duration, Instant};
 
-use super::reach::{reach, ReachInput, StateBox};
-use super::{
-    integrate, min_clearance, solve_hinted, xy, Hints, LeaderTrajectory, MilpError, MilpOptions,
-    MilpReport, MilpStatus, SegmentGuard,
+use super::model::{
+    integrate, min_clearance, xy, Hints, LeaderTrajectory, MilpError, MilpOptions, MilpReport,
+    MilpStatus, SegmentGuard,
 };
+use super::reach::{reach, ReachInput, StateBox};
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
@@ -50,6 +50,12 @@ pub(crate) fn window_for(scenario: &Scenario, options: &MilpOptions) -> Option<u
     (w < n).then_some(w)
 }
 
+/// The monolithic solve of one model with the decomposition's hints (the
+/// hub's `solve_hinted`), handed in by the hub so that the windows drive it
+/// without this module naming the hub.
+pub(crate) type SolveOne =
+    fn(&Scenario, &MilpOptions, &Hints) -> Result<(LeaderTrajectory, MilpReport), MilpError>;
+
 /// One solved window, as the stitching needs it.
 struct Solved {
     /// First waypoint of the window on the whole horizon.
@@ -63,10 +69,11 @@ pub(crate) fn solve_windowed(
     scenario: &Scenario,
     options: &MilpOptions,
     w: usize,
+    solve_hinted: SolveOne,
 ) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
     let started = Instant::now();
     let deadline = started + Duration::from_secs_f64(scenario.milp.time_limit_s);
-    let (reference, reference_report, d_cap) = reference(scenario, options)?;
+    let (reference, reference_report, d_cap) = reference(scenario, options, solve_hinted)?;
     let reference_s = started.elapsed().as_secs_f64();
     if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
         eprintln!(
@@ -162,7 +169,7 @@ pub(crate) fn solve_windowed(
     }
     let (mut leader, mut report) = stitch(scenario, &solved, d_cap, reference_s);
     let polish_at = Instant::now();
-    if let Some(better) = polish(scenario, options, &leader, d_cap, deadline) {
+    if let Some(better) = polish(scenario, options, &leader, d_cap, deadline, solve_hinted) {
         let j = objective(scenario, &better);
         if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
             eprintln!(
@@ -193,6 +200,7 @@ fn polish(
     stitched: &LeaderTrajectory,
     d_cap: f64,
     deadline: Instant,
+    solve_hinted: SolveOne,
 ) -> Option<LeaderTrajectory> {
     let left = deadline
         .saturating_duration_since(Instant::now())
@@ -285,6 +293,7 @@ impl Known {
 fn reference(
     scenario: &Scenario,
     options: &MilpOptions,
+    solve_hinted: SolveOne,
 ) -> Result<(LeaderTrajectory, MilpReport, f64), MilpError> {
     let hints = Hints {
         first_only: true,
