@@ -23,8 +23,9 @@ pub struct PlanFile {
     pub d_safe: f64,
     /// d_i per waypoint, m.
     pub corridor_radius: Vec<f64>,
-    /// Solver figures.
-    pub milp: MilpOut,
+    /// Solver figures: the report itself (its serialised form is the
+    /// `milp` object of docs/plan-format.md).
+    pub milp: MilpReport,
     /// Independent verification figures.
     pub verification: VerificationOut,
     /// Formation search and schedule, when run.
@@ -53,44 +54,6 @@ pub struct LeaderOut {
     pub arrival_step: usize,
     /// Arrival time, s.
     pub arrival_time_s: f64,
-}
-
-/// `milp`.
-#[derive(Debug, Clone, Serialize)]
-pub struct MilpOut {
-    /// "optimal", "time_limit" or "windows_optimal".
-    pub status: &'static str,
-    /// Objective value.
-    pub objective: f64,
-    /// Relative MIP gap.
-    pub mip_gap: f64,
-    /// HiGHS run time, s.
-    pub solve_s: f64,
-    /// Model build time, s.
-    pub build_s: f64,
-    /// Binary variables in the model.
-    pub binaries: usize,
-    /// Binaries of the textbook formulation, for comparison.
-    pub textbook_binaries: usize,
-    /// Branch-and-bound nodes.
-    pub nodes: i64,
-    /// Columns.
-    pub cols: usize,
-    /// Rows.
-    pub rows: usize,
-    /// How segments were kept clear: "step_margin" or "shared_sides".
-    pub segment_guard: &'static str,
-    /// "cells", "passes", "sides" or "passes+sides" (docs/plan-format.md).
-    pub obstacle_form: &'static str,
-    /// Upper bound on d_safe in the model, m.
-    pub d_safe_upper: f64,
-    /// Slices of d_safe's range probed before the search for that bound
-    /// (docs/method.md, item 5f).
-    pub d_safe_slices: usize,
-    /// Arrival steps left in the model.
-    pub arrival_steps: usize,
-    /// Windows of the long-horizon decomposition; 1 for the monolithic model.
-    pub windows: usize,
 }
 
 /// `verification`.
@@ -131,24 +94,7 @@ impl PlanFile {
             },
             d_safe: leader.d_safe,
             corridor_radius,
-            milp: MilpOut {
-                status: report.status.as_str(),
-                objective: report.objective,
-                mip_gap: report.mip_gap,
-                solve_s: report.solve_s,
-                build_s: report.build_s,
-                binaries: report.binaries,
-                textbook_binaries: report.textbook_binaries,
-                nodes: report.nodes,
-                cols: report.cols,
-                rows: report.rows,
-                segment_guard: report.guard.as_str(),
-                obstacle_form: report.obstacle_form,
-                d_safe_upper: report.d_safe_upper,
-                d_safe_slices: report.d_safe_slices,
-                arrival_steps: report.arrival_steps,
-                windows: report.windows,
-            },
+            milp: report.clone(),
             verification: VerificationOut {
                 max_speed: verified.max_speed,
                 max_accel: verified.max_accel,

@@ -7,6 +7,7 @@
 use std::path::PathBuf;
 
 use highs::RowProblem;
+use serde::Serialize;
 
 use super::reach::StateBox;
 use crate::geometry::Rect;
@@ -97,8 +98,9 @@ pub(super) fn without_weights(scenario: &Scenario) -> Scenario {
 
 /// How the straight segment between two waypoints is kept out of the
 /// inflated obstacles (waypoints alone can be safe while a segment clips a
-/// corner).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// corner). Serialised as [`SegmentGuard::as_str`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum SegmentGuard {
     /// Per-waypoint binaries as in the seed, plus d_safe ≥ v_max·t_s/2: a
     /// segment (at most v_max·t_s long) whose endpoints both keep a distance
@@ -155,8 +157,10 @@ impl LeaderTrajectory {
     }
 }
 
-/// How the solve ended, when it produced a trajectory.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the solve ended, when it produced a trajectory. Serialised as
+/// [`MilpStatus::as_str`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum MilpStatus {
     /// Proven optimal within the configured relative gap.
     Optimal,
@@ -179,8 +183,10 @@ impl MilpStatus {
     }
 }
 
-/// Figures about the solve.
-#[derive(Debug, Clone)]
+/// Figures about the solve. Serialised as plan.json's `milp` object
+/// (docs/plan-format.md): the fields in this order, `guard` as
+/// `segment_guard`, and `first_s` and `coast_after` left out.
+#[derive(Debug, Clone, Serialize)]
 pub struct MilpReport {
     /// How the solve ended.
     pub status: MilpStatus,
@@ -198,20 +204,24 @@ pub struct MilpReport {
     /// plus the arrival window), for comparison: the reach analysis drops
     /// those a waypoint cannot need.
     pub textbook_binaries: usize,
-    /// How segments were kept clear in the returned solution.
-    pub guard: SegmentGuard,
     /// Branch-and-bound nodes.
     pub nodes: i64,
     /// Columns and rows of the model.
     pub cols: usize,
     /// Rows of the model.
     pub rows: usize,
+    /// How segments were kept clear in the returned solution.
+    #[serde(rename = "segment_guard")]
+    pub guard: SegmentGuard,
     /// How waypoints were kept out of the obstacles: "cells" (one binary per
     /// reachable cell of the free space), "passes" (per obstacle the side it
     /// is passed on), "sides" (per obstacle side), or "passes+sides".
     pub obstacle_form: &'static str,
     /// The upper bound on d_safe the model was built with, m.
     pub d_safe_upper: f64,
+    /// Slices of d_safe's range tried before the search (`ceiling`);
+    /// `d_safe_upper` is the bound they left.
+    pub d_safe_slices: usize,
     /// Arrival steps left in the model (of the window's M).
     pub arrival_steps: usize,
     /// Windows of the long-horizon decomposition ([`window`](super::window)) that made
@@ -220,13 +230,12 @@ pub struct MilpReport {
     /// Seconds from the start of the solve to the first trajectory in hand
     /// (the warm start's), when there was one before HiGHS ran; `None` when
     /// HiGHS found the first itself, and for the windowed solve.
+    #[serde(skip)]
     pub first_s: Option<f64>,
-    /// Slices of d_safe's range tried before the search (`ceiling`);
-    /// `d_safe_upper` is the bound they left.
-    pub d_safe_slices: usize,
     /// The 0-based waypoint after which the final model fixed the
     /// velocities at the goal's (`coast_after`), if it did (`None` for a
     /// first trajectory returned on its own and for windows).
+    #[serde(skip)]
     pub coast_after: Option<usize>,
 }
 
@@ -482,4 +491,24 @@ pub fn likely_infeasibility_cause(scenario: &Scenario) -> String {
 fn rect_gap(a: &Rect, b: &Rect) -> f64 {
     let [dx, dy] = a.gaps(b).map(|g| g.max(0.0));
     dx.hypot(dy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// plan.json's `status` and `segment_guard` are the names output uses.
+    #[test]
+    fn status_and_guard_serialise_as_their_names() {
+        for s in [
+            MilpStatus::Optimal,
+            MilpStatus::TimeLimit,
+            MilpStatus::WindowsOptimal,
+        ] {
+            assert_eq!(serde_json::to_value(s).unwrap(), s.as_str());
+        }
+        for g in [SegmentGuard::StepMargin, SegmentGuard::SharedSides] {
+            assert_eq!(serde_json::to_value(g).unwrap(), g.as_str());
+        }
+    }
 }
