@@ -9,6 +9,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use onboard::vec3;
 use serde::Deserialize;
 
 use crate::formation::{FormationSettings, GaParams};
@@ -345,7 +346,7 @@ impl Scenario {
             ("leader.start_velocity", self.leader.start_velocity),
             ("leader.goal_velocity", self.leader.goal_velocity),
         ] {
-            let speed = norm3(vel);
+            let speed = vec3::norm(vel);
             if speed > self.limits.v_max {
                 return Err(v.err(
                     field,
@@ -582,10 +583,6 @@ impl Validator<'_> {
             Err(self.err(field, &x.to_string(), "must be finite and ≥ 0"))
         }
     }
-}
-
-fn norm3(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 fn fmt_vec(v: &[f64]) -> String {

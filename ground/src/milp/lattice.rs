@@ -29,6 +29,8 @@
 
 use std::collections::HashMap;
 
+use onboard::vec3::dot;
+
 use super::polytope::Facet;
 use crate::geometry::Rect;
 
@@ -85,7 +87,6 @@ pub struct Flight<'a> {
 /// The range of t for which `fixed + t·dir` lies in the polytope `facets`
 /// scaled by `scale`, or `None` if it is empty.
 fn line_range(facets: &[Facet], scale: f64, fixed: [f64; 3], dir: [f64; 3]) -> Option<(f64, f64)> {
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
     for f in facets {
         let room = f.offset * scale - dot(f.normal, fixed);

@@ -25,6 +25,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use highs::{HighsModelStatus, HighsSolutionStatus, RowProblem, Sense};
+use onboard::vec3;
 
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
@@ -992,7 +993,7 @@ fn arrival_velocity(
     field: &'static str,
     u: [f64; 3],
 ) -> Result<[f64; 3], MilpError> {
-    let speed = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+    let speed = vec3::norm(u);
     if speed == 0.0 {
         return Ok(u);
     }

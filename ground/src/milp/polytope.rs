@@ -9,6 +9,8 @@
 //! `[azimuth segments, elevation bands] = [8, 4]` gives 32 facets, the
 //! seed's count.
 
+use onboard::vec3::{cross, dot, norm, sub};
+
 /// A facet `normal · x ≤ offset` of a polytope inscribed in the unit ball.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Facet {
@@ -25,22 +27,6 @@ fn sphere_point(azimuth: f64, elevation: f64) -> [f64; 3] {
         elevation.cos() * azimuth.cos(),
         elevation.sin(),
     ]
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// How many vertices [`vertices`] returns: the two poles and
@@ -94,7 +80,7 @@ pub fn inscribed_facets(azimuth_segments: usize, elevation_bands: usize) -> Vec<
                 (corners[0], corners[1], corners[2])
             };
             let mut n = cross(sub(y, x), sub(z, x));
-            let len = dot(n, n).sqrt();
+            let len = norm(n);
             n = [n[0] / len, n[1] / len, n[2] / len];
             let centroid = [
                 corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
@@ -155,6 +141,19 @@ pub fn contains(facets: &[Facet], radius: f64, x: [f64; 3]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // The tests keep their own arithmetic, independent of `onboard::vec3`.
+    fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    }
 
     #[test]
     fn mesh_is_convex_and_inside_the_ball() {
