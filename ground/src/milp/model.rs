@@ -14,8 +14,9 @@ use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
 /// HiGHS's feasibility tolerances (primal and MIP), set explicitly because
-/// the limit margins below are derived from them: a row or bound of the
-/// final solution may be violated by up to this much in its own units.
+/// the hub's limit margins (`limit_margin`, `vertex_margin`) are derived
+/// from them: a row or bound of the final solution may be violated by up to
+/// this much in its own units.
 /// HiGHS's MIP default is 1e-6; at 1e-7 the acceleration polytope's vertex
 /// form (`vertex_margin`) needs no more margin than the facets, 1e-5, so
 /// both describe the same polytope and every optimum is that of the facet
