@@ -10,10 +10,9 @@
 //! protocol version, length and postcard body have all passed.
 
 use crate::crc::Crc16;
-use crate::frame::{frame_len, CRC_LEN, HEADER_LEN, INCOMPAT_SIGNED, STX};
+use crate::frame::{frame_len, CRC_LEN, HEADER_LEN, INCOMPAT_SIGNED, MAX_FRAME_LEN, STX};
 use crate::messages::{crc_extra, Message, MessageId, MSG_ID_BASE, MSG_ID_LAST, PROTOCOL_VERSION};
-use crate::sign::{ct_eq, signature, ReplayGuard, SigningKey, Timestamp};
-use crate::MAX_FRAME_LEN;
+use crate::sign::{ct_eq, signature, ReplayError, ReplayGuard, SigningKey, Timestamp};
 
 /// Why a candidate frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +101,15 @@ impl core::fmt::Display for DecodeError {
 }
 
 impl core::error::Error for DecodeError {}
+
+impl From<ReplayError> for DecodeError {
+    fn from(e: ReplayError) -> Self {
+        match e {
+            ReplayError::Replay { msg_id } => DecodeError::Replay { msg_id },
+            ReplayError::StreamTableFull => DecodeError::StreamTableFull,
+        }
+    }
+}
 
 /// Signature trailer of a received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -21,20 +21,17 @@
 
 use std::time::{Duration, Instant};
 
-use super::reach::{reach, ReachInput, StateBox};
-use super::{
-    integrate, min_clearance, solve_hinted, xy, Hints, LeaderTrajectory, MilpError, MilpOptions,
-    MilpReport, MilpStatus, SegmentGuard,
+use super::model::{
+    integrate, min_clearance, xy, Hints, LeaderTrajectory, MilpError, MilpOptions, MilpReport,
+    MilpStatus, SegmentGuard,
 };
+use super::reach::{reach, ReachInput, StateBox};
 use crate::geometry::Rect;
 use crate::scenario::Scenario;
 
-/// Largest horizon solved as one model when `milp.window` is not set.
-pub const MONOLITHIC_MAX_STEPS: usize = 100;
-/// Waypoints per window when the horizon is longer.
-pub const DEFAULT_WINDOW: usize = 30;
-/// Fewest waypoints a window may have.
-pub const MIN_WINDOW: usize = 20;
+// The window limits are the schema's (`milp.window`'s); re-exported here
+// so that `milp::window::DEFAULT_WINDOW` keeps working.
+pub use crate::scenario::{DEFAULT_WINDOW, MIN_WINDOW, MONOLITHIC_MAX_STEPS};
 
 /// The window length for `scenario`, or `None` for the monolithic model:
 /// `milp.window` if set, else [`DEFAULT_WINDOW`] above
@@ -53,6 +50,12 @@ pub(crate) fn window_for(scenario: &Scenario, options: &MilpOptions) -> Option<u
     (w < n).then_some(w)
 }
 
+/// The monolithic solve of one model with the decomposition's hints (the
+/// hub's `solve_hinted`), handed in by the hub so that the windows drive it
+/// without this module naming the hub.
+pub(crate) type SolveOne =
+    fn(&Scenario, &MilpOptions, &Hints) -> Result<(LeaderTrajectory, MilpReport), MilpError>;
+
 /// One solved window, as the stitching needs it.
 struct Solved {
     /// First waypoint of the window on the whole horizon.
@@ -66,10 +69,11 @@ pub(crate) fn solve_windowed(
     scenario: &Scenario,
     options: &MilpOptions,
     w: usize,
+    solve_hinted: SolveOne,
 ) -> Result<(LeaderTrajectory, MilpReport), MilpError> {
     let started = Instant::now();
     let deadline = started + Duration::from_secs_f64(scenario.milp.time_limit_s);
-    let (reference, reference_report, d_cap) = reference(scenario, options)?;
+    let (reference, reference_report, d_cap) = reference(scenario, options, solve_hinted)?;
     let reference_s = started.elapsed().as_secs_f64();
     if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
         eprintln!(
@@ -165,7 +169,7 @@ pub(crate) fn solve_windowed(
     }
     let (mut leader, mut report) = stitch(scenario, &solved, d_cap, reference_s);
     let polish_at = Instant::now();
-    if let Some(better) = polish(scenario, options, &leader, d_cap, deadline) {
+    if let Some(better) = polish(scenario, options, &leader, d_cap, deadline, solve_hinted) {
         let j = objective(scenario, &better);
         if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
             eprintln!(
@@ -196,6 +200,7 @@ fn polish(
     stitched: &LeaderTrajectory,
     d_cap: f64,
     deadline: Instant,
+    solve_hinted: SolveOne,
 ) -> Option<LeaderTrajectory> {
     let left = deadline
         .saturating_duration_since(Instant::now())
@@ -288,6 +293,7 @@ impl Known {
 fn reference(
     scenario: &Scenario,
     options: &MilpOptions,
+    solve_hinted: SolveOne,
 ) -> Result<(LeaderTrajectory, MilpReport, f64), MilpError> {
     let hints = Hints {
         first_only: true,
