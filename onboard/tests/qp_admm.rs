@@ -51,10 +51,18 @@ impl Gaps {
     }
 }
 
-/// Status first, then the tolerances above.
-fn assert_agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> Gaps {
-    assert_eq!(ours.status, Status::Solved, "{what}: ADMM {ours:?}");
-    assert_eq!(reference.status, Status::Solved, "{what}: Clarabel");
+/// Status first, then the tolerances above: the gaps, or the first check
+/// that failed.
+fn agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> Result<Gaps, String> {
+    let check = |ok: bool, why: String| if ok { Ok(()) } else { Err(why) };
+    check(
+        ours.status == Status::Solved,
+        format!("{what}: ADMM {ours:?}"),
+    )?;
+    check(
+        reference.status == Status::Solved,
+        format!("{what}: Clarabel {:?}", reference.status),
+    )?;
     let scale = reference.objective.abs().max(1.0);
     let objective_rel = (ours.objective - reference.objective).abs() / scale;
     let mut waypoint: f64 = 0.0;
@@ -69,19 +77,31 @@ fn assert_agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str
         hard: v.lateral.max(v.half_plane).max(v.start),
         cones: v.speed.max(v.accel).max(v.slack_bound),
     };
-    assert!(
+    check(
         g.objective_rel <= OBJECTIVE_REL,
-        "{what}: objective {} vs {} ({g:?})",
-        ours.objective,
-        reference.objective
-    );
-    assert!(g.waypoint <= WAYPOINT_GAP, "{what}: {g:?}");
-    assert!(g.hard <= HARD_VIOLATION, "{what}: {g:?} {v:?}");
-    assert!(g.cones <= CONE_VIOLATION, "{what}: {g:?} {v:?}");
+        format!(
+            "{what}: objective {} vs {} ({g:?})",
+            ours.objective, reference.objective
+        ),
+    )?;
+    check(g.waypoint <= WAYPOINT_GAP, format!("{what}: {g:?}"))?;
+    check(g.hard <= HARD_VIOLATION, format!("{what}: {g:?} {v:?}"))?;
+    check(g.cones <= CONE_VIOLATION, format!("{what}: {g:?} {v:?}"))?;
     // The reported objective is the paper's objective at the waypoints.
     let direct = check::objective(inp, cand(ours));
-    assert_eq!(direct, ours.objective, "{what}");
-    g
+    check(
+        direct == ours.objective,
+        format!(
+            "{what}: objective {direct} at the waypoints, {} reported",
+            ours.objective
+        ),
+    )?;
+    Ok(g)
+}
+
+/// [`agree`], or the test fails with its reason.
+fn assert_agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> Gaps {
+    agree(inp, ours, reference, what).unwrap_or_else(|why| panic!("{why}"))
 }
 
 /// The start state moved by `d` (m) in x and y: what a re-solve in flight
@@ -183,7 +203,8 @@ fn infeasible_problem_is_not_solved() {
     assert!(solver.solution().objective.is_nan());
 }
 
-/// Iterations and worst gaps over the random set for other settings:
+/// Iterations and worst gaps over the random set for other settings; it
+/// fails, listing the cases, when the settings miss the acceptance above:
 /// `RHO=0.1 ALPHA=1.6 EPS_REL=1e-4 MAX_RHO_UPDATES=4 cargo test --release
 /// --features std --test qp_admm settings_sweep -- --ignored --nocapture`
 #[test]
@@ -200,7 +221,8 @@ fn settings_sweep() {
     set.max_rho_updates = env("MAX_RHO_UPDATES").map_or(set.max_rho_updates, |v| v as u32);
     let mut solver = AdmmSolver::new(set).unwrap();
     let (mut cold, mut warm) = (Gaps::default(), Gaps::default());
-    let (mut it_cold, mut it_warm, mut fails) = (0u32, 0u32, 0u32);
+    let (mut it_cold, mut it_warm) = (0u32, 0u32);
+    let mut failures: Vec<String> = Vec::new();
     for seed in 1..=25u64 {
         let sc = Scenario::random(seed);
         for k in 0..sc.n_drones() {
@@ -209,23 +231,30 @@ fn settings_sweep() {
             solver.solve(&inp).unwrap();
             let ours = solver.solution().clone();
             let r = solve_reference(&inp).unwrap();
-            match std::panic::catch_unwind(|| assert_agree(&inp, &ours, &r, "cold")) {
+            match agree(&inp, &ours, &r, &format!("seed {seed} drone {k} cold")) {
                 Ok(g) => cold = cold.max(g),
-                Err(_) => fails += 1,
+                Err(why) => failures.push(why),
             }
             it_cold += ours.iterations;
             let moved = shifted(&inp, 0.2);
             solver.resolve(&moved).unwrap();
             let again = solver.solution().clone();
             let r = solve_reference(&moved).unwrap();
-            match std::panic::catch_unwind(|| assert_agree(&moved, &again, &r, "warm")) {
+            match agree(&moved, &again, &r, &format!("seed {seed} drone {k} warm")) {
                 Ok(g) => warm = warm.max(g),
-                Err(_) => fails += 1,
+                Err(why) => failures.push(why),
             }
             it_warm += again.iterations;
         }
     }
-    eprintln!("{set:?}\n  fails {fails}, cold {it_cold} it {cold:?}\n  warm {it_warm} it {warm:?}");
+    eprintln!(
+        "{set:?}\n  fails {}, cold {it_cold} it {cold:?}\n  warm {it_warm} it {warm:?}",
+        failures.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "these settings miss the acceptance: {failures:#?}"
+    );
 }
 
 /// A solve in slices (`start`, then `advance` a few iterations at a time,

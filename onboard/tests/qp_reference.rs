@@ -15,36 +15,55 @@ fn cand(s: &Solution) -> Candidate<'_> {
     }
 }
 
-/// Status first, then the agreed tolerances; returns the waypoint distance.
-fn assert_agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> f64 {
-    assert_eq!(ours.status, Status::Solved, "{what}: ours {ours:?}");
-    assert_eq!(reference.status, Status::Solved, "{what}: Clarabel");
+/// Status first, then the agreed tolerances; the waypoint distance, or
+/// the first check that failed.
+fn agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> Result<f64, String> {
+    let check = |ok: bool, why: String| if ok { Ok(()) } else { Err(why) };
+    check(
+        ours.status == Status::Solved,
+        format!("{what}: ours {ours:?}"),
+    )?;
+    check(
+        reference.status == Status::Solved,
+        format!("{what}: Clarabel {:?}", reference.status),
+    )?;
     let scale = reference.objective.abs().max(1.0);
     let rel = (ours.objective - reference.objective).abs() / scale;
-    assert!(
+    check(
         rel <= 1e-4,
-        "{what}: objective {} vs {} (rel {rel:e})",
-        ours.objective,
-        reference.objective
-    );
+        format!(
+            "{what}: objective {} vs {} (rel {rel:e})",
+            ours.objective, reference.objective
+        ),
+    )?;
     // The reported objective is the paper's objective at the waypoints.
     let direct = check::objective(inp, cand(ours));
-    assert!(
+    check(
         (direct - ours.objective).abs() <= 1e-6 * scale,
-        "{what}: {direct} vs {}",
-        ours.objective
-    );
+        format!("{what}: {direct} vs {}", ours.objective),
+    )?;
     let mut dmax: f64 = 0.0;
     for w in 0..inp.n_waypoints {
         let (a, b) = (ours.waypoints[w], reference.waypoints[w]);
         dmax = dmax.max(((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt());
     }
-    assert!(dmax <= 0.01, "{what}: waypoints differ by {dmax} m");
+    check(
+        dmax <= 0.01,
+        format!("{what}: waypoints differ by {dmax} m"),
+    )?;
     let vo = check::violations(inp, cand(ours));
     let vr = check::violations(inp, cand(reference));
-    assert!(vo.max() <= 1e-4, "{what}: ours violates {vo:?}");
-    assert!(vr.max() <= 1e-4, "{what}: Clarabel violates {vr:?}");
-    dmax
+    check(vo.max() <= 1e-4, format!("{what}: ours violates {vo:?}"))?;
+    check(
+        vr.max() <= 1e-4,
+        format!("{what}: Clarabel violates {vr:?}"),
+    )?;
+    Ok(dmax)
+}
+
+/// [`agree`], or the test fails with its reason.
+fn assert_agree(inp: &QpInput, ours: &Solution, reference: &Solution, what: &str) -> f64 {
+    agree(inp, ours, reference, what).unwrap_or_else(|why| panic!("{why}"))
 }
 
 fn solve_both(inp: &QpInput, what: &str) -> (Solution, Solution) {
@@ -123,10 +142,12 @@ fn random_instances_match_clarabel() {
     );
 }
 
+/// One case of [`sweep`] with its figures printed, for a failing seed:
+/// `SEED=7 DRONE=1 cargo test --release --features std --test qp_reference
+/// one_case -- --ignored --nocapture`.
 #[test]
 #[ignore]
-fn debug_one() {
-    // `SEED=7 DRONE=1 cargo test … debug_one -- --ignored --nocapture`
+fn one_case() {
     let env = |k: &str, d: u64| {
         std::env::var(k)
             .ok()
@@ -148,8 +169,16 @@ fn debug_one() {
         r.status,
         r.iterations
     );
+    assert_agree(
+        &inp,
+        solver.solution(),
+        &r,
+        &format!("seed {seed} drone {k}"),
+    );
 }
 
+/// Seeds 1000.. (default 100 of them), cold and a warm re-solve of a
+/// perturbed copy: every case must agree; the failures are listed.
 /// `SEEDS=500 cargo test --release --features std --test qp_reference sweep -- --ignored`
 #[test]
 #[ignore]
@@ -158,6 +187,7 @@ fn sweep() {
         .map(|s| s.parse().unwrap())
         .unwrap_or(100);
     let (mut ok, mut bad, mut its, mut its_ref, mut warm_its) = (0, 0, 0u32, 0u32, 0u32);
+    let mut failures: Vec<String> = Vec::new();
     for seed in 1000..1000 + n {
         let sc = Scenario::random(seed);
         for k in 0..sc.n_drones() {
@@ -167,8 +197,8 @@ fn sweep() {
             solver.solve(&inp).unwrap();
             let ours = solver.solution().clone();
             let r = solve_reference(&inp).unwrap();
-            let mut agree =
-                std::panic::catch_unwind(|| assert_agree(&inp, &ours, &r, "sweep")).is_ok();
+            let what = format!("seed {seed} drone {k}");
+            let cold = agree(&inp, &ours, &r, &what);
             // and a warm re-solve of a perturbed copy
             let mut moved = inp.clone();
             for w in 1..moved.n_waypoints {
@@ -179,28 +209,34 @@ fn sweep() {
             solver.solve_warm(&moved, &ours).unwrap();
             let wsol = solver.solution().clone();
             warm_its += wsol.iterations;
-            let wok = std::panic::catch_unwind(|| assert_agree(&moved, &wsol, &rm, "warm")).is_ok();
-            if !wok {
-                eprintln!(
-                    "seed {seed} drone {k}: warm {:?} {} it",
-                    wsol.status, wsol.iterations
-                );
-            }
-            agree &= wok;
-            if agree {
-                ok += 1;
-                its += ours.iterations;
-                its_ref += r.iterations;
-            } else {
-                bad += 1;
-                eprintln!(
-                    "seed {seed} drone {k}: ours {:?} ({} it, rd {:e}) ref {:?}",
-                    ours.status, ours.iterations, ours.dual_residual, r.status
-                );
+            let warm = agree(&moved, &wsol, &rm, &format!("{what} warm"));
+            match (cold, warm) {
+                (Ok(_), Ok(_)) => {
+                    ok += 1;
+                    its += ours.iterations;
+                    its_ref += r.iterations;
+                }
+                (cold, warm) => {
+                    bad += 1;
+                    eprintln!(
+                        "{what}: ours {:?} ({} it, rd {:e}) ref {:?}; warm {:?} {} it",
+                        ours.status,
+                        ours.iterations,
+                        ours.dual_residual,
+                        r.status,
+                        wsol.status,
+                        wsol.iterations
+                    );
+                    failures.extend(cold.err());
+                    failures.extend(warm.err());
+                }
             }
         }
     }
-    eprintln!("sweep: {ok} agree, {bad} not; iterations ours {its} (warm re-solves {warm_its}) Clarabel {its_ref}");
+    eprintln!(
+        "sweep: {ok} agree, {bad} not; iterations ours {its} (warm re-solves {warm_its}) Clarabel {its_ref}"
+    );
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]
