@@ -58,7 +58,7 @@ pub struct LeaderOut {
 /// `milp`.
 #[derive(Debug, Clone, Serialize)]
 pub struct MilpOut {
-    /// "optimal", "time_limit" or "windows_optimal".
+    /// "optimal", "time_limit", "work_limit" or "windows_optimal".
     pub status: &'static str,
     /// Objective value.
     pub objective: f64,

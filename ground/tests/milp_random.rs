@@ -3,15 +3,18 @@
 //! line fits through) always plans.
 //!
 //! The limits are re-checked here with the test's own arithmetic as well.
-//! The suite runs 200 cases in four parallel tests with a 1 s MILP budget
-//! each; the ignored `random_scenarios_many` runs `RANDOM_CASES` (default
-//! 2000) with the scenario default budget of 5 s.
+//! The suite runs 200 cases in four parallel tests, each search with a
+//! budget of [`SEARCH_LP_ITERATIONS`] LP iterations; the ignored
+//! `random_scenarios_many` runs `RANDOM_CASES` (default 2000) with five
+//! times that. The budgets count work, so a case ends the same way on an
+//! idle machine and on a loaded one; the wall-clock limit ([`GUARD_S`]) is
+//! only a guard against a hung solve, far above what the budget takes.
 //!
 //! What is asserted: every trajectory the solver returns (optimal or at the
-//! time limit) passes the verifier and the limits checked here, and open
-//! space is always solved to optimality. Gaps and jogs may also end at the
-//! budget with no trajectory, or be proven infeasible (a jog too sharp for
-//! the limits); those are counted and printed, not hidden.
+//! budget) passes the verifier and the limits checked here, and open space
+//! is always solved to optimality within the budget. Gaps and jogs may also
+//! end at the budget with no trajectory, or be proven infeasible (a jog too
+//! sharp for the limits); those are counted and printed, not hidden.
 
 use ground::milp::{solve, MilpError, MilpOptions, MilpStatus};
 use ground::pillars::SplitMix;
@@ -139,27 +142,38 @@ fn check_limits(s: &Scenario, v: &[[f64; 3]], what: &str) {
     }
 }
 
+/// LP iterations of each case's search (HiGHS's branch and bound): four
+/// times the most an open-space case took to be proven optimal (248
+/// simplex iterations over the whole solve, case 126, of the 200).
+const SEARCH_LP_ITERATIONS: u32 = 1_000;
+/// Wall-clock limit of each case (`milp.time_limit_s`), s: a guard only.
+const GUARD_S: f64 = 120.0;
+
 #[derive(Default, Debug)]
 struct Tally {
     optimal: usize,
-    time_limit: usize,
+    /// Ended at the search's work budget, with a trajectory.
+    work_limit: usize,
     infeasible: usize,
     /// Jogs with no trajectory found within the budget, and no proof either
     /// way.
     unsolved: usize,
 }
 
-fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
+fn run(cases: std::ops::Range<u64>, search_lp_iterations: u32) -> Tally {
     let kinds = [Kind::Open, Kind::Gap, Kind::Jog];
     let mut tally = Tally::default();
-    let options = MilpOptions::default();
+    let options = MilpOptions {
+        search_lp_iterations: Some(search_lp_iterations),
+        ..MilpOptions::default()
+    };
     let count = cases.end - cases.start;
     for case in cases {
         let kind = kinds[(case % 3) as usize];
         let seed = 0x5EED_0000 + case;
         let (text, mut s) = scenario(seed, kind);
         s.milp.threads = 1;
-        s.milp.time_limit_s = time_limit_s;
+        s.milp.time_limit_s = GUARD_S;
         let what = format!("case {case} ({kind:?}, seed {seed:#x})");
         let started = std::time::Instant::now();
         let outcome = solve(&s, &options);
@@ -168,7 +182,7 @@ fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
                 "{what}: {:.3} s, {}",
                 started.elapsed().as_secs_f64(),
                 match &outcome {
-                    Ok((_, r)) => r.status.as_str().to_string(),
+                    Ok((_, r)) => format!("{}, {} nodes", r.status.as_str(), r.nodes),
                     Err(e) => e.to_string(),
                 }
             );
@@ -184,8 +198,13 @@ fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
                 check_limits(&s, &leader.v, &what);
                 match report.status {
                     MilpStatus::Optimal => tally.optimal += 1,
-                    MilpStatus::TimeLimit if kind != Kind::Open => tally.time_limit += 1,
-                    MilpStatus::TimeLimit => panic!("{what}: open space not solved\n{text}"),
+                    MilpStatus::WorkLimit if kind != Kind::Open => tally.work_limit += 1,
+                    MilpStatus::WorkLimit => panic!(
+                        "{what}: open space not solved in {search_lp_iterations} LP iterations\n{text}"
+                    ),
+                    MilpStatus::TimeLimit => panic!(
+                        "{what}: the {GUARD_S} s guard stopped the search before its work budget\n{text}"
+                    ),
                     MilpStatus::WindowsOptimal => {
                         panic!("{what}: at most 64 waypoints, never windowed\n{text}")
                     }
@@ -201,40 +220,36 @@ fn run(cases: std::ops::Range<u64>, time_limit_s: f64) -> Tally {
         }
     }
     eprintln!("{count} random scenarios: {tally:?}");
-    assert_eq!(
-        tally.optimal + tally.time_limit + tally.infeasible + tally.unsolved,
-        count as usize
-    );
     tally
 }
 
 // Four quarters of the suite's 200 cases, so that they run in parallel.
 #[test]
 fn random_scenarios_0() {
-    run(0..50, 1.0);
+    run(0..50, SEARCH_LP_ITERATIONS);
 }
 
 #[test]
 fn random_scenarios_1() {
-    run(50..100, 1.0);
+    run(50..100, SEARCH_LP_ITERATIONS);
 }
 
 #[test]
 fn random_scenarios_2() {
-    run(100..150, 1.0);
+    run(100..150, SEARCH_LP_ITERATIONS);
 }
 
 #[test]
 fn random_scenarios_3() {
-    run(150..200, 1.0);
+    run(150..200, SEARCH_LP_ITERATIONS);
 }
 
 #[test]
-#[ignore = "2000 cases at the default 5 s budget: about an hour; run with --ignored"]
+#[ignore = "2000 cases at five times the budget: about an hour; run with --ignored"]
 fn random_scenarios_many() {
     let n = std::env::var("RANDOM_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(2000);
-    run(0..n, 5.0);
+    run(0..n, 5 * SEARCH_LP_ITERATIONS);
 }

@@ -103,9 +103,8 @@ pub struct MilpOptions {
     /// both).
     pub no_walls: bool,
     /// The acceleration limit as facet rows with |a| rows for the
-    /// smoothness (the form before 2026-12-23, at the vertex form's margin,
-    /// so both describe the same polytope): a cross-check of the vertex
-    /// form.
+    /// smoothness (at the vertex form's margin, so both describe the same
+    /// polytope): a cross-check of the vertex form.
     pub accel_facets: bool,
     /// Keep every velocity after the last arrival step a variable, as the
     /// paper does ([`coast_after`] otherwise fixes them where that loses no
@@ -114,6 +113,11 @@ pub struct MilpOptions {
     /// Do not lower d_safe's upper bound by slices of its range proven
     /// empty before the search ([`ceiling`]): a cross-check.
     pub no_ceiling: bool,
+    /// A work budget for the search: HiGHS stops once its branch and bound
+    /// has spent this many LP iterations ([`MilpStatus::WorkLimit`] with
+    /// its incumbent). It ends a run at the same point on an idle machine
+    /// and on a loaded one; `milp.time_limit_s` still applies, as a guard.
+    pub search_lp_iterations: Option<u32>,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -561,6 +565,9 @@ pub enum MilpStatus {
     Optimal,
     /// The time limit stopped HiGHS with a feasible incumbent.
     TimeLimit,
+    /// [`MilpOptions::search_lp_iterations`] stopped HiGHS with a feasible
+    /// incumbent.
+    WorkLimit,
     /// Solved in overlapping windows ([`window`]), each proven optimal
     /// within the gap; the stitched trajectory is verified but not proven
     /// optimal over the whole horizon.
@@ -573,6 +580,7 @@ impl MilpStatus {
         match self {
             MilpStatus::Optimal => "optimal",
             MilpStatus::TimeLimit => "time_limit",
+            MilpStatus::WorkLimit => "work_limit",
             MilpStatus::WindowsOptimal => "windows_optimal",
         }
     }
@@ -1183,6 +1191,9 @@ fn solve_with_guard(
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
     set(&mut model, "threads", params.threads as i32)?;
+    if let Some(limit) = options.search_lp_iterations {
+        highs_ffi::limit_lp_iterations(&mut model, limit).map_err(MilpError::Solver)?;
+    }
     // With the guide-path incumbent in hand, the sub-MIP heuristics (RINS,
     // RENS, and the root reduced-cost one) only cost time: measured 9.0 s →
     // 3.5 s on paper-corridor for the first two, then 0.56–0.63 s → 0.38–0.50 s
@@ -1220,6 +1231,11 @@ fn solve_with_guard(
             if solved.primal_solution_status() == HighsSolutionStatus::Feasible =>
         {
             MilpStatus::TimeLimit
+        }
+        HighsModelStatus::ReachedInterrupt
+            if solved.primal_solution_status() == HighsSolutionStatus::Feasible =>
+        {
+            MilpStatus::WorkLimit
         }
         other => {
             return Err(MilpError::NoSolution {
@@ -1500,14 +1516,14 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
 /// The relative share of the smoothness cost that breaks its ties: interval
 /// i of N − 1 costs (1 + TIE_BREAK·i/(N − 2)) times its L1 norm. The L1
 /// smoothness does not care when the leader turns or changes speed, so its
-/// optimum is rarely one trajectory, and which one HiGHS returns depended
-/// on its path through the tree, which any change of the model moves: on
-/// 2026-12-23 an exact reduction (coasting, [`coast_after`]) made it
-/// return a leader of the same J that turned one step earlier and slowed
-/// down later, and a 6 m/s gust then put a drone of paper-corridor against
-/// a wall. The share leans every LP of the search towards the optimum
-/// whose changes come earliest, and with it the flights were those of
-/// before (1e-6 flew the same). It is a lean, not a rule: a tenth of the
+/// optimum is rarely one trajectory, and which one HiGHS returns depends
+/// on its path through the tree, which any change of the model moves: an
+/// exact reduction (coasting, [`coast_after`]) made it return a leader of
+/// the same J that turned one step earlier and slowed down later, and a
+/// 6 m/s gust then put a drone of paper-corridor against a wall. The share
+/// leans every LP of the search towards the optimum whose changes come
+/// earliest, which gives back the flights without the reduction's change
+/// (1e-6 flew the same). It is a lean, not a rule: a tenth of the
 /// default relative gap (1e-6), which the branch and bound does not
 /// resolve, so two layouts of one model can still return different
 /// optima (paper-corridor with and without the coasting: the same J, up
