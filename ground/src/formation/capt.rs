@@ -337,7 +337,7 @@ const TIE_TOL: f64 = 1e-9;
 ///
 /// Symmetric formations make such ties exact: six abreast folding into two
 /// columns of three pay the same Σ‖G − S‖² whichever of a column's rows each
-/// of its three drones takes, and rounding used to decide. The order
+/// of its three drones takes, and without a rule rounding decides. The order
 /// matters downstream, though it does not for the guarantee (any optimal
 /// assignment keeps c in step): crossing segments make the onboard QP
 /// separate the two drones by the line between their targets, and on
@@ -583,9 +583,10 @@ mod tests {
     }
 
     /// Six abreast 1.5 m apart fold into two columns of three, where every
-    /// order within a column costs the same Σ‖G − S‖². Rounding used to pick
-    /// the order, and a change of the lateral limit by 1e-12 m made two
-    /// segments cross; now no two segments cross at any of these limits.
+    /// order within a column costs the same Σ‖G − S‖². Left to rounding,
+    /// the order changes with the lateral limit by 1e-12 m, and two
+    /// segments can cross; with the tie-break none cross at any of these
+    /// limits.
     #[test]
     fn tied_assignments_take_segments_that_do_not_cross() {
         let slots: Vec<[f64; 2]> = (0..6).map(|k| [-3.75 + 1.5 * k as f64, 0.0]).collect();
