@@ -128,10 +128,10 @@ fn compare_html_renders_in_headless_chromium() {
             .output()
             .is_ok_and(|o| o.status.success())
     }) else {
-        if std::env::var_os("CI").is_some() {
-            panic!("required under CI: chromium");
-        }
-        eprintln!("SKIPPED compare_html_renders_in_headless_chromium: chromium not installed");
+        tests::skip(
+            "compare_html_renders_in_headless_chromium",
+            "chromium not installed (apt-get install -y chromium)",
+        );
         return;
     };
     let profile = out_dir("chromium-profile");

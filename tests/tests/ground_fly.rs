@@ -14,26 +14,10 @@ use mavlink::{MavlinkReader, MavlinkVersion};
 use serde_json::Value;
 use sitl::net::{NetworkConfig, Topology};
 use sitl::relay::Relay;
+use tests::workspace_bin;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// A workspace binary next to this test's executable (or one level up).
-fn exe(name: &str) -> Option<PathBuf> {
-    let me = std::env::current_exe().ok()?;
-    me.ancestors()
-        .skip(1)
-        .take(2)
-        .map(|d| d.join(name))
-        .find(|p| p.is_file())
-}
-
-fn skip_or_fail(why: &str) {
-    if std::env::var_os("CI").is_some() {
-        panic!("{why}");
-    }
-    eprintln!("skipped: {why}");
 }
 
 struct Kill(Vec<Child>);
@@ -97,12 +81,7 @@ fn to_polyline(p: [f64; 3], w: &[[f64; 3]]) -> f64 {
 
 #[test]
 fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
-    let (Some(onboard), Some(ground)) = (exe("onboard"), exe("ground")) else {
-        skip_or_fail(
-            "ground_fly: build the `onboard` (--features std) and `ground` binaries first",
-        );
-        return;
-    };
+    let (onboard, ground) = (workspace_bin("onboard"), workspace_bin("ground"));
     let dir = std::env::temp_dir().join(format!("ground-fly-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -259,10 +238,7 @@ fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
 /// fly` send Abort and exit 10 naming it; bad arguments exit 2 first.
 #[test]
 fn ground_fly_aborts_on_ctrl_c_and_refuses_bad_links() {
-    let Some(ground) = exe("ground") else {
-        skip_or_fail("ground_fly: build the `ground` binary first");
-        return;
-    };
+    let ground = workspace_bin("ground");
     let scenario = root().join("scenarios/paper-corridor.toml");
     let dir = std::env::temp_dir().join(format!("ground-fly-abort-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -369,11 +369,8 @@ fn the_plan_it_flew_is_written_beside_the_flight() {
     assert!(partial.is_empty(), "staged files left: {partial:?}");
 }
 
-/// Issue 6: "no drone inside an inflated obstacle". Fails today: the
-/// onboard QP constrains waypoints, not the chords between them, and drone
-/// 0's chord from waypoint 13 to 14 cuts an inflated corner by ~3 cm (its
-/// body stays > 17 cm from the raw wall). Un-ignore when the QP guards its
-/// segments.
+/// Issue 6: "no drone inside an inflated obstacle", on the flown path with
+/// eight points on every chord between two samples ([`dense`]).
 #[test]
 fn inflated_obstacles_are_never_entered() {
     let f = flight(default_run());
@@ -444,12 +441,7 @@ fn a_cut_off_drone_is_named_and_nobody_flies() {
 
 #[test]
 fn processes_mode_cut_off_drone_aborts_the_others() {
-    if let Err(e) = sitl::process::onboard_exe() {
-        skip_or_fail(&format!(
-            "processes_mode_cut_off_drone_aborts_the_others: {e}"
-        ));
-        return;
-    }
+    build_onboard();
     let (code, out) = sitl_run("processes-cut-off", &["--processes", "--cut-off", "2"]);
     assert_eq!(code, 6, "uplink failure exit code");
     let f = flight(&out);
@@ -504,7 +496,10 @@ fn report_renders_in_headless_chromium() {
             .output()
             .is_ok_and(|o| o.status.success())
     }) else {
-        skip_or_fail("report_renders_in_headless_chromium: chromium not installed (apt-get install -y chromium)");
+        tests::skip(
+            "report_renders_in_headless_chromium",
+            "chromium not installed (apt-get install -y chromium)",
+        );
         return;
     };
     let profile = out_dir("chromium-profile");
@@ -659,8 +654,9 @@ fn mavlink_stream_decodes_in_pymavlink() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        skip_or_fail(
-            "mavlink_stream_decodes_in_pymavlink: pymavlink not installed (pip install pymavlink)",
+        tests::skip(
+            "mavlink_stream_decodes_in_pymavlink",
+            "pymavlink not installed (pip install pymavlink)",
         );
         return;
     }
@@ -724,7 +720,9 @@ fn mavlink_stream_decodes_in_pymavlink() {
             "drone {k}: heartbeats at 1 Hz"
         );
         let sps = r["setpoints"].as_array().unwrap();
-        let mut flight_wall = Vec::new();
+        // The node's own clock (time_boot_ms), not the receiver's: the
+        // rate it streams at does not depend on how busy the machine is.
+        let mut flight_clock = Vec::new();
         for sp in sps {
             let s = nums(sp);
             let mask = s[11] as u32;
@@ -752,7 +750,7 @@ fn mavlink_stream_decodes_in_pymavlink() {
             if tau > duration {
                 continue;
             }
-            flight_wall.push(s[0]);
+            flight_clock.push(s[1] / 1e3);
             let i = t_wp.partition_point(|&t| t <= tau).clamp(1, t_wp.len() - 1) - 1;
             let u = (tau - t_wp[i]) / (t_wp[i + 1] - t_wp[i]);
             let lin = [0, 1, 2].map(|c| p_wp[i][c] + u * (p_wp[i + 1][c] - p_wp[i][c]));
@@ -762,11 +760,12 @@ fn mavlink_stream_decodes_in_pymavlink() {
             );
         }
         assert!(
-            flight_wall.len() as f64 >= duration * 20.0 * 0.95,
+            flight_clock.len() as f64 >= duration * 20.0 * 0.95,
             "drone {k}: {} setpoints in flight",
-            flight_wall.len()
+            flight_clock.len()
         );
-        let rate = (flight_wall.len() - 1) as f64 / (flight_wall.last().unwrap() - flight_wall[0]);
+        let rate =
+            (flight_clock.len() - 1) as f64 / (flight_clock.last().unwrap() - flight_clock[0]);
         assert!(
             (16.0..=24.0).contains(&rate),
             "drone {k}: setpoint rate {rate:.1} Hz (want 20)"
@@ -776,12 +775,7 @@ fn mavlink_stream_decodes_in_pymavlink() {
 
 #[test]
 fn processes_mode_flies_the_same_plan_and_timeline() {
-    if let Err(e) = sitl::process::onboard_exe() {
-        skip_or_fail(&format!(
-            "processes_mode_flies_the_same_plan_and_timeline: {e}"
-        ));
-        return;
-    }
+    build_onboard();
     let (code, out) = sitl_run("processes", &["--processes"]);
     assert_eq!(code, 0);
     let f = flight(&out);
@@ -796,10 +790,7 @@ fn processes_mode_flies_the_same_plan_and_timeline() {
 /// processes; the run must still fly safely on one timeline.
 #[test]
 fn processes_mode_with_loss_on_a_ring() {
-    if let Err(e) = sitl::process::onboard_exe() {
-        skip_or_fail(&format!("processes_mode_with_loss_on_a_ring: {e}"));
-        return;
-    }
+    build_onboard();
     let (code, out) = sitl_run(
         "processes-lossy-ring",
         &["--processes", "--loss", "0.2", "--topology", "ring"],
@@ -839,19 +830,15 @@ fn assert_same_plan_as_thread_mode(f: &Value) {
     for k in 0..4 {
         assert_eq!(
             f["drones"][k]["p"], base["drones"][k]["p"],
-            "drone {k}: same agreed trajectory as thread mode (is target/release/onboard built from the same sources? cargo build --release -p onboard --features std)"
+            "drone {k}: same agreed trajectory as thread mode (an ONBOARD_BIN must be built from these sources)"
         );
     }
 }
 
-/// A test whose tool is missing skips on a developer's machine, but fails
-/// under CI (`CI` set), where `.ci/run` installs every tool: a silent skip
-/// there would hide a broken install step.
-fn skip_or_fail(why: &str) {
-    if std::env::var_os("CI").is_some() {
-        panic!("required under CI: {why}");
-    }
-    eprintln!("SKIPPED {why}");
+/// `--processes` runs the `onboard` binary next to this test's executable
+/// ([`sitl::process::onboard_exe`]): build it (or take `ONBOARD_BIN`).
+fn build_onboard() {
+    tests::workspace_bin("onboard");
 }
 
 /// Issue #14: six drones abreast through the paper corridor. The uniform
@@ -1015,10 +1002,7 @@ fn thirty_two_in_a_grid_keep_c_d_agreed_and_flown() {
 /// drone behind it is not flown into), and the run waits for the pause.
 #[test]
 fn processes_mode_monitor_holds_the_swarm_for_a_stalled_drone() {
-    if let Err(e) = sitl::process::onboard_exe() {
-        skip_or_fail(&format!("processes_mode_monitor: {e}"));
-        return;
-    }
+    build_onboard();
     let (code, out) = sitl_run(
         "processes-stall",
         &["--processes", "--model", "px4", "--stall", "1:6:2"],
