@@ -98,6 +98,13 @@ pub struct NodeReport {
     /// Flight-clock time paused so far (holds, the monitor's rule), s.
     #[serde(default)]
     pub paused_s: f64,
+    /// How that pause grew: (shared-clock time, s; pause then, s), an entry
+    /// whenever it changed. The flight clock at shared time t is
+    /// t − launch − pause(t), the timeline the node was following, which
+    /// the tracking error is measured against ([`crate::metrics`]). Not
+    /// written to flight.json.
+    #[serde(skip)]
+    pub paused_log: Vec<(f64, f64)>,
     /// Times the node's in-flight monitor tripped (entered `Deviating`).
     #[serde(default)]
     pub deviations: u32,
@@ -118,6 +125,7 @@ impl NodeReport {
             launch_at: None,
             plan_at: None,
             paused_s: 0.0,
+            paused_log: Vec::new(),
             deviations: 0,
             holds: 0,
         }

@@ -57,7 +57,8 @@ pub struct Metrics {
     pub v_max: f64,
     /// a_max, m/s².
     pub a_max: f64,
-    /// Largest distance between flown and agreed position, m.
+    /// Largest distance between the flown position and the agreed one on
+    /// the drone's own flight clock (its pauses taken out), m.
     pub tracking_error_max_m: f64,
     /// Root mean square of that distance over all samples, m.
     pub tracking_error_rms_m: f64,
@@ -296,6 +297,17 @@ pub fn flown_figures(
     }
 }
 
+/// The flight clock's pause at shared time `t`, s, from a node's
+/// `paused_log` (linear between entries, 0 before the first).
+pub fn paused_at(log: &[(f64, f64)], t: f64) -> f64 {
+    let i = log.partition_point(|e| e.0 <= t);
+    match (i.checked_sub(1).map(|j| log[j]), log.get(i)) {
+        (None, _) => 0.0,
+        (Some((_, p)), None) => p,
+        (Some((t0, p0)), Some(&(t1, p1))) => p0 + (p1 - p0) * (t - t0) / (t1 - t0),
+    }
+}
+
 /// Computes every metric of a flown run.
 pub fn compute(run: &RunResult) -> Metrics {
     let sc = &run.ground.planned.scenario;
@@ -326,7 +338,8 @@ pub fn compute(run: &RunResult) -> Metrics {
         let mut tm: f64 = 0.0;
         if let Some(tr) = traj(k) {
             for (t, p) in d.flown_t.iter().zip(&d.flown_p) {
-                let e = dist(*p, tr.sample(t - launch).0);
+                let tau = t - launch - paused_at(&d.report.paused_log, *t);
+                let e = dist(*p, tr.sample(tau).0);
                 tm = tm.max(e);
                 sq += e * e;
                 n_sq += 1;
@@ -379,6 +392,17 @@ pub fn compute(run: &RunResult) -> Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_pause_is_linear_between_its_entries_and_holds_after_the_last() {
+        let log = [(10.0, 0.0), (12.0, 2.0), (14.0, 2.0), (15.0, 2.5)];
+        assert_eq!(paused_at(&log, 5.0), 0.0);
+        assert_eq!(paused_at(&[], 5.0), 0.0);
+        assert_eq!(paused_at(&log, 11.0), 1.0);
+        assert_eq!(paused_at(&log, 13.0), 2.0);
+        assert_eq!(paused_at(&log, 14.5), 2.25);
+        assert_eq!(paused_at(&log, 99.0), 2.5);
+    }
 
     #[test]
     fn closest_approach_between_samples() {

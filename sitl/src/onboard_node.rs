@@ -34,6 +34,8 @@ pub struct OnboardAdapter {
     neg_bytes: u64,
     neg_frames: u64,
     lands: u64,
+    /// Shared-clock time of the last poll, s.
+    last_poll_s: f64,
     /// The autopilot's bytes, parsed by the `mavlink` crate as a companion would.
     from_autopilot: AutopilotListener,
 }
@@ -68,6 +70,7 @@ impl OnboardAdapter {
             neg_bytes: 0,
             neg_frames: 0,
             lands: 0,
+            last_poll_s: 0.0,
             from_autopilot: AutopilotListener::default(),
         })
     }
@@ -144,7 +147,18 @@ impl OnboardAdapter {
         self.lands += lands;
         self.report.deviations += deviations;
         self.report.holds += holds;
-        self.report.paused_s = self.node.paused_for(at);
+        let paused = self.node.paused_for(at);
+        if paused != self.report.paused_s {
+            // The pause is linear between polls: the change began after the
+            // poll before this one.
+            let log = &mut self.report.paused_log;
+            if log.last().map(|e| e.0) != Some(self.last_poll_s) {
+                log.push((self.last_poll_s, self.report.paused_s));
+            }
+            log.push((now, paused));
+        }
+        self.report.paused_s = paused;
+        self.last_poll_s = now;
         if self.report.qp.is_none()
             && (before == DroneState::Planning || self.node.stats().solve.is_some())
         {

@@ -247,6 +247,8 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         .collect();
     let mut neg_reported = false;
     let mut reports: Vec<Option<NodeReportFile>> = vec![None; k_count];
+    // Each drone's pause as its reports gave it (NodeReport::paused_log).
+    let mut paused_logs: Vec<Vec<(f64, f64)>> = vec![Vec::new(); k_count];
     let mut next_report_read = 0.0;
     let t0 = Instant::now();
     let swarm0 = swarm_now();
@@ -298,6 +300,9 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
             next_report_read = now + 0.05;
             for k in 0..k_count {
                 if let Some(v) = read_report(&drones[k].report) {
+                    if let Some(paused) = v.paused_s {
+                        paused_logs[k].push((now, paused));
+                    }
                     reports[k] = Some(v);
                 }
             }
@@ -367,6 +372,7 @@ pub fn run(ground: GroundPlan, opts: &RunOptions) -> Result<RunResult, String> {
         }
         if let Some(v) = &reports[k] {
             runs[k].report = node_report(v, swarm0, a_max[k]);
+            runs[k].report.paused_log = std::mem::take(&mut paused_logs[k]);
         }
         runs[k].autopilot = autopilots[k].stats;
     }

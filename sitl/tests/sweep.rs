@@ -35,21 +35,30 @@ fn sweep(out: &Path, extra: &[&str]) -> serde_json::Value {
     serde_json::from_str(&text).unwrap()
 }
 
-/// The rate of runs whose own figures say they were safe, recomputed here
-/// from the per-run minima (not from the `success` flag).
-fn recomputed_success(s: &serde_json::Value) -> f64 {
+/// The rates of runs whose own figures say they were safe, recomputed here
+/// from the per-run minima (not from the flags): (kept the contract: every
+/// pair ≥ c_d and no body on a raw wall; no collision: nothing below 2 r_u
+/// and no body on a raw wall).
+fn recomputed_rates(s: &serde_json::Value) -> (f64, f64) {
     let contact = s["contact_distance_m"].as_f64().unwrap();
+    let c_d = s["min_separation_m"].as_f64().unwrap();
     let runs = s["per_run"].as_array().unwrap();
-    let ok = runs
-        .iter()
-        .filter(|r| {
-            r["outcome"] == "flown"
-                && r["collisions"] == 0
-                && r["min_raw_clearance_m"].as_f64().is_some_and(|x| x >= 0.0)
-                && r["min_separation_m"].as_f64().is_some_and(|x| x >= contact)
-        })
-        .count();
-    ok as f64 / runs.len() as f64
+    let rate = |ok: &dyn Fn(&serde_json::Value) -> bool| {
+        runs.iter()
+            .filter(|r| {
+                r["outcome"] == "flown"
+                    && r["min_raw_clearance_m"].as_f64().is_some_and(|x| x >= 0.0)
+                    && ok(r)
+            })
+            .count() as f64
+            / runs.len() as f64
+    };
+    (
+        rate(&|r| r["min_separation_m"].as_f64().is_some_and(|x| x >= c_d)),
+        rate(&|r| {
+            r["collisions"] == 0 && r["min_separation_m"].as_f64().is_some_and(|x| x >= contact)
+        }),
+    )
 }
 
 fn chromium() -> Option<&'static str> {
@@ -78,8 +87,13 @@ fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
         .map(|r| r["seed"].as_u64().unwrap())
         .collect();
     assert_eq!(seeds, vec![11, 12, 13]);
-    let rate = s["success_rate"].as_f64().unwrap();
-    assert_eq!(rate, recomputed_success(&s));
+    assert_eq!(
+        (s["contract_rate"].as_f64(), s["no_collision_rate"].as_f64()),
+        {
+            let (c, n) = recomputed_rates(&s);
+            (Some(c), Some(n))
+        }
+    );
     // The worlds differ: three seeds, three different tracking errors.
     let mut e: Vec<f64> = per_run
         .iter()
@@ -92,11 +106,20 @@ fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
 
     let html = std::fs::read_to_string(out.join("sweep.html")).unwrap();
     assert!(!html.contains("src=\"http"), "self-contained");
+    // The world is a table with units, not debug output.
+    assert!(
+        html.contains("<tr><td>wind</td><td>3</td><td>m/s</td></tr>"),
+        "{html}"
+    );
+    assert!(
+        !html.contains("&quot;: Number(") && !html.contains("&quot;: String("),
+        "{html}"
+    );
     let Some(chromium) = chromium() else {
-        if std::env::var_os("CI").is_some() {
-            panic!("chromium required under CI");
-        }
-        eprintln!("SKIPPED the browser check: chromium not installed");
+        tests::skip(
+            "a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws",
+            "the browser check: chromium not installed (apt-get install -y chromium)",
+        );
         return;
     };
     let profile = out.join("chromium-profile");
@@ -133,8 +156,8 @@ fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// Issue 17's target: 3 m/s wind, 5 m/s gusts, 5 cm noise, 100 runs: 100 %
-/// success, in under 60 s on two cores.
+/// Issue 17's target: 3 m/s wind, 5 m/s gusts, 5 cm noise, 100 runs: no
+/// collision in any, in under 60 s on two cores (a benchmark: ignored).
 #[test]
 #[ignore = "100 runs, about a minute: cargo test --release -p sitl --test sweep -- --ignored"]
 fn hundred_windy_runs_all_succeed_within_a_minute() {
@@ -148,11 +171,11 @@ fn hundred_windy_runs_all_succeed_within_a_minute() {
     );
     let wall = t0.elapsed().as_secs_f64();
     assert_eq!(s["runs"], 100);
-    assert_eq!(recomputed_success(&s), 1.0);
-    assert_eq!(s["success_rate"], 1.0);
+    assert_eq!(recomputed_rates(&s).1, 1.0);
+    assert_eq!(s["no_collision_rate"], 1.0);
     eprintln!(
-        "c_d and walls kept in {} of runs; fly {:.1} s, whole command {wall:.1} s",
-        s["margin_rate"], s["fly_wall_s"]
+        "contract kept in {} of runs; fly {:.1} s, whole command {wall:.1} s",
+        s["contract_rate"], s["fly_wall_s"]
     );
     assert!(s["fly_wall_s"].as_f64().unwrap() < 60.0);
 }
@@ -164,7 +187,7 @@ fn hundred_windy_runs_all_succeed_within_a_minute() {
 fn hundred_runs_with_a_stalled_drone_have_no_collision() {
     let out = out_dir("stall100");
     let s = sweep(&out, &["--runs", "100", "--stall", "1:6:2"]);
-    assert_eq!(recomputed_success(&s), 1.0);
+    assert_eq!(recomputed_rates(&s).1, 1.0);
     let runs = s["per_run"].as_array().unwrap();
     assert!(runs.iter().all(|r| r["collisions"] == 0));
     // Every run held the swarm for the stall.

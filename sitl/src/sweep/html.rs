@@ -1,4 +1,5 @@
-//! `sweep.html`: the rates, the distribution table and one histogram per
+//! `sweep.html`: the world as a table, the rates (the contract first), the
+//! distribution table and one histogram per
 //! distribution, drawn in the page by its own script from the embedded
 //! `sweep.json` (self-contained: no network).
 
@@ -89,13 +90,17 @@ svg.hist {{ background: #fafafa; border: 1px solid #ddd; }}
 </style></head>
 <body data-sweep-ready="no">
 <h1>Sweep: {scenario}, {runs} runs</h1>
-<p>World: {world}. Run i uses seed {seed} + i. Planned once ({plan:.1} s), flown in {fly:.1} s on {jobs} threads.</p>
+<p>Run i uses seed {seed} + i. Planned once ({plan:.1} s), flown in {fly:.1} s on {jobs} threads.</p>
+<table class="world" id="world">
+<tr><th>world</th><th>value</th><th>unit</th></tr>
+{world}</table>
 <table class="rates" id="rates">
 <tr><th>rate</th><th>value</th></tr>
-<tr><td>success (no collision, no raw contact, no pair below 2 r_u = {contact:.2} m)</td><td id="success-rate">{success}</td></tr>
-<tr><td>kept c_d = {cd} m and stayed out of the inflated walls</td><td>{margin}</td></tr>
+<tr><td><b>kept the contract</b>: every pair ≥ c_d = {cd} m apart, no body touching a raw wall</td><td id="contract-rate"><b>{contract}</b></td></tr>
+<tr><td>no collision: no pair below 2 r_u = {contact:.2} m, no body on a raw wall</td><td id="no-collision-rate">{nocollision}</td></tr>
 <tr><td>kept c_d</td><td>{cdrate}</td></tr>
-<tr><td>stayed out of the inflated walls</td><td>{wallrate}</td></tr>
+<tr><td>bodies off the raw walls</td><td>{rawrate}</td></tr>
+<tr><td>centres out of the inflated walls</td><td>{wallrate}</td></tr>
 <tr><td>in-flight monitor trips (runs)</td><td>{trips} ({tripruns})</td></tr>
 <tr><td>holds entered by nodes</td><td>{nodeholds}</td></tr>
 <tr><td>autopilot fail-safe holds (runs)</td><td>{holds} ({holdruns})</td></tr>
@@ -152,16 +157,17 @@ document.body.setAttribute('data-sweep-ready', 'yes');
 "#,
         scenario = r.scenario,
         runs = r.runs,
-        world = html_escape(&format!("{:?}", r.world)),
+        world = world_rows(&r.world),
         seed = r.seed,
         plan = r.plan_wall_s,
         fly = r.fly_wall_s,
         jobs = r.jobs,
         contact = r.contact_distance_m,
-        success = pct(r.success_rate),
+        contract = pct(r.contract_rate),
+        nocollision = pct(r.no_collision_rate),
         cd = r.min_separation_m,
-        margin = pct(r.margin_rate),
         cdrate = pct(r.min_separation_rate),
+        rawrate = pct(r.raw_clearance_rate),
         wallrate = pct(r.inflated_clearance_rate),
         holds = r.failsafes.autopilot_holds,
         trips = r.failsafes.monitor_trips,
@@ -170,6 +176,45 @@ document.body.setAttribute('data-sweep-ready', 'yes');
         holdruns = r.failsafes.runs_with_autopilot_hold,
         nodes = r.failsafes.nodes_holding,
     )
+}
+
+/// The unit a world key ends with (`wind_m_s`), and the name before it.
+const UNITS: [(&str, &str); 8] = [
+    ("_m_per_sqrt_s", "m/√s"),
+    ("_n_per_m_s", "N/(m/s)"),
+    ("_m_s", "m/s"),
+    ("_deg", "°"),
+    ("_kg", "kg"),
+    ("_ms", "ms"),
+    ("_m", "m"),
+    ("_s", "s"),
+];
+
+/// One table row per world setting: its name in words, its value, its unit.
+fn world_rows(world: &std::collections::BTreeMap<String, serde_json::Value>) -> String {
+    let mut rows = String::new();
+    for (key, value) in world {
+        let (name, unit) = UNITS
+            .iter()
+            .find_map(|(suffix, unit)| Some((key.strip_suffix(suffix)?, *unit)))
+            .unwrap_or((key.as_str(), ""));
+        let value = match value {
+            serde_json::Value::String(s) if s == "[]" => "none".to_string(),
+            serde_json::Value::String(s) => s.clone(),
+            // Four decimals at most, no trailing zeros: 0.45, not 0.44999999999999996.
+            serde_json::Value::Number(n) => n.as_f64().map_or(n.to_string(), |x| {
+                let s = format!("{x:.4}");
+                s.trim_end_matches('0').trim_end_matches('.').to_string()
+            }),
+            other => other.to_string(),
+        };
+        rows.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{unit}</td></tr>\n",
+            html_escape(&name.replace('_', " ")),
+            html_escape(&value)
+        ));
+    }
+    rows
 }
 
 fn html_escape(s: &str) -> String {

@@ -192,7 +192,7 @@ pub fn run(args: &SweepArgs) -> Result<i32, (i32, String)> {
             eprintln!(
                 "run {i:>4} seed {:>6}: {} tracking max {:.3} m, min separation {:.3} m, min clearance {:.3} m",
                 s.seed,
-                if s.success { "ok  " } else { "FAIL" },
+                if s.kept_contract { "ok  " } else { "FAIL" },
                 s.tracking_error_max_m,
                 s.min_separation_m,
                 s.min_clearance_m

@@ -23,10 +23,16 @@ pub struct RunSummary {
     pub seed: u64,
     /// `flown`, or why nobody flew (`uplink_failed`, …, `error`).
     pub outcome: String,
-    /// Flown, no collision, no raw obstacle contact, no pair below 2 r_u.
-    pub success: bool,
+    /// The user's contract: flown, every pair stayed ≥ c_d apart and no
+    /// body touched a raw wall (closest body ≥ 0 m from it).
+    pub kept_contract: bool,
+    /// Flown with no contact: no pair closer than 2 r_u, no body on a raw
+    /// wall (weaker than [`kept_contract`](Self::kept_contract)).
+    pub no_collision: bool,
     /// Every pair stayed ≥ c_d apart.
     pub keeps_min_separation: bool,
+    /// No body touched a raw wall.
+    pub keeps_raw_clearance: bool,
     /// No centre entered an inflated obstacle.
     pub keeps_inflated_clearance: bool,
     /// Largest tracking error, m.
@@ -69,8 +75,10 @@ impl RunSummary {
             run,
             seed,
             outcome: "error".into(),
-            success: false,
+            kept_contract: false,
+            no_collision: false,
             keeps_min_separation: false,
+            keeps_raw_clearance: false,
             keeps_inflated_clearance: false,
             tracking_error_max_m: f64::NAN,
             tracking_error_rms_m: f64::NAN,
@@ -112,15 +120,18 @@ impl RunSummary {
             return s;
         }
         let m = metrics::compute(result);
-        let contact = m.contact_distance_m;
+        let keeps_min_separation = m.min_inter_drone_m >= sc.drones.min_separation;
+        let keeps_raw_clearance = m.min_raw_obstacle_clearance_m >= 0.0;
         RunSummary {
             run,
             seed,
             outcome: "flown".into(),
-            success: m.collisions == 0
-                && m.min_raw_obstacle_clearance_m >= 0.0
-                && m.min_inter_drone_m >= contact,
-            keeps_min_separation: m.min_inter_drone_m >= sc.drones.min_separation,
+            kept_contract: keeps_min_separation && keeps_raw_clearance,
+            no_collision: m.collisions == 0
+                && keeps_raw_clearance
+                && m.min_inter_drone_m >= m.contact_distance_m,
+            keeps_min_separation,
+            keeps_raw_clearance,
             keeps_inflated_clearance: m.min_obstacle_clearance_m >= 0.0,
             tracking_error_max_m: m.tracking_error_max_m,
             tracking_error_rms_m: m.tracking_error_rms_m,
@@ -251,13 +262,17 @@ pub struct SweepReport {
     pub min_separation_m: f64,
     /// 2 r_u, m.
     pub contact_distance_m: f64,
-    /// Runs flown with no collision, no raw contact, no pair below 2 r_u.
-    pub success_rate: f64,
-    /// Runs that kept c_d and stayed out of the inflated obstacles.
-    pub margin_rate: f64,
+    /// The headline: runs that kept the contract (flown, every pair ≥ c_d,
+    /// no body touching a raw wall).
+    pub contract_rate: f64,
+    /// Runs flown with no contact (no pair below 2 r_u, no body on a raw
+    /// wall).
+    pub no_collision_rate: f64,
     /// Runs that kept c_d.
     pub min_separation_rate: f64,
-    /// Runs that stayed out of the inflated obstacles.
+    /// Runs whose bodies stayed off the raw walls.
+    pub raw_clearance_rate: f64,
+    /// Runs whose centres stayed out of the inflated obstacles.
     pub inflated_clearance_rate: f64,
     /// Distributions.
     pub distributions: Distributions,
@@ -295,19 +310,18 @@ impl SweepReport {
         }
         let d = |f: fn(&RunSummary) -> f64| Distribution::of(runs.iter().map(f));
         SweepReport {
-            format: 1,
+            format: 2,
             scenario: sc.name.clone(),
             runs: runs.len(),
             seed: sweep.seed,
             world: sweep.opts.sim.summary(),
             min_separation_m: sc.drones.min_separation,
             contact_distance_m: 2.0 * sc.drones.radius,
-            success_rate: rate(&runs, |r| r.success),
-            margin_rate: rate(&runs, |r| {
-                r.success && r.keeps_min_separation && r.keeps_inflated_clearance
-            }),
-            min_separation_rate: rate(&runs, |r| r.success && r.keeps_min_separation),
-            inflated_clearance_rate: rate(&runs, |r| r.success && r.keeps_inflated_clearance),
+            contract_rate: rate(&runs, |r| r.kept_contract),
+            no_collision_rate: rate(&runs, |r| r.no_collision),
+            min_separation_rate: rate(&runs, |r| r.keeps_min_separation),
+            raw_clearance_rate: rate(&runs, |r| r.keeps_raw_clearance),
+            inflated_clearance_rate: rate(&runs, |r| r.keeps_inflated_clearance),
             distributions: Distributions {
                 tracking_error_max_m: d(|r| r.tracking_error_max_m),
                 min_separation_m: d(|r| r.min_separation_m),
@@ -344,17 +358,21 @@ impl SweepReport {
             )
         };
         let mut s = format!(
-            "{} runs of {} in {:.1} s ({} jobs; plan {:.1} s)\nsuccess rate {:.1} %  (no collision, no raw contact, nothing below 2 r_u = {:.2} m)\nkept c_d = {} m and the inflated walls: {:.1} %  (c_d {:.1} %, walls {:.1} %)\n",
+            "{} runs of {} in {:.1} s ({} jobs; plan {:.1} s)\n\
+             kept the contract: {:.1} %  (every pair ≥ c_d = {} m: {:.1} %; bodies off the raw walls: {:.1} %)\n\
+             no collision: {:.1} %  (no pair below 2 r_u = {:.2} m, no body on a raw wall)\n\
+             centres out of the inflated walls: {:.1} %\n",
             self.runs,
             self.scenario,
             self.fly_wall_s,
             self.jobs,
             self.plan_wall_s,
-            100.0 * self.success_rate,
-            self.contact_distance_m,
+            100.0 * self.contract_rate,
             self.min_separation_m,
-            100.0 * self.margin_rate,
             100.0 * self.min_separation_rate,
+            100.0 * self.raw_clearance_rate,
+            100.0 * self.no_collision_rate,
+            self.contact_distance_m,
             100.0 * self.inflated_clearance_rate,
         );
         s.push_str(&format!(
