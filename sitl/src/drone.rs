@@ -101,7 +101,7 @@ pub struct NodeReport {
     /// How that pause grew: (shared-clock time, s; pause then, s), an entry
     /// whenever it changed. The flight clock at shared time t is
     /// t − launch − pause(t), the timeline the node was following, which
-    /// the tracking error is measured against ([`crate::metrics`]). Not
+    /// the tracking error is measured against (docs/metrics.md). Not
     /// written to flight.json.
     #[serde(skip)]
     pub paused_log: Vec<(f64, f64)>,
