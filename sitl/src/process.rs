@@ -272,6 +272,8 @@ struct Processes<'a> {
     /// first frame): the simulated autopilot answers there.
     node_ap: Vec<Option<SocketAddr>>,
     reports: Vec<Option<NodeReportFile>>,
+    /// Each drone's pause as its reports gave it (`NodeReport::paused_log`).
+    paused_logs: Vec<Vec<(f64, f64)>>,
     next_report_read: f64,
     flight_end: Option<f64>,
     neg_reported: bool,
@@ -313,6 +315,7 @@ impl<'a> Processes<'a> {
             fleet,
             node_ap: vec![None; k_count],
             reports: vec![None; k_count],
+            paused_logs: vec![Vec::new(); k_count],
             next_report_read: 0.0,
             flight_end: None,
             neg_reported: false,
@@ -354,7 +357,7 @@ impl<'a> Processes<'a> {
         }
         if now >= self.next_report_read {
             self.next_report_read = now + 0.05;
-            self.read_reports();
+            self.read_reports(Some(now));
         }
         while self.sim + self.opts.tick_s <= now {
             let next = self.sim + self.opts.tick_s;
@@ -365,10 +368,14 @@ impl<'a> Processes<'a> {
         self.flight_end.is_some_and(|e| now > e) || self.g.gs.end_time().is_some_and(|e| now > e)
     }
 
-    fn read_reports(&mut self) {
-        for (r, d) in self.reports.iter_mut().zip(&self.drones) {
+    /// The processes' latest reports; `now`: log each drone's pause at it.
+    fn read_reports(&mut self, now: Option<f64>) {
+        for (k, d) in self.drones.iter().enumerate() {
             if let Some(v) = read_report(&d.report) {
-                *r = Some(v);
+                if let (Some(now), Some(paused)) = (now, v.paused_s) {
+                    self.paused_logs[k].push((now, paused));
+                }
+                self.reports[k] = Some(v);
             }
         }
     }
@@ -428,12 +435,17 @@ impl<'a> Processes<'a> {
 
     /// Stops the processes and gathers the result from their last reports.
     fn finish(mut self, ground: GroundPlan) -> RunResult {
-        self.read_reports();
+        self.read_reports(None);
         let finals = self
             .reports
             .iter()
             .zip(&self.a_max)
-            .map(|(v, &a_max)| Some(node_report(v.as_ref()?, self.swarm0, a_max)))
+            .zip(&mut self.paused_logs)
+            .map(|((v, &a_max), log)| {
+                let mut r = node_report(v.as_ref()?, self.swarm0, a_max);
+                r.paused_log = std::mem::take(log);
+                Some(r)
+            })
             .collect();
         let runs = self.fleet.finish(finals);
         let outcome = self.g.failure();

@@ -835,6 +835,9 @@ fn solve_with_guard(
     set(&mut model, "mip_feasibility_tolerance", FEASIBILITY_TOL)?;
     set(&mut model, "mip_rel_gap", params.mip_rel_gap)?;
     set(&mut model, "threads", params.threads as i32)?;
+    if let Some(limit) = options.search_lp_iterations {
+        highs_ffi::limit_lp_iterations(&mut model, limit).map_err(MilpError::Solver)?;
+    }
     // With the guide-path incumbent in hand, the sub-MIP heuristics (RINS,
     // RENS, and the root reduced-cost one) only cost time: measured 9.0 s →
     // 3.5 s on paper-corridor for the first two, then 0.56–0.63 s → 0.38–0.50 s
@@ -872,6 +875,11 @@ fn solve_with_guard(
             if solved.primal_solution_status() == HighsSolutionStatus::Feasible =>
         {
             MilpStatus::TimeLimit
+        }
+        HighsModelStatus::ReachedInterrupt
+            if solved.primal_solution_status() == HighsSolutionStatus::Feasible =>
+        {
+            MilpStatus::WorkLimit
         }
         other => {
             return Err(MilpError::NoSolution {
@@ -1116,14 +1124,14 @@ fn add_kinematics(pb: &mut RowProblem, c: &Columns, dt: f64) {
 /// The relative share of the smoothness cost that breaks its ties: interval
 /// i of N − 1 costs (1 + TIE_BREAK·i/(N − 2)) times its L1 norm. The L1
 /// smoothness does not care when the leader turns or changes speed, so its
-/// optimum is rarely one trajectory, and which one HiGHS returns depended
-/// on its path through the tree, which any change of the model moves: on
-/// 2026-12-23 an exact reduction (coasting, [`coast_after`]) made it
-/// return a leader of the same J that turned one step earlier and slowed
-/// down later, and a 6 m/s gust then put a drone of paper-corridor against
-/// a wall. The share leans every LP of the search towards the optimum
-/// whose changes come earliest, and with it the flights were those of
-/// before (1e-6 flew the same). It is a lean, not a rule: a tenth of the
+/// optimum is rarely one trajectory, and which one HiGHS returns depends
+/// on its path through the tree, which any change of the model moves: an
+/// exact reduction (coasting, [`coast_after`]) made it return a leader of
+/// the same J that turned one step earlier and slowed down later, and a
+/// 6 m/s gust then put a drone of paper-corridor against a wall. The share
+/// leans every LP of the search towards the optimum whose changes come
+/// earliest, which gives back the flights without the reduction's change
+/// (1e-6 flew the same). It is a lean, not a rule: a tenth of the
 /// default relative gap (1e-6), which the branch and bound does not
 /// resolve, so two layouts of one model can still return different
 /// optima (paper-corridor with and without the coasting: the same J, up

@@ -48,9 +48,8 @@ pub struct MilpOptions {
     /// both).
     pub no_walls: bool,
     /// The acceleration limit as facet rows with |a| rows for the
-    /// smoothness (the form before 2026-12-23, at the vertex form's margin,
-    /// so both describe the same polytope): a cross-check of the vertex
-    /// form.
+    /// smoothness (at the vertex form's margin, so both describe the same
+    /// polytope): a cross-check of the vertex form.
     pub accel_facets: bool,
     /// Keep every velocity after the last arrival step a variable, as the
     /// paper does (`coast_after` otherwise fixes them where that loses no
@@ -59,6 +58,11 @@ pub struct MilpOptions {
     /// Do not lower d_safe's upper bound by slices of its range proven
     /// empty before the search (`ceiling`): a cross-check.
     pub no_ceiling: bool,
+    /// A work budget for the search: HiGHS stops once its branch and bound
+    /// has spent this many LP iterations ([`MilpStatus::WorkLimit`] with
+    /// its incumbent). It ends a run at the same point on an idle machine
+    /// and on a loaded one; `milp.time_limit_s` still applies, as a guard.
+    pub search_lp_iterations: Option<u32>,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
@@ -167,6 +171,9 @@ pub enum MilpStatus {
     Optimal,
     /// The time limit stopped HiGHS with a feasible incumbent.
     TimeLimit,
+    /// [`MilpOptions::search_lp_iterations`] stopped HiGHS with a feasible
+    /// incumbent.
+    WorkLimit,
     /// Solved in overlapping windows ([`window`](super::window)), each proven optimal
     /// within the gap; the stitched trajectory is verified but not proven
     /// optimal over the whole horizon.
@@ -179,6 +186,7 @@ impl MilpStatus {
         match self {
             MilpStatus::Optimal => "optimal",
             MilpStatus::TimeLimit => "time_limit",
+            MilpStatus::WorkLimit => "work_limit",
             MilpStatus::WindowsOptimal => "windows_optimal",
         }
     }
@@ -504,6 +512,7 @@ mod tests {
         for s in [
             MilpStatus::Optimal,
             MilpStatus::TimeLimit,
+            MilpStatus::WorkLimit,
             MilpStatus::WindowsOptimal,
         ] {
             assert_eq!(serde_json::to_value(s).unwrap(), s.as_str());
