@@ -318,6 +318,10 @@ pub struct DroneReport {
     pub committed: Option<CommitReport>,
     /// When it was last heard, station s.
     pub last_heard_s: Option<f64>,
+    /// Declared lost in flight (not heard for `--lost-after-s`), and not
+    /// heard again since.
+    #[serde(default)]
+    pub lost: bool,
 }
 
 /// A drone's commit: which interval vector it adopted.
@@ -365,6 +369,7 @@ pub fn report(gs: &GroundStation, now: f64) -> FlyReport {
                 confirmed: !missing.contains(&k),
                 committed: gs.commit(k).map(CommitReport::from),
                 last_heard_s: gs.last_heard(k),
+                lost: gs.lost(k),
             })
             .collect(),
     }
@@ -407,7 +412,14 @@ fn event_line(gs: &GroundStation, ev: &Event) -> Option<(&'static str, String)> 
             "launch",
             format!("launch command sent to every drone (shared start at t = {start_s:.3} s)"),
         ),
-        Event::Silent { drone } => ("link", format!("drone {drone} not heard for 3 s")),
+        Event::Lost { drone } => (
+            "lost",
+            format!(
+                "drone {drone} not heard for {:.1} s in flight: declared lost (the others fly on)",
+                gs.config().lost_after_s
+            ),
+        ),
+        Event::Found { drone } => ("link", format!("drone {drone} heard again: no longer lost")),
         Event::Finished => ("flight", "every drone reports its trajectory flown".into()),
         Event::Ended(o) => ("outcome", o.message()),
     })

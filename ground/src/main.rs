@@ -99,6 +99,11 @@ enum Command {
         /// Seconds the drones have to confirm their plans.
         #[arg(long, default_value_t = 10.0)]
         uplink_timeout_s: f64,
+        /// A drone not heard for this long in flight is declared lost: the
+        /// others fly on, and once they have finished `ground fly` exits 13
+        /// naming it.
+        #[arg(long, value_name = "S", default_value_t = ground::station::SILENCE_S)]
+        lost_after_s: f64,
         /// Which drones fly: their capacity (embedded 16 drones × 64
         /// waypoints, host 64 × 512) must hold the plan, or exit 2 before
         /// anything is uplinked.
@@ -205,6 +210,7 @@ fn main() -> ExitCode {
             report,
             plan_ids,
             uplink_timeout_s,
+            lost_after_s,
             target,
         } => {
             return run_fly(FlyArgs {
@@ -219,6 +225,7 @@ fn main() -> ExitCode {
                 report,
                 plan_ids,
                 uplink_timeout_s,
+                lost_after_s,
             })
         }
         Command::BenchFormation { runs } => {
@@ -554,6 +561,7 @@ struct FlyArgs {
     report: Option<PathBuf>,
     plan_ids: Option<PathBuf>,
     uplink_timeout_s: f64,
+    lost_after_s: f64,
     target: Target,
 }
 
@@ -573,6 +581,12 @@ fn run_fly(a: FlyArgs) -> ExitCode {
         return fail(
             2,
             "--uplink-timeout-s must be a positive number of seconds".into(),
+        );
+    }
+    if !(a.lost_after_s.is_finite() && a.lost_after_s > 0.0) {
+        return fail(
+            2,
+            "--lost-after-s must be a positive number of seconds".into(),
         );
     }
     let scenario = match ground::scenario::Scenario::load(&a.scenario) {
@@ -625,6 +639,7 @@ fn run_fly(a: FlyArgs) -> ExitCode {
         plan_ids: a.plan_ids,
         station: ground::station::StationConfig {
             uplink_timeout_s: a.uplink_timeout_s,
+            lost_after_s: a.lost_after_s,
             ..ground::station::StationConfig::default()
         },
     };

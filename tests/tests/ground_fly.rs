@@ -79,73 +79,112 @@ fn to_polyline(p: [f64; 3], w: &[[f64; 3]]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-#[test]
-fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
-    let (onboard, ground) = (workspace_bin("onboard"), workspace_bin("ground"));
-    let dir = std::env::temp_dir().join(format!("ground-fly-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let scenario = root().join("scenarios/paper-corridor.toml");
-    let planned = Command::new(&ground)
-        .args(["plan", scenario.to_str().unwrap(), "--out"])
-        .arg(dir.join("plan"))
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(planned.success(), "ground plan");
-    let n = 4;
-    let key = dir.join("key.hex");
-    std::fs::write(&key, "5a".repeat(32)).unwrap();
+/// A planned paper corridor and `n` `onboard` processes behind the
+/// simulated network's relay (loss `loss` on every link), with the
+/// `ground fly` command that flies them (`--launch`, `--report fly.json`).
+struct Flight {
+    dir: PathBuf,
+    relay: Relay,
+    procs: Kill,
+    fly: Command,
+}
 
-    // Drones on free ports, behind the relay.
-    let listen: Vec<SocketAddr> = (0..n)
-        .map(|_| {
-            UdpSocket::bind("127.0.0.1:0")
-                .unwrap()
-                .local_addr()
-                .unwrap()
-        })
-        .collect();
-    let net = NetworkConfig {
-        loss: 0.1,
-        topology: Topology::Complete,
-        seed: 11,
-        ..NetworkConfig::default()
-    };
-    let mut relay = Relay::new(net, listen.clone()).unwrap();
-    let entries = relay.external_ground().unwrap();
-    let mut procs = Kill(Vec::new());
-    for (k, addr) in listen.iter().enumerate() {
-        let mut cmd = Command::new(&onboard);
-        cmd.args(["--index", &k.to_string(), "--listen", &addr.to_string()])
-            .args(["--ground", &relay.ground_of(k).unwrap().to_string()])
+impl Flight {
+    fn start(name: &str, n: usize, loss: f64) -> Flight {
+        let (onboard, ground) = (workspace_bin("onboard"), workspace_bin("ground"));
+        let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let scenario = root().join("scenarios/paper-corridor.toml");
+        let planned = Command::new(&ground)
+            .args(["plan", scenario.to_str().unwrap(), "--out"])
+            .arg(dir.join("plan"))
+            .stdout(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(planned.success(), "ground plan");
+        let key = dir.join("key.hex");
+        std::fs::write(&key, "5a".repeat(32)).unwrap();
+
+        // Drones on free ports, behind the relay.
+        let listen: Vec<SocketAddr> = (0..n)
+            .map(|_| {
+                UdpSocket::bind("127.0.0.1:0")
+                    .unwrap()
+                    .local_addr()
+                    .unwrap()
+            })
+            .collect();
+        let net = NetworkConfig {
+            loss,
+            topology: Topology::Complete,
+            seed: 11,
+            ..NetworkConfig::default()
+        };
+        let mut relay = Relay::new(net, listen.clone()).unwrap();
+        let entries = relay.external_ground().unwrap();
+        let mut procs = Kill(Vec::new());
+        for (k, addr) in listen.iter().enumerate() {
+            let mut cmd = Command::new(&onboard);
+            cmd.args(["--index", &k.to_string(), "--listen", &addr.to_string()])
+                .args(["--ground", &relay.ground_of(k).unwrap().to_string()])
+                .arg("--key")
+                .arg(&key)
+                .arg("--autopilot")
+                .arg(format!("file:{}", dir.join(format!("ap{k}.mav")).display()))
+                .arg("--report")
+                .arg(dir.join(format!("drone{k}.json")))
+                .args(["--max-runtime-s", "90"])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null());
+            for p in relay.peers_of(k).unwrap() {
+                cmd.args(["--peer", &p.to_string()]);
+            }
+            procs.0.push(cmd.spawn().unwrap());
+        }
+        std::thread::sleep(Duration::from_millis(300));
+        let mut fly = Command::new(&ground);
+        fly.args(["fly", scenario.to_str().unwrap(), "--plan"])
+            .arg(dir.join("plan/plan.json"))
             .arg("--key")
             .arg(&key)
-            .arg("--autopilot")
-            .arg(format!("file:{}", dir.join(format!("ap{k}.mav")).display()))
-            .arg("--report")
-            .arg(dir.join(format!("drone{k}.json")))
-            .args(["--max-runtime-s", "90"])
+            .args(["--launch", "--max-runtime-s", "80", "--report"])
+            .arg(dir.join("fly.json"))
             .stdout(Stdio::null())
-            .stderr(Stdio::null());
-        for p in relay.peers_of(k).unwrap() {
-            cmd.args(["--peer", &p.to_string()]);
+            .stderr(Stdio::piped());
+        for e in &entries {
+            fly.args(["--link", &format!("udp:{e}")]);
         }
-        procs.0.push(cmd.spawn().unwrap());
+        Flight {
+            dir,
+            relay,
+            procs,
+            fly,
+        }
     }
-    std::thread::sleep(Duration::from_millis(300));
-    let mut fly = Command::new(&ground);
-    fly.args(["fly", scenario.to_str().unwrap(), "--plan"])
-        .arg(dir.join("plan/plan.json"))
-        .arg("--key")
-        .arg(&key)
-        .args(["--launch", "--max-runtime-s", "80", "--report"])
-        .arg(dir.join("fly.json"))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    for e in &entries {
-        fly.args(["--link", &format!("udp:{e}")]);
+
+    /// `ground fly`'s report as it stands.
+    fn report(&self) -> Option<Value> {
+        let text = std::fs::read_to_string(self.dir.join("fly.json")).ok()?;
+        serde_json::from_str(&text).ok()
     }
+
+    /// Drone k's own `--report`.
+    fn drone(&self, k: usize) -> Value {
+        let path = self.dir.join(format!("drone{k}.json"));
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+}
+
+#[test]
+fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
+    let n = 4;
+    let Flight {
+        dir,
+        mut relay,
+        procs: _procs,
+        mut fly,
+    } = Flight::start("ground-fly", n, 0.1);
     let mut child = fly.spawn().unwrap();
     let t0 = Instant::now();
     let status = loop {
@@ -232,6 +271,67 @@ fn ground_fly_flies_onboard_processes_over_a_lossy_link() {
     }
     assert!(vectors.windows(2).all(|v| v[0] == v[1]), "{vectors:?}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A companion computer that dies in flight (issue #29): drone 2's
+/// `onboard` process is killed (SIGKILL) 4 s after the launch. `ground
+/// fly` declares it lost, lets the other three finish, sends no Abort to a
+/// drone that has finished, and exits 13 naming it, without waiting for
+/// `--max-runtime-s`.
+#[test]
+fn ground_fly_names_a_drone_whose_companion_died_and_lets_the_others_finish() {
+    let n = 4;
+    let dead = 2;
+    let mut f = Flight::start("ground-fly-lost", n, 0.0);
+    let mut child = f.fly.spawn().unwrap();
+    let t0 = Instant::now();
+    let mut killed_at = None;
+    let mut launch_s = None;
+    let status = loop {
+        f.relay.poll(t0.elapsed().as_micros() as u64);
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        // The station's clock starts with the process, within milliseconds
+        // of this loop's.
+        if launch_s.is_none() {
+            launch_s = f.report().and_then(|r| r["launch_s"].as_f64());
+        }
+        if killed_at.is_none() && launch_s.is_some_and(|l| t0.elapsed().as_secs_f64() >= l + 4.0) {
+            f.procs.0[dead].kill().unwrap();
+            f.procs.0[dead].wait().unwrap();
+            killed_at = Some(t0.elapsed());
+        }
+        assert!(t0.elapsed() < Duration::from_secs(100), "ground fly hung");
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let log = stderr_of(&mut child);
+    assert!(killed_at.is_some(), "never launched:\n{log}");
+    assert_eq!(status.code(), Some(13), "ground fly: {status}\n{log}");
+    assert!(log.contains(&format!("drone {dead} not heard")), "{log}");
+    assert!(log.contains("lost"), "{log}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(60),
+        "it waited for --max-runtime-s 80"
+    );
+    let report = f.report().expect("fly.json");
+    assert_eq!(report["outcome"], "lost", "{report}");
+    assert!(report["message"]
+        .as_str()
+        .unwrap()
+        .contains(&format!("[{dead}]")));
+    for (k, d) in report["drones"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(d["lost"], k == dead, "drone {k}: {d}");
+        if k != dead {
+            assert_eq!(d["state"], "Finished", "drone {k}: {d}");
+        }
+    }
+    // The survivors' own reports: they finished and were never aborted.
+    for k in (0..n).filter(|&k| k != dead) {
+        let r = f.drone(k);
+        assert_eq!(r["state"], "Finished", "drone {k}: {r}");
+    }
+    let _ = std::fs::remove_dir_all(&f.dir);
 }
 
 /// Ctrl-C aborts: against drones that never answer, SIGINT makes `ground

@@ -18,7 +18,12 @@
 //!   heard;
 //! - the safe outcomes, each with the command every drone is told: Abort
 //!   when a drone never got or refused its plan, or the operator aborts;
-//!   Hold when the negotiation failed or a drone did not start.
+//!   Hold when the negotiation failed or a drone did not start. Abort never
+//!   goes to a drone that has reported its trajectory flown (Finished);
+//! - drones lost in flight: one unheard for `lost_after_s` is declared
+//!   lost, the others fly on, and once every other drone has finished the
+//!   mission ends in [`Outcome::Lost`], naming it (no command: the lost
+//!   drone's autopilot does its own fail-safe).
 //!
 //! What happened goes to [`GroundStation::take_events`] for the driver's
 //! progress lines.
@@ -58,7 +63,8 @@ pub const NEGOTIATION_GRACE_S: f64 = 10.0;
 pub const WIND_DOWN_S: f64 = 0.5;
 /// The ground's heartbeat period, s.
 pub const HEARTBEAT_S: f64 = 1.0;
-/// A drone not heard for this long in flight is reported (once), s.
+/// A drone not heard for this long in flight is declared lost (the default
+/// of [`StationConfig::lost_after_s`]), s.
 pub const SILENCE_S: f64 = 3.0;
 
 /// Refuses a link whose delay could bring the Launch's last copy after
@@ -89,6 +95,9 @@ pub struct StationConfig {
     pub swarm_clock_at_zero_us: u64,
     /// Period of the ground's heartbeats to the drones (`None`: none), s.
     pub heartbeat_s: Option<f64>,
+    /// A drone not heard for this long after the shared start is declared
+    /// lost, s (> 0).
+    pub lost_after_s: f64,
 }
 
 impl Default for StationConfig {
@@ -99,6 +108,7 @@ impl Default for StationConfig {
             auto_launch: true,
             swarm_clock_at_zero_us: 0,
             heartbeat_s: Some(HEARTBEAT_S),
+            lost_after_s: SILENCE_S,
         }
     }
 }
@@ -119,6 +129,10 @@ pub enum Outcome {
     LaunchFailed(Vec<usize>),
     /// The operator aborted (abort sent), with why.
     Aborted(String),
+    /// These drones were lost in flight (not heard for `lost_after_s`, and
+    /// still unheard); every other drone flew its trajectory. No command
+    /// is sent: the lost drones' autopilots do their own fail-safe.
+    Lost(Vec<usize>),
 }
 
 impl Outcome {
@@ -131,6 +145,7 @@ impl Outcome {
             Outcome::LaunchFailed(_) => 8,
             Outcome::Refused(_) => 9,
             Outcome::Aborted(_) => 10,
+            Outcome::Lost(_) => 13,
         }
     }
 
@@ -143,6 +158,7 @@ impl Outcome {
             Outcome::NegotiationFailed(_) => "negotiation_failed",
             Outcome::LaunchFailed(_) => "launch_failed",
             Outcome::Aborted(_) => "aborted",
+            Outcome::Lost(_) => "lost",
         }
     }
 
@@ -171,7 +187,12 @@ impl Outcome {
                 "time reallocation did not complete: launch cancelled, every drone holds at its start (safe outcome)",
                 d,
             ),
-            Outcome::Aborted(why) => format!("aborted ({why}): abort sent to every drone"),
+            Outcome::Aborted(why) => {
+                format!("aborted ({why}): abort sent to every drone that had not finished")
+            }
+            Outcome::Lost(d) => format!(
+                "drone(s) {d:?} lost in flight (not heard since): every other drone flew its trajectory; no command sent to the lost drone(s), whose autopilots hold or land by their own fail-safe: check where they are"
+            ),
         }
     }
 }
@@ -203,8 +224,14 @@ pub enum Event {
         /// The shared start, station s.
         start_s: f64,
     },
-    /// A drone in flight has not been heard for [`SILENCE_S`].
-    Silent {
+    /// A drone in flight has not been heard for `lost_after_s`: declared
+    /// lost.
+    Lost {
+        /// The drone.
+        drone: usize,
+    },
+    /// A drone declared lost was heard again: no longer lost.
+    Found {
         /// The drone.
         drone: usize,
     },
@@ -261,7 +288,10 @@ pub struct GroundStation {
     states: Vec<Option<DroneState>>,
     commits: Vec<Option<Commit>>,
     last_heard: Vec<Option<f64>>,
+    /// Declared lost (unheard in flight for `lost_after_s`).
     silent: Vec<bool>,
+    /// Since when every drone that is not lost has finished.
+    survivors_done: Option<f64>,
     outcome: Option<Outcome>,
     launch: Option<Launch>,
     launch_requested: bool,
@@ -327,6 +357,7 @@ impl GroundStation {
             commits: vec![None; n],
             last_heard: vec![None; n],
             silent: vec![false; n],
+            survivors_done: None,
             outcome: None,
             launch: None,
             launch_requested: false,
@@ -407,6 +438,16 @@ impl GroundStation {
     /// round, length and digest of the interval vector it adopted.
     pub fn commit(&self, k: usize) -> Option<Commit> {
         self.commits.get(k).copied().flatten()
+    }
+
+    /// Whether drone k is lost (declared, and not heard again since).
+    pub fn lost(&self, k: usize) -> bool {
+        self.silent.get(k).copied().unwrap_or(false)
+    }
+
+    /// How the station is run.
+    pub fn config(&self) -> &StationConfig {
+        &self.cfg
     }
 
     /// When drone k was last heard, station s.
@@ -496,11 +537,23 @@ impl GroundStation {
         self.cmd_seq = self.cmd_seq.wrapping_add(1);
         Message::Command(Command {
             plan_id: self.plan_id,
-            targets: DroneMask::ALL,
+            targets: self.targets(action),
             seq: self.cmd_seq,
             action,
             start_at,
         })
+    }
+
+    /// Who a command is for: an Abort never goes to a drone that reported
+    /// its trajectory flown (it hovers at its end; an abort would only put
+    /// it in error); everything else goes to every drone.
+    fn targets(&self, action: CommandAction) -> DroneMask {
+        if action != CommandAction::Abort {
+            return DroneMask::ALL;
+        }
+        (0..self.states.len())
+            .filter(|&k| self.states[k] != Some(DroneState::Finished))
+            .fold(DroneMask::EMPTY, |m, k| m.with(k as u8))
     }
 
     fn to_all(&self, m: &Message, out: &mut Vec<(usize, Message)>) {
@@ -512,7 +565,9 @@ impl GroundStation {
             return;
         }
         self.last_heard[k] = Some(now);
-        self.silent[k] = false;
+        if std::mem::take(&mut self.silent[k]) {
+            self.events.push(Event::Found { drone: k });
+        }
         match m {
             Message::PlanAck(a) if a.plan_id == self.plan_id => {
                 match self.uplink.on_ack(k, *a, now) {
@@ -567,8 +622,10 @@ impl GroundStation {
         }
         self.check_negotiation(now);
         if let Some(action) = self.pending.take() {
-            let m = self.command(action, 0);
-            self.to_all(&m, out);
+            if !self.targets(action).is_empty() {
+                let m = self.command(action, 0);
+                self.to_all(&m, out);
+            }
         }
         if self.outcome.is_none() && self.all_ready() && !self.ready_reported {
             self.ready_reported = true;
@@ -710,12 +767,29 @@ impl GroundStation {
         }
         if now > l.start_s {
             for k in 0..self.states.len() {
-                let quiet = self.last_heard[k].is_none_or(|t| now - t > SILENCE_S);
-                if quiet && !self.silent[k] {
+                let since = self.last_heard[k].map_or(l.start_s, |t| t.max(l.start_s));
+                let quiet = now - since > self.cfg.lost_after_s;
+                if quiet && !self.silent[k] && self.states[k] != Some(DroneState::Finished) {
                     self.silent[k] = true;
-                    self.events.push(Event::Silent { drone: k });
+                    self.events.push(Event::Lost { drone: k });
                 }
             }
+        }
+        // Every drone finished or lost, some lost: the survivors are done.
+        // A lost drone whose radio was only out flies the same timeline and
+        // finishes with them, so it gets `lost_after_s` more to be heard.
+        let lost: Vec<usize> = (0..self.states.len()).filter(|&k| self.silent[k]).collect();
+        let rest_finished = (0..self.states.len())
+            .all(|k| self.silent[k] || self.states[k] == Some(DroneState::Finished));
+        if lost.is_empty() || !rest_finished {
+            self.survivors_done = None;
+            return;
+        }
+        let done = *self.survivors_done.get_or_insert(now);
+        if now >= done + self.cfg.lost_after_s {
+            self.events.push(Event::Ended(Outcome::Lost(lost.clone())));
+            self.outcome = Some(Outcome::Lost(lost));
+            self.end_at = Some(now + WIND_DOWN_S);
         }
     }
 
@@ -731,6 +805,9 @@ impl GroundStation {
                     next.push(l.first_s + LAUNCH_COPY_SPACING_S * f64::from(self.launch_copies));
                 }
                 next.push(l.first_s + LAUNCH_TIMEOUT_S + 1e-3);
+            }
+            if let Some(done) = self.survivors_done {
+                next.push(done + self.cfg.lost_after_s);
             }
         }
         if self.cfg.heartbeat_s.is_some() {

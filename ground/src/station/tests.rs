@@ -51,6 +51,7 @@ fn cfg() -> StationConfig {
         auto_launch: true,
         swarm_clock_at_zero_us: 1_000_000,
         heartbeat_s: Some(HEARTBEAT_S),
+        lost_after_s: SILENCE_S,
     }
 }
 
@@ -357,9 +358,9 @@ fn negotiation_failure_launch_timeout_and_finish() {
     let silent: Vec<Event> = gs
         .take_events()
         .into_iter()
-        .filter(|e| matches!(e, Event::Silent { .. }))
+        .filter(|e| matches!(e, Event::Lost { .. }))
         .collect();
-    assert_eq!(silent, vec![Event::Silent { drone: 1 }]);
+    assert_eq!(silent, vec![Event::Lost { drone: 1 }]);
     let d: Vec<Message> = (0..n)
         .map(|k| heartbeat(k, id, DroneState::Finished))
         .collect();
@@ -459,4 +460,125 @@ fn a_capacity_refusal_names_the_drones_capacity() {
     }));
     assert!(why.contains("16 drones × 64 waypoints"), "{why}");
     assert!(why.starts_with("refused the plan"), "{why}");
+}
+
+/// A station of `n` drones launched, every drone Flying at the start;
+/// returns it with the launch.
+fn launched(n: usize) -> (GroundStation, Launch, u32) {
+    let mut gs = GroundStation::new(plans(n), PlanIds::after(0), cfg()).expect("valid");
+    let id = gs.plan_id();
+    let mut out = Vec::new();
+    let complete = Message::PlanAck(PlanAck {
+        plan_id: id,
+        status: AckStatus::Complete,
+        missing: protocol::MessageMask::EMPTY,
+    });
+    gs.poll(0.0, [], &mut out);
+    let acks: Vec<(usize, &Message)> = (0..n).map(|k| (k, &complete)).collect();
+    gs.poll(0.2, acks, &mut out);
+    let ready: Vec<Message> = (0..n)
+        .map(|k| heartbeat(k, id, DroneState::Ready))
+        .collect();
+    gs.poll(0.5, (0..n).map(|k| (k, &ready[k])), &mut out);
+    let l = gs.launch().expect("scheduled");
+    let flying: Vec<Message> = (0..n)
+        .map(|k| heartbeat(k, id, DroneState::Flying))
+        .collect();
+    gs.poll(l.start_s + 0.1, (0..n).map(|k| (k, &flying[k])), &mut out);
+    gs.take_events();
+    (gs, l, id)
+}
+
+#[test]
+fn a_drone_silent_in_flight_is_lost_and_the_others_finish_without_an_abort() {
+    let n = 3;
+    let (mut gs, l, id) = launched(n);
+    let mut out = Vec::new();
+    let flying = |k| heartbeat(k, id, DroneState::Flying);
+    let done = |k| heartbeat(k, id, DroneState::Finished);
+    let (f0, f1) = (flying(0), flying(1));
+    // Drone 2 is never heard again; 0 and 1 keep flying.
+    let mut t = l.start_s + 0.1;
+    while t < l.start_s + 0.1 + SILENCE_S + 0.5 {
+        t += 0.5;
+        gs.poll(t, [(0, &f0), (1, &f1)], &mut out);
+    }
+    assert!(gs.lost(2) && !gs.lost(0) && !gs.lost(1));
+    assert!(gs.take_events().contains(&Event::Lost { drone: 2 }));
+    assert!(gs.outcome().is_none(), "the others still fly");
+    // 0 and 1 finish; drone 2 gets lost_after_s more to be heard.
+    let (d0, d1) = (done(0), done(1));
+    gs.poll(t + 1.0, [(0, &d0), (1, &d1)], &mut out);
+    assert!(gs.outcome().is_none());
+    let wake = gs.poll(t + 1.0, [], &mut out);
+    assert!(
+        wake.is_some_and(|w| w <= t + 1.0 + SILENCE_S + 1e-9),
+        "{wake:?}"
+    );
+    gs.poll(t + 1.0 + SILENCE_S - 0.01, [(0, &d0), (1, &d1)], &mut out);
+    assert!(gs.outcome().is_none());
+    out.clear();
+    gs.poll(t + 1.0 + SILENCE_S, [(0, &d0)], &mut out);
+    assert_eq!(gs.outcome(), Some(&Outcome::Lost(vec![2])));
+    assert_eq!(gs.outcome().map(Outcome::exit_code), Some(13));
+    assert!(gs.outcome().unwrap().message().contains("[2]"));
+    assert!(
+        commands(&out).is_empty(),
+        "no command: {:?}",
+        commands(&out)
+    );
+    // The operator's abort afterwards goes to the lost drone only, never to
+    // one that finished.
+    gs.abort("Ctrl-C", t + 5.0);
+    out.clear();
+    gs.poll(t + 5.0, [], &mut out);
+    let aborts = commands(&out);
+    assert!(!aborts.is_empty());
+    for (_, c) in aborts {
+        assert_eq!(c.action, CommandAction::Abort);
+        assert_eq!(c.targets, DroneMask::EMPTY.with(2));
+    }
+}
+
+#[test]
+fn a_lost_drone_heard_again_is_found_and_a_full_finish_is_flown() {
+    let (mut gs, l, id) = launched(2);
+    let mut out = Vec::new();
+    let f0 = heartbeat(0, id, DroneState::Flying);
+    gs.poll(l.start_s + SILENCE_S + 0.5, [(0, &f0)], &mut out);
+    assert!(gs.lost(1));
+    let d = [
+        heartbeat(0, id, DroneState::Finished),
+        heartbeat(1, id, DroneState::Finished),
+    ];
+    gs.poll(l.start_s + SILENCE_S + 1.0, [(0, &d[0])], &mut out);
+    assert!(gs.outcome().is_none());
+    gs.poll(l.start_s + SILENCE_S + 1.5, [(1, &d[1])], &mut out);
+    assert!(!gs.lost(1));
+    assert!(gs.take_events().contains(&Event::Found { drone: 1 }));
+    assert_eq!(gs.outcome(), Some(&Outcome::Flown));
+}
+
+#[test]
+fn an_abort_in_flight_spares_the_drones_that_finished() {
+    let (mut gs, l, id) = launched(3);
+    let mut out = Vec::new();
+    let d0 = heartbeat(0, id, DroneState::Finished);
+    let f = [
+        heartbeat(1, id, DroneState::Flying),
+        heartbeat(2, id, DroneState::Holding),
+    ];
+    gs.poll(
+        l.start_s + 1.0,
+        [(0, &d0), (1, &f[0]), (2, &f[1])],
+        &mut out,
+    );
+    gs.abort("--max-runtime-s reached", l.start_s + 1.5);
+    out.clear();
+    gs.poll(l.start_s + 1.5, [], &mut out);
+    let aborts = commands(&out);
+    assert_eq!(aborts.len(), 3, "one copy per link");
+    for (_, c) in aborts {
+        assert_eq!(c.targets, DroneMask::EMPTY.with(1).with(2));
+    }
 }
