@@ -6,7 +6,8 @@
 //! one is extrapolated with its own velocity and acceleration (as a
 //! trajectory, not a step); when none has arrived for `setpoint_timeout_s`
 //! the autopilot fails safe: it holds where it is (what PX4 does when the
-//! offboard stream stops) and counts the event.
+//! offboard stream stops) and counts the event; if the stream stays away
+//! for `land_after_s` more, it lands (descends at `land_speed` to z = 0).
 //!
 //! Only SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED, addressed to
 //! this system, with a type_mask that uses position and velocity (the
@@ -39,6 +40,10 @@ pub struct AutopilotParams {
     pub a_sat: f64,
     /// Fail-safe hold after this long without a setpoint, s.
     pub setpoint_timeout_s: f64,
+    /// A fail-safe hold lasting this long becomes a landing, s.
+    pub land_after_s: f64,
+    /// Descent speed of that landing, m/s (PX4's MPC_LAND_SPEED).
+    pub land_speed: f64,
     /// LOCAL_POSITION_NED report rate, Hz.
     pub report_hz: f64,
 }
@@ -52,6 +57,8 @@ impl Default for AutopilotParams {
             kd: 4.0,
             a_sat: 3.0,
             setpoint_timeout_s: 0.5,
+            land_after_s: 5.0,
+            land_speed: 0.7,
             report_hz: 50.0,
         }
     }
@@ -105,7 +112,8 @@ pub struct Autopilot {
     /// Acceleration of the last step, ENU m/s².
     pub a: [f64; 3],
     setpoint: Option<TimedSetpoint>,
-    hold: Option<[f64; 3]>,
+    /// The fail-safe hold: where, and since when (autopilot s).
+    hold: Option<([f64; 3], f64)>,
     spawned: bool,
     seq: u8,
     next_report: f64,
@@ -281,7 +289,20 @@ impl Autopilot {
     /// `here` is where the vehicle believes it is.
     fn target(&mut self, here: [f64; 3]) -> ([f64; 3], [f64; 3], [f64; 3]) {
         match (self.setpoint, self.hold) {
-            (_, Some(hold)) => (hold, [0.0; 3], [0.0; 3]),
+            (_, Some((hold, since))) => {
+                let descent = self.t - since - self.params.land_after_s;
+                if descent <= 0.0 {
+                    return (hold, [0.0; 3], [0.0; 3]);
+                }
+                // Landing: straight down at land_speed, then on the ground.
+                let z = (hold[2] - self.params.land_speed * descent).max(0.0);
+                let vz = if z > 0.0 {
+                    -self.params.land_speed
+                } else {
+                    0.0
+                };
+                ([hold[0], hold[1], z], [0.0, 0.0, vz], [0.0; 3])
+            }
             (Some(s), None) if self.t - s.t <= self.params.setpoint_timeout_s => {
                 let tau = self.t - s.t;
                 let mut p = [0.0; 3];
@@ -294,7 +315,7 @@ impl Autopilot {
             }
             _ => {
                 self.stats.failsafes += 1;
-                self.hold = Some(here);
+                self.hold = Some((here, self.t));
                 (here, [0.0; 3], [0.0; 3])
             }
         }
@@ -410,5 +431,22 @@ mod tests {
         ap.advance(5.0, &mut out);
         assert_eq!(ap.stats.failsafes, 1);
         assert!(onboard::vec3::norm(ap.v) < 0.05);
+    }
+
+    #[test]
+    fn a_hold_without_setpoints_becomes_a_landing() {
+        let mut ap = Autopilot::new(1, AutopilotParams::default());
+        ap.spawn(0.0, [0.0, 0.0, 2.0], [0.0; 3]);
+        ap.receive(0.0, &Node::new(1).setpoint([0.0, 0.0, 2.0], [0.0; 3]));
+        let mut out = Vec::new();
+        // Holding: still at 2 m until land_after_s past the fail-safe.
+        ap.advance(5.0, &mut out);
+        assert!((ap.p[2] - 2.0).abs() < 0.05, "z {}", ap.p[2]);
+        // Then down at 0.7 m/s, and on the ground 2 / 0.7 s later.
+        ap.advance(7.0, &mut out);
+        assert!(ap.p[2] < 2.0 - 0.7, "z {}", ap.p[2]);
+        ap.advance(12.0, &mut out);
+        assert!(ap.p[2].abs() < 0.05, "z {}", ap.p[2]);
+        assert_eq!(ap.stats.failsafes, 1);
     }
 }

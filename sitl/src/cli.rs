@@ -252,6 +252,9 @@ fn run(
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
     let ground = plans::plan(scenario).map_err(|e| (3, e))?;
+    sim.faults
+        .validate_times(ground.flight_s())
+        .map_err(|e| (2, e))?;
     let opts = RunOptions {
         network,
         mavlink_out,
@@ -262,7 +265,9 @@ fn run(
         ..RunOptions::default()
     };
     let result = runner::run(ground, &opts).map_err(|e| (5, e))?;
-    let m = (result.outcome == Outcome::Flown).then(|| metrics::compute(&result));
+    // A lost drone's flight is measured too: what the survivors did near it.
+    let flew = matches!(result.outcome, Outcome::Flown | Outcome::Lost(_));
+    let m = flew.then(|| metrics::compute(&result));
     let f = flight::build(
         &result,
         if processes { "processes" } else { "threads" },

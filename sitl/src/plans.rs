@@ -29,6 +29,14 @@ pub struct GroundPlan {
 }
 
 impl GroundPlan {
+    /// The nominal trajectory's length, s from the launch: (N − 1)·t_s (the
+    /// agreed timeline can only be longer).
+    pub fn flight_s(&self) -> f64 {
+        self.drone_plans.first().map_or(0.0, |p| {
+            f64::from(p.n_waypoints.saturating_sub(1)) * f64::from(p.dt)
+        })
+    }
+
     /// The plan phase's line for the progress log.
     pub fn summary(&self) -> String {
         format!(

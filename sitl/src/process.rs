@@ -80,6 +80,8 @@ struct Drone {
     child: Child,
     autopilot: UdpSocket,
     report: PathBuf,
+    /// Killed by `--crash` (its companion computer died).
+    crashed: bool,
 }
 
 impl Drop for Drone {
@@ -255,6 +257,7 @@ fn start_drones(
             child,
             autopilot: apsock,
             report,
+            crashed: false,
         });
     }
     Ok((relay, drones))
@@ -348,6 +351,7 @@ impl<'a> Processes<'a> {
             let line = "every drone reports Ready (committed the same intervals)";
             progress(verbose, phases, wall0, "negotiation", now, line);
         }
+        self.crash_companions(now);
         // Autopilots: MAVLink bytes in, physics on the wall clock.
         for (k, d) in self.drones.iter().enumerate() {
             while let Ok((n, from)) = d.autopilot.recv_from(&mut self.buf) {
@@ -365,7 +369,34 @@ impl<'a> Processes<'a> {
             self.sim = next;
         }
         self.schedule_end();
-        self.flight_end.is_some_and(|e| now > e) || self.g.gs.end_time().is_some_and(|e| now > e)
+        let wait = if crate::runner::waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
+            crate::runner::CRASH_WAIT_S
+        } else {
+            0.0
+        };
+        self.flight_end.is_some_and(|e| now > e + wait)
+            || self.g.gs.end_time().is_some_and(|e| now > e)
+    }
+
+    /// `--crash`: the drone's `onboard` process dies (SIGKILL) at its time
+    /// after the shared start; its last report stands.
+    fn crash_companions(&mut self, now: f64) {
+        let Some(l) = self.g.gs.launch() else {
+            return;
+        };
+        for (k, d) in self.drones.iter_mut().enumerate() {
+            let due = self
+                .opts
+                .sim
+                .faults
+                .crash(k)
+                .is_some_and(|t| now >= l.start_s + t);
+            if due && !d.crashed {
+                d.crashed = true;
+                let _ = d.child.kill();
+                let _ = d.child.wait();
+            }
+        }
     }
 
     /// The processes' latest reports; `now`: log each drone's pause at it.

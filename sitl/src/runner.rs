@@ -286,13 +286,24 @@ impl<'a> Threads<'a> {
     /// on the network or to their autopilot.
     fn poll_drones(&mut self, now: f64, inboxes: Vec<Vec<Input>>) -> Result<(), String> {
         let now_us = (now * 1e6).round() as u64;
+        // A crashed companion computer (`--crash`) is polled no more: its
+        // radio and setpoints stop, its last report stands.
+        let alive: Vec<bool> = (0..self.drones.len())
+            .map(|k| {
+                let crash = self.opts.sim.faults.crash(k);
+                !crash.is_some_and(|t| self.launch_s.is_some_and(|l| now - l >= t))
+            })
+            .collect();
         for (k, inbox) in inboxes.into_iter().enumerate() {
+            if !alive[k] {
+                continue;
+            }
             self.drones[k]
                 .0
                 .send(ToDrone::Tick(now, inbox))
                 .map_err(|_| format!("drone {k}'s thread stopped"))?;
         }
-        for k in 0..self.drones.len() {
+        for k in (0..self.drones.len()).filter(|&k| alive[k]) {
             let reply = self.drones[k]
                 .1
                 .recv()
@@ -458,7 +469,12 @@ impl<'a> Threads<'a> {
             .iter()
             .filter_map(|r| r.as_ref().map(|r| r.paused_s))
             .fold(0.0, f64::max);
-        next > e + pause_slack_s(paused) + 1e-9
+        let wait = if waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
+            CRASH_WAIT_S
+        } else {
+            0.0
+        };
+        next > e + pause_slack_s(paused) + wait + 1e-9
     }
 
     /// With `--mavlink`, the flight in real time from the launch.
@@ -537,6 +553,18 @@ impl<'a> Threads<'a> {
             wall_s: self.wall0.elapsed().as_secs_f64(),
         }
     }
+}
+
+/// How much longer, at most, a run with a crashed companion computer
+/// (`--crash`) goes on after the trajectories' end while the ground has
+/// not decided: the survivors brake to a stop and report Finished, then
+/// the ground declares the crashed drone lost `lost_after_s` later.
+pub const CRASH_WAIT_S: f64 = 30.0;
+
+/// Whether a run at its end still waits for the ground's verdict on a
+/// crashed drone.
+pub fn waits_for_verdict(faults: &Faults, gs: &ground::station::GroundStation) -> bool {
+    faults.has_crash() && gs.outcome().is_none()
 }
 
 /// Silences on `net` every radio that `faults` lose by `now`, once the

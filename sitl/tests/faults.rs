@@ -151,6 +151,43 @@ fn a_stall_mid_corridor_holds_the_swarm_and_nobody_collides() {
     }
 }
 
+/// Issue #29: a companion computer that dies mid-corridor. Its radio and
+/// setpoints stop, its autopilot holds then lands; the ground declares it
+/// lost, the others fly their trajectories to the end, and the run ends
+/// `lost` (exit 13) with its flight measured. The survivors do not keep
+/// clear of it yet (docs/robustness.md), so no collision claim is made here.
+#[test]
+fn a_crashed_companion_is_declared_lost_and_the_others_fly_on() {
+    let r = fly(SimConfig {
+        faults: Faults(vec![Fault::Crash { drone: 2, t: 4.0 }]),
+        ..SimConfig::default()
+    });
+    assert_eq!(r.outcome, Outcome::Lost(vec![2]), "{}", r.outcome.message());
+    assert_eq!(r.outcome.exit_code(), 13);
+    let m = metrics::compute(&r);
+    // The crashed drone stopped where it was: it never comes near its
+    // trajectory's last waypoint, which the others fly through (and brake
+    // beyond).
+    let closest = |k: usize| {
+        let tr = r.drones[k].report.trajectory.as_ref().expect("agreed");
+        let goal = *tr.p.last().expect("waypoints");
+        r.drones[k]
+            .flown_p
+            .iter()
+            .map(|&p| onboard::vec3::dist(p, goal))
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(closest(2) > 10.0, "drone 2 flew on: {:.2} m", closest(2));
+    for k in [0, 1, 3] {
+        assert!(
+            closest(k) < 0.5,
+            "drone {k} passes {:.2} m from its goal",
+            closest(k)
+        );
+    }
+    assert!(m.arrival_time_s.is_finite(), "{m:?}");
+}
+
 fn sitl() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sitl"))
 }
@@ -180,6 +217,9 @@ fn bad_world_input_exits_2_naming_the_field() {
     cases.push((run(&["--stall", "4:6:2"]), "drone 4 does not exist"));
     cases.push((run(&["--radio-loss", "9:3"]), "drone 9 does not exist"));
     cases.push((run(&["--gust", "31:5:2"]), "--gust"));
+    cases.push((run(&["--crash", "4:3"]), "--crash: drone 4 does not exist"));
+    cases.push((run(&["--crash", "1:30"]), "past the flight"));
+    cases.push((run(&["--crash", "1"]), "--crash 1"));
     cases.push((run(&["--noise=-0.1"]), "sim.noise_m"));
     cases.push((
         vec!["sweep".into(), s.clone(), "--gust".into(), "40".into()],

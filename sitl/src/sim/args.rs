@@ -27,6 +27,10 @@ pub struct SimArgs {
     /// DRONE:T — the drone's radio goes silent T s after the launch (repeatable).
     #[arg(long, value_name = "DRONE:T")]
     pub radio_loss: Vec<String>,
+    /// DRONE:T — the drone's companion computer dies T s after the launch:
+    /// radio and setpoints stop, its autopilot holds, then lands (repeatable).
+    #[arg(long, value_name = "DRONE:T")]
+    pub crash: Vec<String>,
     /// SPEED:T:DURATION — a 1-cosine gust of peak SPEED m/s from T s after
     /// the launch (px4 model; repeatable).
     #[arg(long, value_name = "SPEED:T:DURATION")]
@@ -64,6 +68,9 @@ impl SimArgs {
         }
         for s in &self.radio_loss {
             c.faults.0.push(Fault::parse_radio_loss(s)?);
+        }
+        for s in &self.crash {
+            c.faults.0.push(Fault::parse_crash(s)?);
         }
         for s in &self.gust {
             c.faults.0.push(Fault::parse_gust(s)?);

@@ -1,4 +1,5 @@
-//! Injected faults: a stalled autopilot, a radio that goes silent, a gust.
+//! Injected faults: a stalled autopilot, a radio that goes silent, a
+//! companion computer that dies, a gust.
 //! Times are seconds after the launch (the trajectory's t = 0), so "mid
 //! corridor" is the same instant in every run whatever the negotiation took.
 
@@ -25,6 +26,15 @@ pub enum Fault {
         /// Drone index k.
         drone: usize,
         /// Start, s after the launch.
+        t: f64,
+    },
+    /// `--crash DRONE:T`: from T on the drone's companion computer is dead:
+    /// its radio and its setpoints stop, and its autopilot does its
+    /// fail-safe (hold where it is, then land).
+    Crash {
+        /// Drone index k.
+        drone: usize,
+        /// When, s after the launch.
         t: f64,
     },
     /// `--gust SPEED:T:DURATION`: one 1-cosine gust of peak SPEED m/s on top
@@ -92,6 +102,15 @@ impl Fault {
         })
     }
 
+    /// Parses `--crash DRONE:T`.
+    pub fn parse_crash(s: &str) -> Result<Fault, String> {
+        let v = numbers("--crash", s, 2)?;
+        Ok(Fault::Crash {
+            drone: drone_index("--crash", s, v[0])?,
+            t: v[1],
+        })
+    }
+
     /// Parses `--gust SPEED:T:DURATION`.
     pub fn parse_gust(s: &str) -> Result<Fault, String> {
         let v = numbers("--gust", s, 3)?;
@@ -143,6 +162,10 @@ impl Fault {
                 drone("--radio-loss", k)?;
                 time("--radio-loss", t)
             }
+            Fault::Crash { drone: k, t } => {
+                drone("--crash", k)?;
+                time("--crash", t)
+            }
             Fault::Gust { speed, t, duration } => {
                 if !(0.0..=MAX_WIND_M_S).contains(&speed) {
                     return Err(format!(
@@ -189,12 +212,50 @@ impl Faults {
             .collect()
     }
 
-    /// Drones whose radio is silent at `t` s after the launch.
+    /// Drones whose radio is silent at `t` s after the launch (lost, or
+    /// whose companion computer crashed).
     pub fn radio_silent(&self, t: f64) -> impl Iterator<Item = usize> + '_ {
         self.0.iter().filter_map(move |f| match *f {
-            Fault::RadioLoss { drone, t: t0 } if t >= t0 => Some(drone),
+            Fault::RadioLoss { drone, t: t0 } | Fault::Crash { drone, t: t0 } if t >= t0 => {
+                Some(drone)
+            }
             _ => None,
         })
+    }
+
+    /// When drone `k`'s companion computer dies, s after the launch.
+    pub fn crash(&self, k: usize) -> Option<f64> {
+        self.0
+            .iter()
+            .filter_map(|f| match *f {
+                Fault::Crash { drone, t } if drone == k => Some(t),
+                _ => None,
+            })
+            .reduce(f64::min)
+    }
+
+    /// Checks that every fault starts before the trajectory's end
+    /// (`flight_s` after the launch): one after it would test nothing.
+    pub fn validate_times(&self, flight_s: f64) -> Result<(), String> {
+        for f in &self.0 {
+            let (flag, t) = match *f {
+                Fault::Stall { t, .. } => ("--stall", t),
+                Fault::RadioLoss { t, .. } => ("--radio-loss", t),
+                Fault::Crash { t, .. } => ("--crash", t),
+                Fault::Gust { t, .. } => ("--gust", t),
+            };
+            if t >= flight_s {
+                return Err(format!(
+                    "{flag}: T = {t} s is past the flight (its trajectory ends {flight_s:.1} s after the launch)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether any companion computer crashes.
+    pub fn has_crash(&self) -> bool {
+        self.0.iter().any(|f| matches!(f, Fault::Crash { .. }))
     }
 
     /// Whether any radio is lost (thread mode only simulates it).
@@ -225,6 +286,22 @@ mod tests {
         assert!(Fault::parse_stall("1:6").is_err());
         assert!(Fault::parse_stall("x:6:2").is_err());
         assert!(Fault::parse_radio_loss("-1:3").is_err());
+        let c = Faults(vec![Fault::parse_crash("3:4.5").unwrap()]);
+        c.validate(4).unwrap();
+        assert_eq!(c.crash(3), Some(4.5));
+        assert_eq!(c.crash(2), None);
+        assert_eq!(c.radio_silent(4.5).collect::<Vec<_>>(), vec![3]);
+        let e = Faults(vec![Fault::parse_crash("7:1").unwrap()])
+            .validate(4)
+            .unwrap_err();
+        assert!(e.contains("--crash: drone 7 does not exist"), "{e}");
+        let e = c.validate_times(4.0).unwrap_err();
+        assert!(
+            e.contains("--crash") && e.contains("past the flight"),
+            "{e}"
+        );
+        c.validate_times(12.0).unwrap();
+        assert!(Fault::parse_crash("1").is_err() && Fault::parse_crash("1:x").is_err());
         let e = Faults(vec![Fault::parse_gust("31:1:1").unwrap()])
             .validate(4)
             .unwrap_err();

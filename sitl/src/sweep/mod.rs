@@ -63,6 +63,10 @@ pub struct SweepArgs {
     /// DRONE:T — silence that drone's radio in every run (repeatable).
     #[arg(long, value_name = "DRONE:T")]
     pub radio_loss: Vec<String>,
+    /// DRONE:T — that drone's companion computer dies in every run
+    /// (repeatable): radio and setpoints stop, its autopilot holds, then lands.
+    #[arg(long, value_name = "DRONE:T")]
+    pub crash: Vec<String>,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -91,6 +95,9 @@ impl SweepArgs {
         for s in &self.radio_loss {
             c.faults.0.push(Fault::parse_radio_loss(s)?);
         }
+        for s in &self.crash {
+            c.faults.0.push(Fault::parse_crash(s)?);
+        }
         finish(c, scenario.drones.slots.len())
     }
 
@@ -110,6 +117,9 @@ impl SweepArgs {
             return Err((2, format!("--jobs {jobs}: must be in [1, 256]")));
         }
         let ground = plans::plan(scenario).map_err(|e| (3, e))?;
+        sim.faults
+            .validate_times(ground.flight_s())
+            .map_err(|e| (2, e))?;
         let opts = RunOptions {
             network,
             sim,

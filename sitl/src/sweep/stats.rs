@@ -112,7 +112,10 @@ impl RunSummary {
             .iter()
             .map(|d| d.report.paused_s)
             .fold(0.0, f64::max);
-        if result.outcome != Outcome::Flown {
+        // A lost drone's run is measured too (what the survivors did near
+        // the drone that stopped), and named "lost".
+        let flew = matches!(result.outcome, Outcome::Flown | Outcome::Lost(_));
+        if !flew {
             let mut s = RunSummary::failed(run, seed, &result.outcome.message());
             s.outcome = outcome_name(&result.outcome).into();
             s.autopilot_failsafes = failsafes;
@@ -125,7 +128,7 @@ impl RunSummary {
         RunSummary {
             run,
             seed,
-            outcome: "flown".into(),
+            outcome: outcome_name(&result.outcome).into(),
             kept_contract: keeps_min_separation && keeps_raw_clearance,
             no_collision: m.collisions == 0
                 && keeps_raw_clearance
