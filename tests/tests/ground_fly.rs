@@ -79,6 +79,23 @@ fn to_polyline(p: [f64; 3], w: &[[f64; 3]]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// A fresh temporary folder `name-PID` with `ground plan`'s output for the
+/// paper corridor in `plan/`; returns the folder and the scenario.
+fn planned_corridor(ground: &Path, name: &str) -> (PathBuf, PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = root().join("scenarios/paper-corridor.toml");
+    let planned = Command::new(ground)
+        .args(["plan", scenario.to_str().unwrap(), "--out"])
+        .arg(dir.join("plan"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(planned.success(), "ground plan");
+    (dir, scenario)
+}
+
 /// A planned paper corridor and `n` `onboard` processes behind the
 /// simulated network's relay (loss `loss` on every link), with the
 /// `ground fly` command that flies them (`--launch`, `--report fly.json`).
@@ -92,17 +109,7 @@ struct Flight {
 impl Flight {
     fn start(name: &str, n: usize, loss: f64) -> Flight {
         let (onboard, ground) = (workspace_bin("onboard"), workspace_bin("ground"));
-        let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let scenario = root().join("scenarios/paper-corridor.toml");
-        let planned = Command::new(&ground)
-            .args(["plan", scenario.to_str().unwrap(), "--out"])
-            .arg(dir.join("plan"))
-            .stdout(Stdio::null())
-            .status()
-            .unwrap();
-        assert!(planned.success(), "ground plan");
+        let (dir, scenario) = planned_corridor(&ground, name);
         let key = dir.join("key.hex");
         std::fs::write(&key, "5a".repeat(32)).unwrap();
 
@@ -339,18 +346,7 @@ fn ground_fly_names_a_drone_whose_companion_died_and_lets_the_others_finish() {
 #[test]
 fn ground_fly_aborts_on_ctrl_c_and_refuses_bad_links() {
     let ground = workspace_bin("ground");
-    let scenario = root().join("scenarios/paper-corridor.toml");
-    let dir = std::env::temp_dir().join(format!("ground-fly-abort-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    // A plan to fly, once.
-    let planned = Command::new(&ground)
-        .args(["plan", scenario.to_str().unwrap(), "--out"])
-        .arg(dir.join("plan"))
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(planned.success());
+    let (dir, scenario) = planned_corridor(&ground, "ground-fly-abort");
     let plan = dir.join("plan/plan.json");
     let fly = |links: &[String], extra: &[&str]| {
         let mut c = Command::new(&ground);
