@@ -14,13 +14,11 @@ use crate::scenario::{Scenario, ScenarioError};
 
 const REFERENCE: &str = include_str!("../../scenarios/paper-corridor.toml");
 
-/// The generator of generated scenarios, here and in the tests (the
-/// workspace's one SplitMix64, under the name these callers know).
-pub use crate::rng::SplitMix64 as SplitMix;
+use crate::rng::SplitMix64;
 
 /// The pillar centres of a field.
 pub fn centres(count: usize, seed: u64) -> Vec<[f64; 2]> {
-    let mut rng = crate::rng::SplitMix64::new(seed.wrapping_mul(1000).wrapping_add(count as u64));
+    let mut rng = SplitMix64::new(seed.wrapping_mul(1000).wrapping_add(count as u64));
     let mut out: Vec<[f64; 2]> = Vec::with_capacity(count);
     for _ in 0..100_000 {
         if out.len() == count {

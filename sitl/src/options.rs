@@ -81,3 +81,15 @@ pub fn sitl_key(seed: u64) -> SigningKey {
     }
     SigningKey::new(k)
 }
+
+/// How much longer, at most, a run with a crashed companion computer
+/// (`--crash`) goes on after the trajectories' end while the ground has
+/// not decided: the survivors brake to a stop and report Finished, then
+/// the ground declares the crashed drone lost `lost_after_s` later.
+pub const CRASH_WAIT_S: f64 = 30.0;
+
+/// Whether a run at its end still waits for the ground's verdict on a
+/// crashed drone.
+pub fn waits_for_verdict(faults: &crate::sim::Faults, gs: &ground::station::GroundStation) -> bool {
+    faults.has_crash() && gs.outcome().is_none()
+}

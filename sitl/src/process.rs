@@ -369,8 +369,8 @@ impl<'a> Processes<'a> {
             self.sim = next;
         }
         self.schedule_end();
-        let wait = if crate::runner::waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
-            crate::runner::CRASH_WAIT_S
+        let wait = if crate::options::waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
+            crate::options::CRASH_WAIT_S
         } else {
             0.0
         };

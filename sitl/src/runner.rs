@@ -469,8 +469,8 @@ impl<'a> Threads<'a> {
             .iter()
             .filter_map(|r| r.as_ref().map(|r| r.paused_s))
             .fold(0.0, f64::max);
-        let wait = if waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
-            CRASH_WAIT_S
+        let wait = if crate::options::waits_for_verdict(&self.opts.sim.faults, &self.g.gs) {
+            crate::options::CRASH_WAIT_S
         } else {
             0.0
         };
@@ -553,18 +553,6 @@ impl<'a> Threads<'a> {
             wall_s: self.wall0.elapsed().as_secs_f64(),
         }
     }
-}
-
-/// How much longer, at most, a run with a crashed companion computer
-/// (`--crash`) goes on after the trajectories' end while the ground has
-/// not decided: the survivors brake to a stop and report Finished, then
-/// the ground declares the crashed drone lost `lost_after_s` later.
-pub const CRASH_WAIT_S: f64 = 30.0;
-
-/// Whether a run at its end still waits for the ground's verdict on a
-/// crashed drone.
-pub fn waits_for_verdict(faults: &Faults, gs: &ground::station::GroundStation) -> bool {
-    faults.has_crash() && gs.outcome().is_none()
 }
 
 /// Silences on `net` every radio that `faults` lose by `now`, once the

@@ -90,12 +90,12 @@ unsafe extern "C" fn interrupt_at_lp_iterations(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pillars::SplitMix;
+    use crate::rng::SplitMix64;
     use highs::{HighsModelStatus, RowProblem, Sense};
 
     /// A multi-dimensional knapsack: 40 binaries, 15 random rows.
     fn knapsack() -> highs::Model {
-        let mut rng = SplitMix(7);
+        let mut rng = SplitMix64(7);
         let mut pb = RowProblem::default();
         let x: Vec<_> = (0..40)
             .map(|_| pb.add_integer_column(-(1.0 + 9.0 * rng.unit()), 0..=1))

@@ -232,7 +232,7 @@ mod tests {
         let facets = inscribed_facets(nh, nv);
         let l1 = |v: [f64; 3]| v[0].abs() + v[1].abs() + v[2].abs();
         let det = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| dot(a, cross(b, c));
-        let mut rng = crate::pillars::SplitMix(12345);
+        let mut rng = crate::rng::SplitMix64(12345);
         let mut next = || rng.unit();
         let mut worst: f64 = 0.0;
         for _ in 0..cases {

@@ -281,7 +281,7 @@ mod tests {
     /// ends and the budget it spends: every state lies in its boxes.
     #[test]
     fn trajectories_spending_the_budget_lie_in_their_boxes() {
-        let mut rng = crate::pillars::SplitMix(0x2545_F491_4F6C_DD1D);
+        let mut rng = crate::rng::SplitMix64(0x2545_F491_4F6C_DD1D);
         let mut next = move || rng.unit();
         let base = input();
         let dv = base.a_max * base.dt;

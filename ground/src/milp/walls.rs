@@ -271,7 +271,7 @@ mod tests {
     /// Fields from the shared deterministic generator, the same on every
     /// run.
     fn fields(seed: u64, count: usize) -> Vec<Rect> {
-        let mut rng = crate::pillars::SplitMix(seed);
+        let mut rng = crate::rng::SplitMix64(seed);
         let mut next = move || rng.unit();
         (0..count)
             .map(|_| Rect::new([-5.0 + 10.0 * next(), 15.0 + 10.0 * next()], [0.7, 0.7]))

@@ -150,6 +150,7 @@ mod tests {
             (Outcome::LaunchFailed(vec![2]), 8),
             (Outcome::Refused(why()), 9),
             (Outcome::Aborted("operator".into()), 10),
+            (Outcome::Lost(vec![2]), 13),
         ] {
             assert_eq!(ours.exit_code(), code, "{ours:?}");
             let rows = [
