@@ -210,6 +210,14 @@ struct PlanJson {
     dt: f64,
     leader: LeaderJson,
     formation: Option<FormationJson>,
+    /// Absent in plans written before the tracking budget.
+    #[serde(default)]
+    robust: Option<RobustJson>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RobustJson {
+    separation_m: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -265,6 +273,9 @@ pub fn plans_from_file(scenario: &Scenario, path: &Path) -> Result<Vec<DronePlan
         narrowest: &f.narrowest,
         starts: &starts,
         v_ref: f.v_ref,
+        min_separation: p
+            .robust
+            .map_or(scenario.drones.min_separation, |r| r.separation_m),
     };
     plans_from(scenario, &src).map_err(|e| format!("--plan {}: {e}", path.display()))
 }

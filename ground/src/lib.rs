@@ -8,6 +8,7 @@
 //! steps together for the CLI. [`station`] is the runtime that uplinks the
 //! plan to the drones, launches them and watches the flight.
 
+pub mod budget;
 pub mod corridor;
 pub mod fly;
 pub mod formation;

@@ -4,6 +4,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use crate::budget::{self, Budget, BudgetError};
 use crate::corridor::corridor_radii;
 use crate::formation::{self, FormationError, FormationInput, FormationPlan};
 use crate::milp::{self, LeaderTrajectory, MilpError, MilpOptions, MilpReport};
@@ -34,6 +35,8 @@ pub struct Planned {
     pub corridor_radius: Vec<f64>,
     /// The formation at the narrowest point and the schedule.
     pub formation: FormationPlan,
+    /// The tracking budget asked for and kept (plan.json's `robust`).
+    pub budget: Budget,
 }
 
 /// Why `ground plan` failed; each maps to an exit code.
@@ -52,6 +55,9 @@ pub enum PlanError {
     Formation(FormationError),
     /// The scenario is larger than the `--target` drones hold (exit 2).
     Capacity(crate::uplink::UplinkError),
+    /// `robust.tracking_m` does not fit, and the scenario does not trade
+    /// it (exit 3).
+    Budget(BudgetError),
 }
 
 impl PlanError {
@@ -64,6 +70,7 @@ impl PlanError {
             PlanError::Output(_) => 5,
             PlanError::Formation(e) if e.is_infeasible() => 3,
             PlanError::Formation(_) => 6,
+            PlanError::Budget(_) => 3,
         }
     }
 }
@@ -77,6 +84,7 @@ impl fmt::Display for PlanError {
             PlanError::Output(e) => write!(f, "{e}"),
             PlanError::Formation(e) => write!(f, "formation: {e}"),
             PlanError::Capacity(e) => write!(f, "{e}"),
+            PlanError::Budget(e) => write!(f, "{e}"),
         }
     }
 }
@@ -91,17 +99,125 @@ pub fn check_target(scenario: &Scenario, target: crate::uplink::Target) -> Resul
         .map_err(PlanError::Capacity)
 }
 
-/// Runs the planning steps for a loaded scenario.
+/// Runs the planning steps for a loaded scenario, reserving its tracking
+/// budget (`[robust]`, see [`crate::budget`]).
 pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanError> {
-    let (leader, report) = milp::solve(&scenario, options).map_err(PlanError::Milp)?;
-    let verified = verify(&scenario, &leader).map_err(PlanError::Verify)?;
-    let corridor_radius = corridor_radii(&leader.p, &scenario.inflated_obstacles());
+    let source = if scenario.robust.tracking_m.is_some() {
+        "scenario"
+    } else {
+        "none"
+    };
+    plan_budgeted(scenario, options, source)
+}
+
+/// [`plan`] naming where the budget came from (`sitl` fills an unset one
+/// from its vehicle model).
+pub fn plan_budgeted(
+    scenario: Scenario,
+    options: &MilpOptions,
+    source: &str,
+) -> Result<Planned, PlanError> {
+    let asked = scenario.robust.tracking_m.unwrap_or(0.0);
+    let refused = match attempt(&scenario, asked, options) {
+        Ok(stages) => return Ok(stages.finish(scenario, options, asked, asked, false, source)),
+        Err(e) if asked > 0.0 && e.exit_code() == 3 => e,
+        Err(e) => return Err(e),
+    };
+    // Not a budget problem if nothing fits without one either.
+    let at_zero = attempt(&scenario, 0.0, options)?;
+    let (fits, stages) =
+        budget::largest_fitting(asked, at_zero, |b| attempt(&scenario, b, options).ok());
+    if scenario.robust.trade {
+        return Ok(stages.finish(scenario, options, asked, fits, true, source));
+    }
+    let (i, radius) =
+        stages
+            .corridor_radius
+            .iter()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |best, (i, r)| {
+                    if *r < best.1 {
+                        (i, *r)
+                    } else {
+                        best
+                    }
+                },
+            );
+    Err(PlanError::Budget(BudgetError {
+        asked_m: asked,
+        fits_m: fits,
+        waypoint: i + 1,
+        at: stages.leader.p[i],
+        // The radius there before the kept budget grew the walls.
+        radius_m: radius + fits,
+        cause: refused.to_string(),
+    }))
+}
+
+/// What one planning attempt with a given budget produced.
+struct Stages {
+    leader: LeaderTrajectory,
+    report: MilpReport,
+    verified: Verified,
+    corridor_radius: Vec<f64>,
+    formation: FormationPlan,
+    separation: f64,
+}
+
+impl Stages {
+    fn finish(
+        self,
+        scenario: Scenario,
+        options: &MilpOptions,
+        asked: f64,
+        kept: f64,
+        traded: bool,
+        source: &str,
+    ) -> Planned {
+        let budget = Budget {
+            asked_m: asked,
+            kept_m: kept,
+            traded,
+            source: source.to_string(),
+            separation_m: self.separation,
+            per_waypoint: budget::kept_per_waypoint(
+                &self.formation.positions,
+                &scenario.inflated_obstacles(),
+                scenario.drones.min_separation,
+            ),
+        };
+        Planned {
+            basic: options.basic,
+            scenario,
+            leader: self.leader,
+            report: self.report,
+            verified: self.verified,
+            corridor_radius: self.corridor_radius,
+            formation: self.formation,
+            budget,
+        }
+    }
+}
+
+/// The MILP, its check, the corridor and the formation with the walls
+/// grown by `budget` (m), the formation at the largest separation level
+/// that fits ([`budget::separation_levels`]).
+fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<Stages, PlanError> {
+    let grown = scenario.with_walls_grown(budget);
+    let (leader, report) = milp::solve(&grown, options).map_err(PlanError::Milp)?;
+    let verified = verify(&grown, &leader).map_err(PlanError::Verify)?;
+    let corridor_radius = corridor_radii(&leader.p, &grown.inflated_obstacles());
     // The formation is squeezed into the corridor less a margin (see
-    // `drones.lateral_margin`); plan.json keeps the true radii.
+    // `drones.lateral_margin`); plan.json keeps the radii.
     let margin = scenario.drones.lateral_margin;
     let usable_radius: Vec<f64> = corridor_radius.iter().map(|r| r - margin).collect();
-    let formation = formation::plan(
-        &FormationInput {
+    let c_d = scenario.drones.min_separation;
+    let nominal_closest = budget::closest_pair_2d(&scenario.drones.slots);
+    let mut refused = None;
+    for separation in budget::separation_levels(c_d, budget, nominal_closest) {
+        let input = FormationInput {
             leader_p: &leader.p,
             leader_v: &leader.v,
             dt: leader.dt,
@@ -109,26 +225,32 @@ pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanEr
             d_safe: leader.d_safe - margin,
             corridor_radius: &usable_radius,
             slots: &scenario.drones.slots,
-            min_separation: scenario.drones.min_separation,
+            min_separation: separation,
             radius: scenario.drones.radius,
             max_longitudinal: scenario.drones.l_max(),
             v_max: scenario.limits.v_max,
             v_ref: None,
             margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
             method: scenario.formation.method,
-        },
-        &scenario.ga,
-    )
-    .map_err(PlanError::Formation)?;
-    Ok(Planned {
-        scenario,
-        basic: options.basic,
-        leader,
-        report,
-        verified,
-        corridor_radius,
-        formation,
-    })
+        };
+        match formation::plan(&input, &scenario.ga) {
+            Ok(formation) => {
+                return Ok(Stages {
+                    leader,
+                    report,
+                    verified,
+                    corridor_radius,
+                    formation,
+                    separation,
+                })
+            }
+            Err(e) if e.is_infeasible() => refused = Some(e),
+            Err(e) => return Err(PlanError::Formation(e)),
+        }
+    }
+    Err(PlanError::Formation(
+        refused.expect("separation_levels is never empty"),
+    ))
 }
 
 /// Loads `path` and plans.
@@ -158,6 +280,7 @@ impl Planned {
             "method": self.formation.method.as_str(),
             "solve_s": self.formation.solve_s,
         }));
+        file.robust = Some(self.budget.clone());
         file
     }
 
@@ -187,7 +310,12 @@ impl Planned {
 
     /// One plan per drone for the uplink.
     pub fn drone_plans(&self) -> Result<Vec<protocol::DronePlan>, crate::uplink::UplinkError> {
-        crate::uplink::drone_plans(&self.scenario, &self.leader, &self.formation)
+        crate::uplink::drone_plans(
+            &self.scenario,
+            &self.leader,
+            &self.formation,
+            self.budget.separation_m,
+        )
     }
 
     /// The plan.svg content.
@@ -242,7 +370,7 @@ impl Planned {
              model         {} columns, {} rows, built in {:.3} s\n\
              solve time    {:.3} s\n\
              verified      max speed {:.4} m/s, max accel {:.4} m/s², min clearance {:.4} m \
-             (segments {:.4} m)\n{}",
+             (segments {:.4} m)\n{}{}",
             r.status.as_str(),
             self.leader.d_safe,
             self.leader.arrival_step,
@@ -264,7 +392,34 @@ impl Planned {
             self.verified.max_accel,
             self.verified.min_waypoint_clearance,
             self.verified.min_segment_clearance,
+            self.budget_line(),
             self.formation.summary(),
+        )
+    }
+
+    /// The summary's budget line; empty when none was asked for.
+    fn budget_line(&self) -> String {
+        let b = &self.budget;
+        if b.asked_m == 0.0 {
+            return String::new();
+        }
+        let least = |f: fn(&budget::Kept) -> f64| {
+            b.per_waypoint.iter().map(f).fold(f64::INFINITY, f64::min)
+        };
+        format!(
+            "budget        tracking {:.3} m{} ({}): walls grown by it, pairs keep {:.3} m; \
+             kept at the tightest waypoint {:.3} m from the walls, {:.3} m per drone on \
+             separation\n",
+            b.kept_m,
+            if b.traded {
+                format!(" (traded down from {:.3} m)", b.asked_m)
+            } else {
+                String::new()
+            },
+            b.source,
+            b.separation_m,
+            least(|k| k.wall_m),
+            least(|k| k.pair_m),
         )
     }
 }

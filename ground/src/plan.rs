@@ -37,6 +37,10 @@ pub struct PlanFile {
     /// The formation stage's method and wall-clock time, when run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub formation_search: Option<serde_json::Value>,
+    /// The tracking budget asked for and kept, per waypoint, when the
+    /// formation was planned.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<crate::budget::Budget>,
 }
 
 /// `leader`.
@@ -104,6 +108,7 @@ impl PlanFile {
             formation: None,
             ga: None,
             formation_search: None,
+            robust: None,
         }
     }
 }

@@ -54,6 +54,9 @@ pub struct Scenario {
     /// Cooperative time reallocation settings.
     #[serde(default)]
     pub time_reallocation: TimeReallocation,
+    /// The tracking budget every stage reserves (`[robust]`).
+    #[serde(default)]
+    pub robust: Robust,
     /// The simulated network of `sitl` (`[network]`); the ground station
     /// does not use it, and `sitl` validates it.
     #[serde(default, deserialize_with = "network_table")]
@@ -281,6 +284,24 @@ impl Default for TimeReallocation {
     }
 }
 
+/// Largest tracking budget a scenario may ask for, m: a multicopter that
+/// strays further than this from its trajectory is not tracking it.
+pub const MAX_TRACKING_M: f64 = 5.0;
+
+/// The tracking budget (`[robust]`, docs/scenario.md): what every stage
+/// keeps back for the distance a real vehicle strays from its trajectory.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Robust {
+    /// b, m. The walls grow by it, and pairs keep c_d + 2·b wherever the
+    /// corridor has room. Unset: 0 for `ground`, the vehicle model's for
+    /// `sitl` (which may then trade it, as with `trade`).
+    pub tracking_m: Option<f64>,
+    /// Where `tracking_m` does not fit, plan with the largest budget that
+    /// does instead of refusing; plan.json's `robust.traded` then says so.
+    pub trade: bool,
+}
+
 /// Why a scenario could not be used. Names the file, the field and the value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
@@ -446,6 +467,15 @@ impl Scenario {
                 "must be finite and ≥ 0",
             ));
         }
+        if let Some(b) = self.robust.tracking_m {
+            if !(b.is_finite() && (0.0..=MAX_TRACKING_M).contains(&b)) {
+                return Err(v.err(
+                    "robust.tracking_m",
+                    &b.to_string(),
+                    &format!("must be finite and in [0, {MAX_TRACKING_M}] m"),
+                ));
+            }
+        }
         if let Some(l_max) = d.max_longitudinal {
             let largest = d.slots.iter().map(|s| s[1]).fold(0.0, f64::max);
             if !l_max.is_finite() || l_max < largest {
@@ -565,6 +595,17 @@ impl Scenario {
             .iter()
             .map(|o| o.inflated(self.drones.radius))
             .collect()
+    }
+
+    /// The same scenario with every obstacle's inflation raised by
+    /// `budget` (m): the walls the planner keeps clear of when it reserves
+    /// a tracking budget.
+    pub fn with_walls_grown(&self, budget: f64) -> Scenario {
+        let mut grown = self.clone();
+        for o in &mut grown.obstacles {
+            o.inflation += budget;
+        }
+        grown
     }
 }
 

@@ -137,11 +137,19 @@ pub struct UplinkSource<'a> {
     pub starts: &'a [[f64; 3]],
     /// The Frenet map's reference speed, m/s.
     pub v_ref: f64,
+    /// The separation the QP's neighbour half-planes keep, m: c_d, or more
+    /// where the plan reserved a tracking budget (`crate::budget`).
+    pub min_separation: f64,
 }
 
 impl<'a> UplinkSource<'a> {
-    /// The source of a plan just computed.
-    pub fn of(leader: &'a LeaderTrajectory, formation: &'a FormationPlan) -> UplinkSource<'a> {
+    /// The source of a plan just computed, whose formation keeps
+    /// `min_separation` (m).
+    pub fn of(
+        leader: &'a LeaderTrajectory,
+        formation: &'a FormationPlan,
+        min_separation: f64,
+    ) -> UplinkSource<'a> {
         UplinkSource {
             dt: leader.dt,
             leader_p: &leader.p,
@@ -151,17 +159,23 @@ impl<'a> UplinkSource<'a> {
             narrowest: &formation.narrowest,
             starts: formation.positions.first().map_or(&[], |p| p.as_slice()),
             v_ref: formation.v_ref,
+            min_separation,
         }
     }
 }
 
-/// One plan per drone, each validated by the protocol before it is returned.
+/// One plan per drone, each validated by the protocol before it is
+/// returned; the formation keeps `min_separation` (m).
 pub fn drone_plans(
     scenario: &Scenario,
     leader: &LeaderTrajectory,
     formation: &FormationPlan,
+    min_separation: f64,
 ) -> Result<Vec<DronePlan>, UplinkError> {
-    plans_from(scenario, &UplinkSource::of(leader, formation))
+    plans_from(
+        scenario,
+        &UplinkSource::of(leader, formation, min_separation),
+    )
 }
 
 /// One plan per drone from `src`, each validated by the protocol.
@@ -195,7 +209,7 @@ pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePl
         smooth_weight: scenario.qp.smooth_weight as f32,
         speed_slack_weight: scenario.qp.speed_slack_weight as f32,
         accel_slack_weight: scenario.qp.accel_slack_weight as f32,
-        min_separation: scenario.drones.min_separation as f32,
+        min_separation: src.min_separation.max(scenario.drones.min_separation) as f32,
         radius: scenario.drones.radius as f32,
         v_ref: src.v_ref as f32,
         stretch_factor: scenario.time_reallocation.stretch_factor as f32,

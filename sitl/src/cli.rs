@@ -251,7 +251,7 @@ fn run(
     }
     let mavlink_out = mavlink.map(parse_mavlink).transpose().map_err(|e| (2, e))?;
     check_setpoint_hz(setpoint_hz)?;
-    let ground = plans::plan(scenario).map_err(|e| (3, e))?;
+    let ground = plans::plan_for(scenario, sim.model).map_err(|e| (3, e))?;
     sim.faults
         .validate_times(ground.flight_s())
         .map_err(|e| (2, e))?;

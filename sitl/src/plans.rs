@@ -13,6 +13,8 @@ use ground::pipeline::{self, Planned};
 use ground::scenario::Scenario;
 use protocol::DronePlan;
 
+use crate::sim::Model;
+
 /// Everything the ground computes before the uplink.
 #[derive(Clone)]
 pub struct GroundPlan {
@@ -50,22 +52,50 @@ impl GroundPlan {
 }
 
 /// Plans `scenario`: `ground::pipeline::plan` (MILP, verification,
-/// corridor, formation search and schedule) and `ground::uplink::drone_plans`
+/// corridor, formation search and schedule) and `Planned::drone_plans`
 /// (one validated plan per drone, with the plan id naming its content).
 pub fn plan(scenario: Scenario) -> Result<GroundPlan, String> {
     plan_with(scenario, &MilpOptions::default())
 }
 
+/// [`plan`] for a world flown with `model`: a scenario that does not set
+/// `[robust] tracking_m` reserves the model's tracking budget
+/// ([`Model::tracking_budget_m`]), traded down where it does not fit (a
+/// budget the user did not ask for never refuses a map).
+pub fn plan_for(mut scenario: Scenario, model: Model) -> Result<GroundPlan, String> {
+    let budget = model.tracking_budget_m();
+    if scenario.robust.tracking_m.is_some() || budget == 0.0 {
+        return plan(scenario);
+    }
+    scenario.robust.tracking_m = Some(budget);
+    scenario.robust.trade = true;
+    let source = format!("vehicle model {}", model.name());
+    planned_with(scenario, &MilpOptions::default(), &source)
+}
+
 /// [`plan`] with the MILP's options (`sitl compare` plans the basic MILP
 /// with `basic` set).
 pub fn plan_with(scenario: Scenario, options: &MilpOptions) -> Result<GroundPlan, String> {
+    let source = if scenario.robust.tracking_m.is_some() {
+        "scenario"
+    } else {
+        "none"
+    };
+    planned_with(scenario, options, source)
+}
+
+fn planned_with(
+    scenario: Scenario,
+    options: &MilpOptions,
+    source: &str,
+) -> Result<GroundPlan, String> {
     let t0 = Instant::now();
-    let planned = pipeline::plan(scenario, options).map_err(|e| format!("planning failed: {e}"))?;
+    let planned = pipeline::plan_budgeted(scenario, options, source)
+        .map_err(|e| format!("planning failed: {e}"))?;
     let total_s = t0.elapsed().as_secs_f64();
     let formation = planned.formation.clone();
     let ga_s = formation.solve_s;
-    let drone_plans = ground::uplink::drone_plans(&planned.scenario, &planned.leader, &formation)
-        .map_err(|e| format!("uplink: {e}"))?;
+    let drone_plans = planned.drone_plans().map_err(|e| format!("uplink: {e}"))?;
     Ok(GroundPlan {
         planned,
         formation,

@@ -53,3 +53,30 @@ pub fn scratch(name: &str) -> PathBuf {
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
 }
+
+/// Runs `ground plan` on `text` (plus `extra` arguments): (exit code,
+/// stderr, plan.json if written).
+pub fn plan(name: &str, text: &str, extra: &[&str]) -> (i32, String, Option<serde_json::Value>) {
+    let dir = scratch(name);
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_ground"))
+        .args([
+            "plan",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(extra)
+        .output()
+        .expect("ground runs");
+    let json = std::fs::read_to_string(out.join("plan.json"))
+        .ok()
+        .map(|t| serde_json::from_str(&t).unwrap());
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        json,
+    )
+}

@@ -34,6 +34,29 @@ pub enum Model {
     Px4,
 }
 
+impl Model {
+    /// The model's name, as `--model` and `[sim] model` spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Ideal => "ideal",
+            Model::Px4 => "px4",
+        }
+    }
+
+    /// The tracking budget a scenario without `[robust] tracking_m` is
+    /// planned with for this model, m: the largest tracking error of its
+    /// calm flights (docs/robustness.md: the px4 model's per-run maximum
+    /// is 0.137 m at the median and 0.172 m at most on the paper corridor;
+    /// the point mass tracks to 3 mm). Wind and noise need more: choose
+    /// it from `sitl sweep`'s tracking figures (README).
+    pub fn tracking_budget_m(self) -> f64 {
+        match self {
+            Model::Ideal => 0.0,
+            Model::Px4 => 0.15,
+        }
+    }
+}
+
 /// Every parameter of the simulated world (see `docs/metrics.md`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {

@@ -116,7 +116,7 @@ impl SweepArgs {
         if !(1..=256).contains(&jobs) {
             return Err((2, format!("--jobs {jobs}: must be in [1, 256]")));
         }
-        let ground = plans::plan(scenario).map_err(|e| (3, e))?;
+        let ground = plans::plan_for(scenario, sim.model).map_err(|e| (3, e))?;
         sim.faults
             .validate_times(ground.flight_s())
             .map_err(|e| (2, e))?;
