@@ -87,6 +87,14 @@ fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
         .map(|r| r["seed"].as_u64().unwrap())
         .collect();
     assert_eq!(seeds, vec![11, 12, 13]);
+    // The scenario sets no budget, so the px4 model's own is reserved (the
+    // paper corridor has room for it and for c_d + 2·b between pairs).
+    let budget = &s["budget"];
+    assert_eq!(budget["source"], "vehicle model px4");
+    assert_eq!(budget["asked_m"], 0.15);
+    assert_eq!(budget["kept_m"], 0.15);
+    assert_eq!(budget["traded"], false);
+    assert!((budget["separation_m"].as_f64().unwrap() - 1.3).abs() < 1e-9);
     assert_eq!(
         (s["contract_rate"].as_f64(), s["no_collision_rate"].as_f64()),
         {

@@ -248,6 +248,21 @@ pub struct Failsafes {
     pub outcomes: BTreeMap<String, usize>,
 }
 
+/// What the flown plan reserved for tracking error (`ground::budget`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannedBudget {
+    /// `robust.tracking_m` asked for, or the vehicle model's, m.
+    pub asked_m: f64,
+    /// The budget the walls were grown by, m.
+    pub kept_m: f64,
+    /// True when `asked_m` did not fit and `kept_m` is the largest that did.
+    pub traded: bool,
+    /// "scenario", "vehicle model <name>" or "none".
+    pub source: String,
+    /// The separation the formation and the QP kept, m.
+    pub separation_m: f64,
+}
+
 /// `sweep.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepReport {
@@ -261,6 +276,9 @@ pub struct SweepReport {
     pub seed: u64,
     /// The world of every run (its seed is `seed + run`).
     pub world: BTreeMap<String, serde_json::Value>,
+    /// The tracking budget the plan reserved (plan.json's `robust` without
+    /// its per-waypoint list).
+    pub budget: PlannedBudget,
     /// c_d, m.
     pub min_separation_m: f64,
     /// 2 r_u, m.
@@ -318,6 +336,16 @@ impl SweepReport {
             runs: runs.len(),
             seed: sweep.seed,
             world: sweep.opts.sim.summary(),
+            budget: {
+                let b = &sweep.ground.planned.budget;
+                PlannedBudget {
+                    asked_m: b.asked_m,
+                    kept_m: b.kept_m,
+                    traded: b.traded,
+                    source: b.source.clone(),
+                    separation_m: b.separation_m,
+                }
+            },
             min_separation_m: sc.drones.min_separation,
             contact_distance_m: 2.0 * sc.drones.radius,
             contract_rate: rate(&runs, |r| r.kept_contract),
@@ -364,7 +392,8 @@ impl SweepReport {
             "{} runs of {} in {:.1} s ({} jobs; plan {:.1} s)\n\
              kept the contract: {:.1} %  (every pair ≥ c_d = {} m: {:.1} %; bodies off the raw walls: {:.1} %)\n\
              no collision: {:.1} %  (no pair below 2 r_u = {:.2} m, no body on a raw wall)\n\
-             centres out of the inflated walls: {:.1} %\n",
+             centres out of the inflated walls: {:.1} %\n\
+             planned with a tracking budget of {:.3} m{} ({}), pairs planned ≥ {:.3} m\n",
             self.runs,
             self.scenario,
             self.fly_wall_s,
@@ -377,6 +406,14 @@ impl SweepReport {
             100.0 * self.no_collision_rate,
             self.contact_distance_m,
             100.0 * self.inflated_clearance_rate,
+            self.budget.kept_m,
+            if self.budget.traded {
+                format!(", traded down from {:.3} m", self.budget.asked_m)
+            } else {
+                String::new()
+            },
+            self.budget.source,
+            self.budget.separation_m,
         );
         s.push_str(&format!(
             "{:<30} {:>8} {:>8} {:>8} {:>8}\n",
