@@ -3,12 +3,16 @@
 //!
 //! - The walls grow by the budget b for the MILP, the corridor and the
 //!   formation, so every planned position keeps b from the inflated walls.
-//! - Pairs keep c_d + 2·b where the formation has room: the formation stage
-//!   is tried at c_d + 2·b, then c_d + b, then c_d ([`separation_levels`]),
-//!   and the QP's neighbour half-planes use the level that was kept.
-//! - Where b itself does not fit, the planner bisects for the largest
-//!   budget that does ([`largest_fitting`]) and refuses naming it, or plans
-//!   with it when the scenario says `trade = true`.
+//! - Pairs keep c_d + 2·b, or the nominal slots' closest pair where that is
+//!   less ([`separation`]): the formation stage and the schedule plan with
+//!   it, and the QP's neighbour half-planes keep it.
+//! - A budget fits when both hold. Where b does not fit, the planner
+//!   bisects for the largest budget that does ([`largest_fitting`]) and
+//!   refuses naming it, or plans with it when the scenario says
+//!   `trade = true`. Walls and pairs share one b: walls grown by b with
+//!   pairs left at c_d kept c_d in only a quarter of windy runs
+//!   (docs/robustness.md), so a budget kept for the walls alone is not
+//!   called kept.
 //!
 //! What was kept is measured again from the scheduled positions, per
 //! waypoint ([`kept_per_waypoint`]), independently of how it was reserved.
@@ -24,18 +28,11 @@ pub const BISECTION_RESOLUTION_M: f64 = 0.01;
 /// Most plans the bisection runs (each a MILP and a formation search).
 pub const MAX_BISECTION_PROBES: usize = 8;
 
-/// The separations the formation stage tries, largest first: c_d + 2·b,
-/// c_d + b and c_d, none above the nominal slots' closest pair (the shape
-/// every schedule starts from), each once.
-pub fn separation_levels(c_d: f64, budget: f64, nominal_closest: f64) -> Vec<f64> {
-    let mut levels: Vec<f64> = Vec::with_capacity(3);
-    for level in [c_d + 2.0 * budget, c_d + budget, c_d] {
-        let level = level.min(nominal_closest).max(c_d);
-        if levels.last().map_or(true, |last| level < *last) {
-            levels.push(level);
-        }
-    }
-    levels
+/// The separation pairs keep with budget b: c_d + 2·b, never above the
+/// nominal slots' closest pair (the shape every schedule starts from; a
+/// shape drawn at 1.5 m is not asked for 1.9 m) nor below c_d.
+pub fn separation(c_d: f64, budget: f64, nominal_closest: f64) -> f64 {
+    (c_d + 2.0 * budget).min(nominal_closest).max(c_d)
 }
 
 /// The closest pair among `slots` ([h, l], m); infinite for one slot.
@@ -93,7 +90,7 @@ pub struct Budget {
     /// "none".
     pub source: String,
     /// The separation the formation and the QP's neighbour half-planes
-    /// keep, m: c_d + 2·kept_m where the formation had room, down to c_d.
+    /// keep, m: c_d + 2·kept_m, or the nominal slots' closest pair if less.
     pub separation_m: f64,
     /// Per waypoint, measured from the scheduled positions.
     pub per_waypoint: Vec<Kept>,
@@ -182,12 +179,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn levels_run_from_twice_the_budget_down_to_c_d_and_never_above_the_nominal_shape() {
-        assert_eq!(separation_levels(1.0, 0.0, 3.0), vec![1.0]);
-        assert_eq!(separation_levels(1.0, 0.25, 3.0), vec![1.5, 1.25, 1.0]);
+    fn separation_is_c_d_plus_twice_the_budget_within_the_nominal_shape() {
+        assert_eq!(separation(1.0, 0.0, 3.0), 1.0);
+        assert_eq!(separation(1.0, 0.25, 3.0), 1.5);
         // Slots packed at 1.3 m: nothing above 1.3 can be kept at the start.
-        assert_eq!(separation_levels(1.0, 0.25, 1.3), vec![1.3, 1.25, 1.0]);
-        assert_eq!(separation_levels(1.0, 0.25, 1.0), vec![1.0]);
+        assert_eq!(separation(1.0, 0.25, 1.3), 1.3);
+        assert_eq!(separation(1.0, 0.25, 1.0), 1.0);
     }
 
     #[test]

@@ -202,8 +202,7 @@ impl Stages {
 }
 
 /// The MILP, its check, the corridor and the formation with the walls
-/// grown by `budget` (m), the formation at the largest separation level
-/// that fits ([`budget::separation_levels`]).
+/// grown by `budget` (m) and pairs kept [`budget::separation`] apart.
 fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<Stages, PlanError> {
     let grown = scenario.with_walls_grown(budget);
     let (leader, report) = milp::solve(&grown, options).map_err(PlanError::Milp)?;
@@ -213,44 +212,36 @@ fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<St
     // `drones.lateral_margin`); plan.json keeps the radii.
     let margin = scenario.drones.lateral_margin;
     let usable_radius: Vec<f64> = corridor_radius.iter().map(|r| r - margin).collect();
-    let c_d = scenario.drones.min_separation;
-    let nominal_closest = budget::closest_pair_2d(&scenario.drones.slots);
-    let mut refused = None;
-    for separation in budget::separation_levels(c_d, budget, nominal_closest) {
-        let input = FormationInput {
-            leader_p: &leader.p,
-            leader_v: &leader.v,
-            dt: leader.dt,
-            arrival_step: leader.arrival_step,
-            d_safe: leader.d_safe - margin,
-            corridor_radius: &usable_radius,
-            slots: &scenario.drones.slots,
-            min_separation: separation,
-            radius: scenario.drones.radius,
-            max_longitudinal: scenario.drones.l_max(),
-            v_max: scenario.limits.v_max,
-            v_ref: None,
-            margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
-            method: scenario.formation.method,
-        };
-        match formation::plan(&input, &scenario.ga) {
-            Ok(formation) => {
-                return Ok(Stages {
-                    leader,
-                    report,
-                    verified,
-                    corridor_radius,
-                    formation,
-                    separation,
-                })
-            }
-            Err(e) if e.is_infeasible() => refused = Some(e),
-            Err(e) => return Err(PlanError::Formation(e)),
-        }
-    }
-    Err(PlanError::Formation(
-        refused.expect("separation_levels is never empty"),
-    ))
+    let separation = budget::separation(
+        scenario.drones.min_separation,
+        budget,
+        budget::closest_pair_2d(&scenario.drones.slots),
+    );
+    let input = FormationInput {
+        leader_p: &leader.p,
+        leader_v: &leader.v,
+        dt: leader.dt,
+        arrival_step: leader.arrival_step,
+        d_safe: leader.d_safe - margin,
+        corridor_radius: &usable_radius,
+        slots: &scenario.drones.slots,
+        min_separation: separation,
+        radius: scenario.drones.radius,
+        max_longitudinal: scenario.drones.l_max(),
+        v_max: scenario.limits.v_max,
+        v_ref: None,
+        margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
+        method: scenario.formation.method,
+    };
+    let formation = formation::plan(&input, &scenario.ga).map_err(PlanError::Formation)?;
+    Ok(Stages {
+        leader,
+        report,
+        verified,
+        corridor_radius,
+        formation,
+        separation,
+    })
 }
 
 /// Loads `path` and plans.

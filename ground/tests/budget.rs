@@ -229,3 +229,54 @@ fn absurd_budgets_exit_2_naming_the_field() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("tracking"), "{err}");
 }
+
+/// The paper corridor flown by eight (scenarios/eight-grid.toml) with
+/// `robust` appended.
+fn eight_grid(robust: &str) -> String {
+    let text = std::fs::read_to_string(workspace_root().join("scenarios/eight-grid.toml"))
+        .expect("eight-grid scenario");
+    format!("{text}\n[robust]\n{robust}\n")
+}
+
+#[test]
+fn a_budget_the_walls_take_but_the_pairs_cannot_is_not_called_kept() {
+    // Eight drones fold into two columns at the narrow section; the walls
+    // grown by 0.15 m still leave room for them at c_d = 1 m, but not for
+    // c_d + 2·0.15 = 1.3 m between pairs.
+    let (code, err, plan_json) = plan("budget_pairs", &eight_grid("tracking_m = 0.15"), &[]);
+    assert_eq!(code, 3, "{err}");
+    assert!(plan_json.is_none());
+    assert!(
+        err.contains("robust.tracking_m = 0.15 m does not fit"),
+        "{err}"
+    );
+    assert!(
+        err.contains("1.3000 m"),
+        "the pair separation is named: {err}"
+    );
+    let fits = number_after(&err, "the largest budget that fits is ");
+    assert!(fits < 0.15, "{fits}: {err}");
+
+    // Traded: walls and pairs lower together, and the positions keep both.
+    let text = eight_grid("tracking_m = 0.15\ntrade = true");
+    let (code, err, plan_json) = plan("budget_pairs_traded", &text, &[]);
+    assert_eq!(code, 0, "{err}");
+    let plan_json = plan_json.unwrap();
+    let robust = &plan_json["robust"];
+    assert_eq!(robust["traded"], true);
+    let kept = robust["kept_m"].as_f64().unwrap();
+    assert!(
+        (kept - fits).abs() <= 5e-4, // the message rounds to 1 mm
+        "traded to {kept}, refusal named {fits}"
+    );
+    let separation = robust["separation_m"].as_f64().unwrap();
+    assert!(
+        (separation - (1.0 + 2.0 * kept)).abs() < 1e-9,
+        "{separation}"
+    );
+    let walls = inflated_walls(&text);
+    for (i, (wall, pair)) in margins(&plan_json, &walls).iter().enumerate() {
+        assert!(*wall >= kept - 1e-9, "waypoint {i}: {wall} m from a wall");
+        assert!(*pair >= separation - 1e-9, "waypoint {i}: pair {pair} m");
+    }
+}
