@@ -1,6 +1,6 @@
 //! `sitl sweep`: a small sweep in the normal suite (its files, its rates
 //! recomputed from the per-run figures, its page drawn by a real browser),
-//! and the issue-17 targets as `#[ignore]` tests (100 runs each; see
+//! and the issue-17 and issue-29 targets as `#[ignore]` tests (50–100 runs each; see
 //! docs/robustness.md for the figures and the command).
 
 use std::path::{Path, PathBuf};
@@ -19,8 +19,14 @@ fn out_dir(name: &str) -> PathBuf {
 }
 
 fn sweep(out: &Path, extra: &[&str]) -> serde_json::Value {
+    sweep_of(Path::new(SCENARIO), out, extra)
+}
+
+fn sweep_of(scenario: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let o = Command::new(env!("CARGO_BIN_EXE_sitl"))
-        .args(["sweep", SCENARIO, "--quiet", "--out"])
+        .arg("sweep")
+        .arg(scenario)
+        .args(["--quiet", "--out"])
         .arg(out)
         .args(extra)
         .output()
@@ -200,4 +206,50 @@ fn hundred_runs_with_a_stalled_drone_have_no_collision() {
     assert!(runs.iter().all(|r| r["collisions"] == 0));
     // Every run held the swarm for the stall.
     assert_eq!(s["failsafes"]["runs_with_monitor_trip"], 100);
+}
+
+/// Issue 29's budget target on the two maps drawn for it (a V through a
+/// gap, a window in a wall): with the windy world's tracking error asked
+/// for as the budget (0.5 m, traded to what fits), 50 windy runs keep the
+/// contract and the closest body at least 5 cm from a raw wall; without a
+/// budget the same runs do not (docs/robustness.md has the table).
+#[test]
+#[ignore = "4 sweeps of 50 runs, 1–3 minutes: cargo test --release -p sitl --test sweep -- --ignored"]
+fn a_budget_chosen_from_the_windy_tracking_error_keeps_the_contract_on_drawn_maps() {
+    let windy = [
+        "--runs", "50", "--wind", "3", "--gust", "5", "--noise", "0.05",
+    ];
+    for map in ["v-gap", "window-wall"] {
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../scenarios/{map}.toml")),
+        )
+        .unwrap();
+        let dir = out_dir(&format!("budget-{map}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let with = |robust: &str, name: &str| {
+            let file = dir.join(format!("{name}.toml"));
+            std::fs::write(&file, format!("{text}\n[robust]\n{robust}\n")).unwrap();
+            sweep_of(&file, &dir.join(name), &windy)
+        };
+        let bare = with("tracking_m = 0.0", "none");
+        assert!(
+            recomputed_rates(&bare).0 < 1.0,
+            "{map}: the target is met without a budget"
+        );
+        let s = with("tracking_m = 0.5\ntrade = true", "budgeted");
+        let kept = s["budget"]["kept_m"].as_f64().unwrap();
+        assert!(kept > 0.0 && kept < 0.5, "{map}: kept {kept}");
+        assert_eq!(s["budget"]["traded"], true);
+        assert_eq!(recomputed_rates(&s).0, 1.0, "{map}: contract");
+        let closest = s["per_run"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| r["min_raw_clearance_m"].as_f64().unwrap())
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            closest >= 0.05,
+            "{map}: a body came {closest} m from a raw wall"
+        );
+    }
 }
