@@ -1,7 +1,7 @@
 //! `sitl sweep`: a small sweep in the normal suite (its files, its rates
 //! recomputed from the per-run figures, its page drawn by a real browser),
-//! and the issue-17 and issue-29 targets as `#[ignore]` tests (50–100 runs each; see
-//! docs/robustness.md for the figures and the command).
+//! and the issue-17 and issue-29 targets as `#[ignore]` tests (50–100 runs
+//! each; see docs/robustness.md for the figures and the command).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
