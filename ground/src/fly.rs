@@ -263,6 +263,28 @@ pub fn plans_from_file(scenario: &Scenario, path: &Path) -> Result<Vec<DronePlan
             scenario.drones.slots.len()
         ));
     }
+    let c_d = scenario.drones.min_separation;
+    let min_separation = match p.robust {
+        None => c_d,
+        // A plan keeps c_d + 2·b with b ≤ MAX_TRACKING_M (ground::budget).
+        Some(r)
+            if r.separation_m.is_finite()
+                && r.separation_m >= c_d
+                && r.separation_m <= c_d + 2.0 * crate::scenario::MAX_TRACKING_M =>
+        {
+            r.separation_m
+        }
+        Some(r) => {
+            return Err(format!(
+                "--plan {}: robust.separation_m = {} m must be finite and in [c_d, c_d + {} m] \
+                 = [{c_d}, {}] m",
+                path.display(),
+                r.separation_m,
+                2.0 * crate::scenario::MAX_TRACKING_M,
+                c_d + 2.0 * crate::scenario::MAX_TRACKING_M,
+            ))
+        }
+    };
     let starts = f.positions.first().cloned().unwrap_or_default();
     let src = UplinkSource {
         dt: p.dt,
@@ -273,9 +295,7 @@ pub fn plans_from_file(scenario: &Scenario, path: &Path) -> Result<Vec<DronePlan
         narrowest: &f.narrowest,
         starts: &starts,
         v_ref: f.v_ref,
-        min_separation: p
-            .robust
-            .map_or(scenario.drones.min_separation, |r| r.separation_m),
+        min_separation,
     };
     plans_from(scenario, &src).map_err(|e| format!("--plan {}: {e}", path.display()))
 }

@@ -280,3 +280,26 @@ fn a_budget_the_walls_take_but_the_pairs_cannot_is_not_called_kept() {
         assert!(*pair >= separation - 1e-9, "waypoint {i}: pair {pair} m");
     }
 }
+
+#[test]
+fn ground_fly_takes_the_kept_separation_from_plan_json_and_refuses_an_absurd_one() {
+    let text = straight_gap("tracking_m = 0.3");
+    let (code, err, kept) = plan("budget_fly", &text, &[]);
+    assert_eq!(code, 0, "{err}");
+    let mut kept = kept.unwrap();
+    let scenario = ground::scenario::Scenario::from_toml(&text, Path::new("gap.toml")).unwrap();
+    let dir = scratch("budget_fly_plans");
+    let file = dir.join("plan.json");
+    std::fs::write(&file, kept.to_string()).unwrap();
+    let plans = ground::fly::plans_from_file(&scenario, &file).expect("plans");
+    assert_eq!(plans.len(), 4);
+    for p in &plans {
+        assert!((f64::from(p.params.min_separation) - 1.6).abs() < 1e-6);
+    }
+    for bad in [-1.0, 0.5, 1e9] {
+        kept["robust"]["separation_m"] = bad.into();
+        std::fs::write(&file, kept.to_string()).unwrap();
+        let err = ground::fly::plans_from_file(&scenario, &file).expect_err("refused");
+        assert!(err.contains("robust.separation_m"), "{bad}: {err}");
+    }
+}
