@@ -202,6 +202,14 @@ pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePl
     // The largest target; `ground plan/fly --target` checks the chosen one
     // before planning.
     Target::Host.check(k_count, n)?;
+    // With a tracking budget the QP keeps the separation the formation
+    // kept (c_d + 2·b), and each drone reserves its body plus b: the
+    // monitor trips at min_separation − 2·radius, which so stays at
+    // c_d − 2·r_u. Raising the separation alone loosened the monitor to
+    // 0.98 m, and a stalled drone's follower closed to 0.92 m (< c_d).
+    let c_d = scenario.drones.min_separation;
+    let separation = src.min_separation.max(c_d);
+    let reserved_radius = scenario.drones.radius + 0.5 * (separation - c_d);
     let params = QpParams {
         v_max: scenario.limits.v_max as f32,
         a_max: scenario.limits.a_max as f32,
@@ -209,8 +217,8 @@ pub fn plans_from(scenario: &Scenario, src: &UplinkSource) -> Result<Vec<DronePl
         smooth_weight: scenario.qp.smooth_weight as f32,
         speed_slack_weight: scenario.qp.speed_slack_weight as f32,
         accel_slack_weight: scenario.qp.accel_slack_weight as f32,
-        min_separation: src.min_separation.max(scenario.drones.min_separation) as f32,
-        radius: scenario.drones.radius as f32,
+        min_separation: separation as f32,
+        radius: reserved_radius as f32,
         v_ref: src.v_ref as f32,
         stretch_factor: scenario.time_reallocation.stretch_factor as f32,
         max_rounds: scenario

@@ -127,6 +127,13 @@ fn a_budget_that_fits_is_kept_at_every_waypoint_and_by_the_qp() {
         ground::pipeline::plan(scenario, &ground::milp::MilpOptions::default()).expect("plans");
     for p in planned.drone_plans().expect("uplink") {
         assert!((f64::from(p.params.min_separation) - separation).abs() < 1e-6);
+        // The monitor's trip threshold is the unbudgeted c_d − 2·r_u.
+        let threshold = onboard::monitor::trip_threshold(
+            f64::from(p.params.min_separation),
+            f64::from(p.params.radius),
+            0.05,
+        );
+        assert!((threshold - (1.0 - 2.0 * 0.16)).abs() < 1e-6, "{threshold}");
     }
 }
 

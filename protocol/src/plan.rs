@@ -38,9 +38,12 @@ pub struct QpParams {
     pub speed_slack_weight: f32,
     /// Weight of the acceleration slack ε (λ_ar). Must be ≥ 0.
     pub accel_slack_weight: f32,
-    /// Minimum separation between drones, c_d, m. Must be ≥ 0.
+    /// Minimum separation the QP keeps between drones, m: c_d, or c_d + 2·b
+    /// with a tracking budget b. Must be ≥ 0.
     pub min_separation: f32,
-    /// Drone radius r_u, m. Must be ≥ 0.
+    /// Radius reserved around each drone, m: r_u, or r_u + b with a
+    /// tracking budget, so that the monitor's trip threshold
+    /// `min_separation − 2·radius` stays c_d − 2·r_u. Must be ≥ 0.
     pub radius: f32,
     /// Reference speed v_ref used by the Frenet-to-Cartesian mapping, m/s. Must be > 0.
     pub v_ref: f32,

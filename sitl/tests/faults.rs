@@ -18,11 +18,15 @@ const SCENARIO: &str = concat!(
     "/../scenarios/paper-corridor.toml"
 );
 
+/// The plan `sitl run --model px4` flies: with the px4 model's tracking
+/// budget (its pairs 1.3 m apart, its walls grown by 0.15 m).
 fn plan() -> GroundPlan {
     static PLAN: OnceLock<GroundPlan> = OnceLock::new();
     PLAN.get_or_init(|| {
         let scenario = Scenario::load(Path::new(SCENARIO)).expect("scenario loads");
-        plans::plan(scenario).expect("plans")
+        let plan = plans::plan_for(scenario, Model::Px4).expect("plans");
+        assert_eq!(plan.planned.budget.kept_m, 0.15);
+        plan
     })
     .clone()
 }
