@@ -35,17 +35,6 @@ pub fn separation(c_d: f64, budget: f64, nominal_closest: f64) -> f64 {
     (c_d + 2.0 * budget).min(nominal_closest).max(c_d)
 }
 
-/// The closest pair among `slots` ([h, l], m); infinite for one slot.
-pub fn closest_pair_2d(slots: &[[f64; 2]]) -> f64 {
-    let mut best = f64::INFINITY;
-    for a in 0..slots.len() {
-        for b in a + 1..slots.len() {
-            best = best.min((slots[a][0] - slots[b][0]).hypot(slots[a][1] - slots[b][1]));
-        }
-    }
-    best
-}
-
 /// The largest budget in [0, `asked`] for which `fits` holds, given that
 /// it holds at 0 and not at `asked`: bisection to
 /// [`BISECTION_RESOLUTION_M`], at most [`MAX_BISECTION_PROBES`] calls.

@@ -1,5 +1,5 @@
 //! Planar geometry of the obstacles: axis-aligned rectangles and exact
-//! point-to-rectangle distances.
+//! point-to-rectangle distances; and the closest pair of planar points.
 
 use onboard::geometry::point_segment_distance_2d as point_segment_distance;
 
@@ -137,6 +137,21 @@ impl Rect {
         }
         true
     }
+}
+
+/// The closest pair of `points` (a, b, distance, m), the first found on
+/// ties; `None` for fewer than two points.
+pub fn closest_pair(points: &[[f64; 2]]) -> Option<(usize, usize, f64)> {
+    let mut best: Option<(usize, usize, f64)> = None;
+    for a in 0..points.len() {
+        for b in a + 1..points.len() {
+            let d = onboard::geometry::distance_2d(points[a], points[b]);
+            if best.is_none_or(|p| d < p.2) {
+                best = Some((a, b, d));
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]

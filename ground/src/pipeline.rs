@@ -130,21 +130,13 @@ pub fn plan_budgeted(
     if scenario.robust.trade {
         return Ok(stages.finish(scenario, options, asked, fits, true, source));
     }
-    let (i, radius) =
-        stages
-            .corridor_radius
-            .iter()
-            .enumerate()
-            .fold(
-                (0, f64::INFINITY),
-                |best, (i, r)| {
-                    if *r < best.1 {
-                        (i, *r)
-                    } else {
-                        best
-                    }
-                },
-            );
+    let (i, radius) = stages
+        .corridor_radius
+        .iter()
+        .copied()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, f64::INFINITY));
     Err(PlanError::Budget(BudgetError {
         asked_m: asked,
         fits_m: fits,
@@ -215,7 +207,7 @@ fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<St
     let separation = budget::separation(
         scenario.drones.min_separation,
         budget,
-        budget::closest_pair_2d(&scenario.drones.slots),
+        crate::geometry::closest_pair(&scenario.drones.slots).map_or(f64::INFINITY, |p| p.2),
     );
     let input = FormationInput {
         leader_p: &leader.p,

@@ -293,9 +293,10 @@ pub const MAX_TRACKING_M: f64 = 5.0;
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Robust {
-    /// b, m. The walls grow by it, and pairs keep c_d + 2·b wherever the
-    /// corridor has room. Unset: 0 for `ground`, the vehicle model's for
-    /// `sitl` (which may then trade it, as with `trade`).
+    /// b, m. The walls grow by it, and pairs keep c_d + 2·b (at most the
+    /// nominal slots' closest pair); it fits only where both hold. Unset: 0
+    /// for `ground`, the vehicle model's for `sitl` (which may then trade
+    /// it, as with `trade`).
     pub tracking_m: Option<f64>,
     /// Where `tracking_m` does not fit, plan with the largest budget that
     /// does instead of refusing; plan.json's `robust.traded` then says so.

@@ -19,6 +19,7 @@ use serde::Serialize;
 
 use super::assignment;
 use super::problem::{Problem, TOLERANCE};
+use crate::geometry::closest_pair;
 
 /// The factor on the separation threshold that slots and targets must keep
 /// for the guarantee: √2.
@@ -438,19 +439,6 @@ pub fn min_transition_distance(
 fn squared(a: [f64; 2], b: [f64; 2]) -> f64 {
     let (x, y) = (a[0] - b[0], a[1] - b[1]);
     x * x + y * y
-}
-
-fn closest_pair(points: &[[f64; 2]]) -> Option<(usize, usize, f64)> {
-    let mut best: Option<(usize, usize, f64)> = None;
-    for a in 0..points.len() {
-        for b in a + 1..points.len() {
-            let d = distance_2d(points[a], points[b]);
-            if best.is_none_or(|p| d < p.2) {
-                best = Some((a, b, d));
-            }
-        }
-    }
-    best
 }
 
 fn nearest_bound(slots: &[[f64; 2]], points: &[[f64; 2]]) -> f64 {
