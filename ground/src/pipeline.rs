@@ -102,11 +102,7 @@ pub fn check_target(scenario: &Scenario, target: crate::uplink::Target) -> Resul
 /// Runs the planning steps for a loaded scenario, reserving its tracking
 /// budget (`[robust]`, see [`crate::budget`]).
 pub fn plan(scenario: Scenario, options: &MilpOptions) -> Result<Planned, PlanError> {
-    let source = if scenario.robust.tracking_m.is_some() {
-        "scenario"
-    } else {
-        "none"
-    };
+    let source = scenario.robust.source();
     plan_budgeted(scenario, options, source)
 }
 

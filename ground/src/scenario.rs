@@ -303,6 +303,19 @@ pub struct Robust {
     pub trade: bool,
 }
 
+impl Robust {
+    /// Where the budget comes from when the scenario is planned as it is:
+    /// "scenario" when it sets `tracking_m`, else "none" (plan.json's
+    /// `robust.source`).
+    pub fn source(&self) -> &'static str {
+        if self.tracking_m.is_some() {
+            "scenario"
+        } else {
+            "none"
+        }
+    }
+}
+
 /// Why a scenario could not be used. Names the file, the field and the value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {

@@ -76,11 +76,7 @@ pub fn plan_for(mut scenario: Scenario, model: Model) -> Result<GroundPlan, Stri
 /// [`plan`] with the MILP's options (`sitl compare` plans the basic MILP
 /// with `basic` set).
 pub fn plan_with(scenario: Scenario, options: &MilpOptions) -> Result<GroundPlan, String> {
-    let source = if scenario.robust.tracking_m.is_some() {
-        "scenario"
-    } else {
-        "none"
-    };
+    let source = scenario.robust.source();
     planned_with(scenario, options, source)
 }
 

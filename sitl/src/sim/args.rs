@@ -39,11 +39,7 @@ pub struct SimArgs {
 
 /// Parses a `--model` value.
 pub fn parse_model(s: &str) -> Result<Model, String> {
-    match s {
-        "ideal" => Ok(Model::Ideal),
-        "px4" => Ok(Model::Px4),
-        _ => Err(format!("--model {s}: expected ideal or px4")),
-    }
+    Model::from_name(s).ok_or_else(|| format!("--model {s}: expected ideal or px4"))
 }
 
 impl SimArgs {

@@ -35,12 +35,20 @@ pub enum Model {
 }
 
 impl Model {
+    /// Every model.
+    pub const ALL: [Model; 2] = [Model::Ideal, Model::Px4];
+
     /// The model's name, as `--model` and `[sim] model` spell it.
     pub fn name(self) -> &'static str {
         match self {
             Model::Ideal => "ideal",
             Model::Px4 => "px4",
         }
+    }
+
+    /// The model a `--model` or `[sim] model` value names.
+    pub fn from_name(name: &str) -> Option<Model> {
+        Model::ALL.into_iter().find(|m| m.name() == name)
     }
 
     /// The tracking budget a scenario without `[robust] tracking_m` is
@@ -167,7 +175,7 @@ impl SimConfig {
         let mut put = |k: &str, v: serde_json::Value| {
             m.insert(k.to_string(), v);
         };
-        put("model", format!("{:?}", c.model).to_lowercase().into());
+        put("model", c.model.name().into());
         put("wind_m_s", c.wind_m_s.into());
         put("wind_dir_deg", c.wind_dir_deg.into());
         put("gust_m_s", c.gust_m_s.into());
@@ -309,15 +317,9 @@ impl SimConfig {
             };
             match key.as_str() {
                 "model" => {
-                    self.model = match value.as_str() {
-                        Some("ideal") => Model::Ideal,
-                        Some("px4") => Model::Px4,
-                        _ => {
-                            return Err(format!(
-                                "sim.model = {value}: expected \"ideal\" or \"px4\""
-                            ))
-                        }
-                    }
+                    self.model = value.as_str().and_then(Model::from_name).ok_or_else(|| {
+                        format!("sim.model = {value}: expected \"ideal\" or \"px4\"")
+                    })?
                 }
                 "seed" => {
                     self.seed = value.as_integer().filter(|&i| i >= 0).ok_or_else(|| {
