@@ -63,10 +63,10 @@ pub fn largest_fitting<T>(
     (lo, best)
 }
 
-/// plan.json's `robust`: the budget asked for, the one kept, and what the
-/// scheduled positions keep at each waypoint.
+/// The budget asked for and the one a plan keeps (plan.json's `robust`
+/// without its per-waypoint list; sweep.json's `budget`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Budget {
+pub struct Reserved {
     /// `robust.tracking_m` as asked (0 when unset), m.
     pub asked_m: f64,
     /// The budget the walls were grown by, m: `asked_m`, or less when
@@ -81,6 +81,15 @@ pub struct Budget {
     /// The separation the formation and the QP's neighbour half-planes
     /// keep, m: c_d + 2·kept_m, or the nominal slots' closest pair if less.
     pub separation_m: f64,
+}
+
+/// plan.json's `robust`: the budget asked for, the one kept, and what the
+/// scheduled positions keep at each waypoint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Budget {
+    /// Asked for and kept.
+    #[serde(flatten)]
+    pub reserved: Reserved,
     /// Per waypoint, measured from the scheduled positions.
     pub per_waypoint: Vec<Kept>,
 }

@@ -4,7 +4,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::budget::{self, Budget, BudgetError};
+use crate::budget::{self, Budget, BudgetError, Reserved};
 use crate::corridor::corridor_radii;
 use crate::formation::{self, FormationError, FormationInput, FormationPlan};
 use crate::milp::{self, LeaderTrajectory, MilpError, MilpOptions, MilpReport};
@@ -165,11 +165,13 @@ impl Stages {
         source: &str,
     ) -> Planned {
         let budget = Budget {
-            asked_m: asked,
-            kept_m: kept,
-            traded,
-            source: source.to_string(),
-            separation_m: self.separation,
+            reserved: Reserved {
+                asked_m: asked,
+                kept_m: kept,
+                traded,
+                source: source.to_string(),
+                separation_m: self.separation,
+            },
             per_waypoint: budget::kept_per_waypoint(
                 &self.formation.positions,
                 &scenario.inflated_obstacles(),
@@ -293,7 +295,7 @@ impl Planned {
             &self.scenario,
             &self.leader,
             &self.formation,
-            self.budget.separation_m,
+            self.budget.reserved.separation_m,
         )
     }
 
@@ -378,12 +380,13 @@ impl Planned {
 
     /// The summary's budget line; empty when none was asked for.
     fn budget_line(&self) -> String {
-        let b = &self.budget;
+        let b = &self.budget.reserved;
         if b.asked_m == 0.0 {
             return String::new();
         }
         let least = |f: fn(&budget::Kept) -> f64| {
-            b.per_waypoint.iter().map(f).fold(f64::INFINITY, f64::min)
+            let kept = &self.budget.per_waypoint;
+            kept.iter().map(f).fold(f64::INFINITY, f64::min)
         };
         format!(
             "budget        tracking {:.3} m{} ({}): walls grown by it, pairs keep {:.3} m; \

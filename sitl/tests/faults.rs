@@ -25,7 +25,7 @@ fn plan() -> GroundPlan {
     PLAN.get_or_init(|| {
         let scenario = Scenario::load(Path::new(SCENARIO)).expect("scenario loads");
         let plan = plans::plan_for(scenario, Model::Px4).expect("plans");
-        assert_eq!(plan.planned.budget.kept_m, 0.15);
+        assert_eq!(plan.planned.budget.reserved.kept_m, 0.15);
         plan
     })
     .clone()

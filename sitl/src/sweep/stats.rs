@@ -248,21 +248,6 @@ pub struct Failsafes {
     pub outcomes: BTreeMap<String, usize>,
 }
 
-/// What the flown plan reserved for tracking error (`ground::budget`).
-#[derive(Debug, Clone, Serialize)]
-pub struct PlannedBudget {
-    /// `robust.tracking_m` asked for, or the vehicle model's, m.
-    pub asked_m: f64,
-    /// The budget the walls were grown by, m.
-    pub kept_m: f64,
-    /// True when `asked_m` did not fit and `kept_m` is the largest that did.
-    pub traded: bool,
-    /// "scenario", "vehicle model <name>" or "none".
-    pub source: String,
-    /// The separation the formation and the QP kept, m.
-    pub separation_m: f64,
-}
-
 /// `sweep.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct SweepReport {
@@ -278,7 +263,7 @@ pub struct SweepReport {
     pub world: BTreeMap<String, serde_json::Value>,
     /// The tracking budget the plan reserved (plan.json's `robust` without
     /// its per-waypoint list).
-    pub budget: PlannedBudget,
+    pub budget: ground::budget::Reserved,
     /// c_d, m.
     pub min_separation_m: f64,
     /// 2 r_u, m.
@@ -336,16 +321,7 @@ impl SweepReport {
             runs: runs.len(),
             seed: sweep.seed,
             world: sweep.opts.sim.summary(),
-            budget: {
-                let b = &sweep.ground.planned.budget;
-                PlannedBudget {
-                    asked_m: b.asked_m,
-                    kept_m: b.kept_m,
-                    traded: b.traded,
-                    source: b.source.clone(),
-                    separation_m: b.separation_m,
-                }
-            },
+            budget: sweep.ground.planned.budget.reserved.clone(),
             min_separation_m: sc.drones.min_separation,
             contact_distance_m: 2.0 * sc.drones.radius,
             contract_rate: rate(&runs, |r| r.kept_contract),
