@@ -14,8 +14,13 @@ use serde_json::Value;
 /// The straight gap: two walls 3 m apart (no inflation, radius 0.16 m), a
 /// formation of four whose nominal closest pair is 2 m.
 fn straight_gap(robust: &str) -> String {
-    let text = std::fs::read_to_string(workspace_root().join("scenarios/straight-gap.toml"))
-        .expect("straight-gap scenario");
+    bundled("straight-gap", robust)
+}
+
+/// scenarios/`name`.toml with a `[robust]` table of `robust` appended.
+fn bundled(name: &str, robust: &str) -> String {
+    let text = std::fs::read_to_string(workspace_root().join(format!("scenarios/{name}.toml")))
+        .unwrap_or_else(|e| panic!("scenario {name}: {e}"));
     format!("{text}\n[robust]\n{robust}\n")
 }
 
@@ -240,9 +245,7 @@ fn absurd_budgets_exit_2_naming_the_field() {
 /// The paper corridor flown by eight (scenarios/eight-grid.toml) with
 /// `robust` appended.
 fn eight_grid(robust: &str) -> String {
-    let text = std::fs::read_to_string(workspace_root().join("scenarios/eight-grid.toml"))
-        .expect("eight-grid scenario");
-    format!("{text}\n[robust]\n{robust}\n")
+    bundled("eight-grid", robust)
 }
 
 #[test]
