@@ -712,6 +712,8 @@ fn report_file_round_trips_a_launched_node() {
         assert_eq!(v["rounds"], u64::from(stats.negotiation.rounds));
         assert_eq!(v["radio_frames_out"], u64::from(link.frames_out));
         assert_eq!(v["radio_bytes_out"], link.bytes_out);
+        assert_eq!(v["radio_frames_in"], u64::from(link.frames_in));
+        assert_eq!(v["radio_rejected_in"], u64::from(link.rejected_in));
         let qp = stats.solve.unwrap();
         assert_eq!(v["qp_ms"], 2.5);
         assert_eq!(v["qp_iterations"], u64::from(qp.iterations));

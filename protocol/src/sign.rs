@@ -146,6 +146,8 @@ struct Stream {
 pub struct ReplayGuard {
     streams: [Option<Stream>; MAX_SIGNED_STREAMS],
     clock: u64,
+    /// No frame at or below this is accepted ([`ReplayGuard::set_floor`]).
+    floor: u64,
 }
 
 /// Where an accepted timestamp will be recorded.
@@ -161,6 +163,7 @@ impl ReplayGuard {
         ReplayGuard {
             streams: [None; MAX_SIGNED_STREAMS],
             clock: 0,
+            floor: 0,
         }
     }
 
@@ -170,6 +173,20 @@ impl ReplayGuard {
     /// clock (GPS or ground time) where one exists.
     pub fn set_time(&mut self, now: Timestamp) {
         self.clock = self.clock.max(now.0);
+    }
+
+    /// Refuses every frame stamped at or before `floor`, of any stream,
+    /// whatever the clock says (never moves back). A receiver that restarts
+    /// sets it to a timestamp it saved, before the restart, to be ahead of
+    /// everything it had accepted: the 60 s window of
+    /// [`NEW_STREAM_WINDOW_TICKS`] does not reopen to a recorded session.
+    pub fn set_floor(&mut self, floor: Timestamp) {
+        self.floor = self.floor.max(floor.0);
+    }
+
+    /// The floor of [`ReplayGuard::set_floor`] (0: none).
+    pub fn floor(&self) -> Timestamp {
+        Timestamp(self.floor)
     }
 
     /// The receiver's clock: the newest of `set_time` and accepted timestamps.
@@ -203,6 +220,9 @@ impl ReplayGuard {
         ts: u64,
         msg_id: u32,
     ) -> Result<Admit, ReplayError> {
+        if ts <= self.floor {
+            return Err(ReplayError::Replay { msg_id });
+        }
         match self.find(sysid, compid, link_id) {
             Some(slot) => {
                 let last = self.streams[slot].map_or(0, |s| s.last);

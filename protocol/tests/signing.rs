@@ -170,6 +170,38 @@ fn new_stream_must_be_recent() {
 }
 
 #[test]
+fn a_floor_refuses_a_recorded_session_that_the_window_would_take() {
+    // A receiver restarted with the clock of its previous life: a frame of
+    // that life, 1 s old, is inside the 60 s window and is taken ...
+    let msg = sample_messages()[0].clone();
+    let now = 100 * NEW_STREAM_WINDOW_TICKS;
+    let old = now - 100_000;
+    let mut fresh = Decoder::with_key(key());
+    fresh.set_time(Timestamp::from_ticks(now));
+    assert!(one(&mut fresh, &signed(4, 0, old, &msg)).is_ok());
+    // ... unless the floor it saved says that life had reached `now`: then
+    // nothing at or below the floor passes, on any stream, new or known.
+    let mut restarted = Decoder::with_key(key());
+    restarted.set_time(Timestamp::from_ticks(now));
+    let guard = restarted.replay_guard_mut().unwrap();
+    guard.set_floor(Timestamp::from_ticks(now));
+    guard.set_floor(Timestamp::from_ticks(old)); // never moves back
+    assert_eq!(guard.floor(), Timestamp::from_ticks(now));
+    for (sysid, link, ts) in [(4, 0, old), (5, 1, now), (4, 0, now)] {
+        assert_eq!(
+            one(&mut restarted, &signed(sysid, link, ts, &msg)),
+            Err(DecodeError::Replay {
+                msg_id: msg.id().id()
+            }),
+            "sysid {sysid} link {link} at {ts}"
+        );
+    }
+    // Above the floor the streams are new again and are taken.
+    assert!(one(&mut restarted, &signed(4, 0, now + 1, &msg)).is_ok());
+    assert!(one(&mut restarted, &signed(5, 1, now + 7, &msg)).is_ok());
+}
+
+#[test]
 fn full_stream_table_rejects_new_streams_only() {
     let msg = sample_messages()[0].clone();
     let mut dec = Decoder::with_key(key());

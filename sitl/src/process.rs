@@ -534,6 +534,8 @@ mod tests {
             rounds: 3,
             radio_frames_out: 40,
             radio_bytes_out: 2_000,
+            radio_frames_in: 55,
+            radio_rejected_in: 3,
             qp_ms: Some(1.25),
             qp_iterations: Some(17),
             qp_objective: Some(3.5),

@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use clap::Parser;
 
-use onboard::host::{load_key, AutopilotSpec, HostConfig, HostNode};
+use onboard::host::{load_key, AutopilotSpec, HostConfig, HostError, HostNode};
 use onboard::NodeConfig;
 
 /// Onboard planner of one drone of the swarm.
@@ -55,6 +55,11 @@ struct Args {
     /// (agreed waypoints and intervals, launch time; see `onboard::host::NodeReportFile`).
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Keep the replay guard's floor in this file across restarts, so that a
+    /// restarted drone takes no frame recorded before it died (created if
+    /// absent; see `onboard::host::StateFile`).
+    #[arg(long, conflicts_with = "unsigned")]
+    state_file: Option<PathBuf>,
     /// Stop after this many seconds (for tests).
     #[arg(long)]
     max_runtime_s: Option<f64>,
@@ -114,6 +119,7 @@ fn config(args: &Args) -> Result<HostConfig, String> {
         autopilot: args.autopilot.clone(),
         key,
         report: args.report.clone(),
+        state_file: args.state_file.clone(),
     })
 }
 
@@ -128,10 +134,18 @@ fn main() -> ExitCode {
     };
     if cfg.key.is_none() {
         eprintln!("onboard: warning: running unsigned");
+    } else if cfg.state_file.is_none() {
+        eprintln!(
+            "onboard: warning: no --state-file: after a restart, signed frames recorded in the last 60 s are accepted again"
+        );
     }
     let index = args.index;
     let mut host = match HostNode::new(cfg) {
         Ok(h) => h,
+        Err(e @ HostError::State(_)) => {
+            eprintln!("onboard: {e}");
+            return ExitCode::from(2);
+        }
         Err(e) => {
             eprintln!("onboard: {e}");
             return ExitCode::from(1);

@@ -8,6 +8,7 @@
 mod autopilot;
 mod keys;
 mod report;
+mod state;
 mod udp;
 
 pub use autopilot::{
@@ -15,6 +16,7 @@ pub use autopilot::{
 };
 pub use keys::{load_key, parse_key, KeyError};
 pub use report::NodeReportFile;
+pub use state::{StateFile, StateFileError, RESERVE_AHEAD};
 pub use udp::UdpTransport;
 
 use std::fmt;
@@ -46,6 +48,9 @@ pub struct HostConfig {
     /// Rewrite this JSON file ([`NodeReportFile`]) at every state
     /// change (`--report`).
     pub report: Option<std::path::PathBuf>,
+    /// Keep the replay guard's reservation in this file across restarts
+    /// ([`StateFile`], `--state-file`); needs a key.
+    pub state_file: Option<std::path::PathBuf>,
 }
 
 /// Why the host node could not start or stopped.
@@ -59,6 +64,8 @@ pub enum HostError {
     Io(std::io::Error),
     /// Autopilot endpoint trouble.
     Endpoint(EndpointError),
+    /// The `--state-file` cannot be read or written.
+    State(StateFileError),
 }
 
 impl fmt::Display for HostError {
@@ -68,6 +75,7 @@ impl fmt::Display for HostError {
             HostError::Solver(e) => write!(f, "QP settings: {e}"),
             HostError::Io(e) => write!(f, "network: {e}"),
             HostError::Endpoint(e) => write!(f, "{e}"),
+            HostError::State(e) => write!(f, "{e}"),
         }
     }
 }
@@ -100,6 +108,8 @@ pub struct HostNode {
     qp_ms: Option<f64>,
     /// The paused time the report file last said.
     reported_pause: f64,
+    /// The replay reservation kept across restarts (`--state-file`).
+    state: Option<StateFile>,
 }
 
 impl HostNode {
@@ -114,9 +124,24 @@ impl HostNode {
         let node = Box::new(OnboardNode::new(cfg.node, planner).map_err(HostError::Config)?);
         let udp = UdpTransport::bind(cfg.listen, cfg.peers, cfg.ground).map_err(HostError::Io)?;
         let autopilot = AutopilotEndpoint::open(&cfg.autopilot).map_err(HostError::Endpoint)?;
+        let mut link = Link::new(cfg.node.sysid, cfg.key);
+        let state = match &cfg.state_file {
+            Some(path) => {
+                let mut state = StateFile::open(path).map_err(HostError::State)?;
+                // Nothing of the life before this one passes, and the new
+                // reservation is on disk before the first frame is read.
+                link.set_replay_floor(state.reserved());
+                link.set_time(Timestamp::now());
+                if let Some(clock) = link.replay_clock() {
+                    state.advance(clock).map_err(HostError::State)?;
+                }
+                Some(state)
+            }
+            None => None,
+        };
         Ok(HostNode {
             node,
-            link: Link::new(cfg.node.sysid, cfg.key),
+            link,
             udp,
             autopilot,
             listener: AutopilotListener::default(),
@@ -126,6 +151,7 @@ impl HostNode {
             swarm_clock_at_zero: cfg.node.swarm_clock_at_zero,
             qp_ms: None,
             reported_pause: 0.0,
+            state,
         })
     }
 
@@ -192,6 +218,7 @@ impl HostNode {
                     }
                     inbox.push(frame.message);
                 });
+                self.reserve(&mut log);
             }
             let now = self.now();
             let mut abuf = [0u8; 512];
@@ -263,6 +290,23 @@ impl HostNode {
             inbox.clear();
             deadline = next.unwrap_or(now + crate::time::Duration::from_millis(100));
         }
+        // The last word: counters that moved without a state change.
+        if let Err(e) = self.write_report() {
+            log(&format!("report write failed: {e}"));
+        }
         Ok(())
+    }
+
+    /// Keeps the `--state-file` reservation ahead of the replay guard's
+    /// clock. A failed write is logged and tried again at the next frame:
+    /// stopping the companion in flight would be worse than a restart
+    /// that falls back to the 60 s window.
+    fn reserve(&mut self, log: &mut impl FnMut(&str)) {
+        let (Some(state), Some(clock)) = (&mut self.state, self.link.replay_clock()) else {
+            return;
+        };
+        if let Err(e) = state.advance(clock) {
+            log(&format!("{e}"));
+        }
     }
 }

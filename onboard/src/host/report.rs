@@ -11,7 +11,7 @@ use crate::time::Instant;
 
 /// What a node holds, as written to its `--report` file.
 ///
-/// Always present: `sysid` … `radio_bytes_out`. The `qp_*` keys appear once
+/// Always present: `sysid` … `radio_rejected_in`. The `qp_*` keys appear once
 /// the QP has been solved, `waypoints` … `vector_crc` once the intervals are
 /// agreed, `start_swarm_us` once launched; an absent key reads as `None`.
 /// Unknown keys are refused. Floats that are not finite are written as
@@ -37,6 +37,10 @@ pub struct NodeReportFile {
     pub radio_frames_out: u32,
     /// Radio bytes written.
     pub radio_bytes_out: u64,
+    /// Radio frames accepted (signature, replay and CRC checks passed).
+    pub radio_frames_in: u32,
+    /// Radio frame candidates rejected (bad CRC, signature, replay, ...).
+    pub radio_rejected_in: u32,
     /// Wall time of the QP solve, ms.
     #[serde(
         default,
@@ -115,6 +119,8 @@ impl NodeReportFile {
             rounds: stats.negotiation.rounds,
             radio_frames_out: link.frames_out,
             radio_bytes_out: link.bytes_out,
+            radio_frames_in: link.frames_in,
+            radio_rejected_in: link.rejected_in,
             qp_ms: solve.map(|_| qp_ms.unwrap_or(0.0)),
             qp_iterations: solve.map(|q| q.iterations),
             qp_objective: solve.map(|q| q.objective),
@@ -189,6 +195,8 @@ mod tests {
             rounds: 0,
             radio_frames_out: 7,
             radio_bytes_out: 301,
+            radio_frames_in: 12,
+            radio_rejected_in: 1,
             qp_ms: None,
             qp_iterations: None,
             qp_objective: None,
@@ -215,6 +223,8 @@ mod tests {
             "rounds",
             "radio_frames_out",
             "radio_bytes_out",
+            "radio_frames_in",
+            "radio_rejected_in",
         ];
         want.sort_unstable();
         let mut got = keys.clone();

@@ -97,6 +97,20 @@ impl Link {
         self.decoder.set_time(now);
     }
 
+    /// Refuses every signed frame stamped at or before `floor`
+    /// (`protocol::sign::ReplayGuard::set_floor`); no-op on an unsigned link.
+    pub fn set_replay_floor(&mut self, floor: Timestamp) {
+        if let Some(g) = self.decoder.replay_guard_mut() {
+            g.set_floor(floor);
+        }
+    }
+
+    /// The replay guard's clock: the newest of `set_time` and every
+    /// accepted timestamp (`None` on an unsigned link).
+    pub fn replay_clock(&self) -> Option<Timestamp> {
+        self.decoder.replay_guard().map(|g| g.clock())
+    }
+
     /// Feeds received bytes; calls `on_frame` for every accepted frame.
     pub fn receive(&mut self, bytes: &[u8], mut on_frame: impl FnMut(Frame)) {
         // Radio-driven counters saturate.
