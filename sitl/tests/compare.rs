@@ -88,7 +88,7 @@ fn the_table_is_what_each_flight_json_scores() {
         let line = stdout.lines().find(|l| l.starts_with(m)).unwrap();
         assert!(line.contains(&err), "{m}: {line} lacks {err}");
         // The methods without a plan say so; ours has its negotiation.
-        let online = m == "vector-field" || m == "dmpc";
+        let online = m == "vector-field" || m.starts_with("dmpc");
         assert_eq!(f["negotiation"].is_null(), online, "{m}");
         assert_eq!(f["uplink"].is_null(), online, "{m}");
         assert_eq!(row["compute"]["step_ms_mean"].is_null(), !online, "{m}");
@@ -102,6 +102,26 @@ fn the_table_is_what_each_flight_json_scores() {
     );
     assert!(ours["arrival_s"].as_f64().is_some() && ours["leader_arrival_s"].as_f64().is_some());
     assert!(c["paper"]["vector_field"][0].as_f64() == Some(96.756));
+    // The DMPC row keeps its obstacles hard: no sample in the inflation.
+    let dmpc = rows.iter().find(|r| r["method"] == "dmpc").unwrap();
+    assert_eq!(dmpc["scores"]["penetrations"].as_u64(), Some(0), "{dmpc}");
+    // The winners, recomputed here from the rows.
+    let safe_best = rows
+        .iter()
+        .filter(|r| r["scores"]["penetrations"] == 0 && r["scores"]["collisions"] == 0)
+        .min_by(|a, b| {
+            let e = |r: &Value| r["scores"]["formation_error_m2"].as_f64().unwrap();
+            e(a).total_cmp(&e(b))
+        })
+        .map(|r| r["method"].clone());
+    assert_eq!(
+        c["winners"]["safe_formation_error_m2"]
+            .as_array()
+            .and_then(|w| w.first()),
+        safe_best.as_ref(),
+        "{}",
+        c["winners"]
+    );
 }
 
 #[test]

@@ -68,12 +68,24 @@ pub struct DmpcGains {
     /// Safety distance between centres in the collision constraints, m
     /// (none: the scenario's c_d).
     pub r_min: Option<f64>,
-    /// Margin kept from the inflated obstacles, m.
+    /// Margin kept from the inflated obstacles by the soft rows, m.
     pub obstacle_margin: f64,
+    /// Margin kept from the inflated obstacles by the hard rows, m: 0.05
+    /// plus 0.10 for the simulated autopilot's tracking error. With 0.10 in
+    /// all, the flown path touched the inflated boundary of the paper
+    /// corridor (−0.000 m); with 0.15 it keeps 0.047 m.
+    pub hard_margin: f64,
     /// Penalty of the slacks (linear and quadratic).
     pub slack_weight: f64,
     /// Re-start from the measured state when it is this far from the plan, m.
     pub reset_m: f64,
+    /// Obstacles as hard constraints (the `dmpc` row): every inflated
+    /// rectangle, not only the nearest, keeps its facing side's half-plane
+    /// at every step, with no slack, and the margin grows by a_max·h²/8
+    /// (how far a step's parabola can bulge beyond the chord between the
+    /// two constrained points). `false` is the soft variant (`dmpc-soft`):
+    /// the nearest rectangle only, its half-plane softened by ε_o.
+    pub hard_obstacles: bool,
 }
 
 impl Default for DmpcGains {
@@ -90,8 +102,10 @@ impl Default for DmpcGains {
             w_jerk: 0.5,
             r_min: None,
             obstacle_margin: 0.05,
+            hard_margin: 0.15,
             slack_weight: 1e4,
             reset_m: 0.5,
+            hard_obstacles: true,
         }
     }
 }
@@ -117,6 +131,34 @@ pub fn facing_side(o: &Rect, at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
             m(a).total_cmp(&m(b))
         })
         .unwrap_or(sides[0])
+}
+
+/// The side of rectangle `o` that the hard rows of step k keep, for both
+/// ends of the step's segment (p_{k−1} and p_k): [`facing_side`] of the
+/// step's linearisation point `at` and slot reference, among the sides
+/// that the previous plan's segment `(before, at)` clears. Both ends beyond
+/// one side keep the whole segment out (shared sides, as our MILP's
+/// guard), so a step cannot tunnel through a thin wall between two
+/// constrained points; choosing among sides the previous plan already
+/// clears never asks a drone to jump through an obstacle. When the
+/// previous segment clears no side (a plan that coasted through), every
+/// side competes.
+pub fn segment_side(o: &Rect, before: [f64; 2], at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
+    let sides = [
+        ([-1.0, 0.0], -o.x_min),
+        ([1.0, 0.0], o.x_max),
+        ([0.0, -1.0], -o.y_min),
+        ([0.0, 1.0], o.y_max),
+    ];
+    let clear = |n: [f64; 2], c: f64, p: [f64; 2]| n[0] * p[0] + n[1] * p[1] - c;
+    sides
+        .into_iter()
+        .filter(|s| clear(s.0, s.1, before) >= 0.0 && clear(s.0, s.1, at) >= 0.0)
+        .max_by(|a, b| {
+            let m = |s: &([f64; 2], f64)| clear(s.0, s.1, at).min(clear(s.0, s.1, slot));
+            m(a).total_cmp(&m(b))
+        })
+        .unwrap_or_else(|| facing_side(o, at, slot))
 }
 
 /// A plan: from (p0, v0) at t0, accelerations a_j over steps of h.
@@ -370,18 +412,24 @@ impl Dmpc {
             rows.entry(e, -1.0);
             rows.end(0.0);
         }
-        // n·p_k + ε ≥ n·(point) + r, written −n·G_k a − ε ≤ n·f_k − rhs.
-        let half_plane = |rows: &mut Rows, nrm: [f64; 3], k: usize, slack: usize, rhs: f64| {
-            for j in 0..k {
-                for (c, &nc) in nrm.iter().enumerate() {
-                    if nc != 0.0 {
-                        rows.entry(3 * j + c, -nc * pos_gain(h, k, j));
+        // n·p_k + ε ≥ n·(point) + r, written −n·G_k a − ε ≤ n·f_k − rhs
+        // (no ε for a hard row).
+        let half_plane =
+            |rows: &mut Rows, nrm: [f64; 3], k: usize, slack: Option<usize>, rhs: f64| {
+                for j in 0..k {
+                    for (c, &nc) in nrm.iter().enumerate() {
+                        if nc != 0.0 {
+                            rows.entry(3 * j + c, -nc * pos_gain(h, k, j));
+                        }
                     }
                 }
-            }
-            rows.entry(slack, -1.0);
-            rows.end(rhs);
-        };
+                if let Some(e) = slack {
+                    rows.entry(e, -1.0);
+                }
+                rows.end(rhs);
+            };
+        let bulge = self.a_max * h * h / 8.0;
+        let xy = |p: [f64; 3]| [p[0], p[1]];
         for k in 1..=hn {
             let tk = t + k as f64 * h;
             let (pbar, _, _) = self.plan.sample(tk);
@@ -398,17 +446,35 @@ impl Dmpc {
                 }
                 let nrm = r.map(|c| c / d);
                 let rhs = (0..3).map(|c| nrm[c] * (fk[c] - qk[c])).sum::<f64>() - self.r_min;
-                half_plane(&mut rows, nrm, k, ec, rhs);
+                half_plane(&mut rows, nrm, k, Some(ec), rhs);
             }
-            let nearest = self.obstacles.iter().min_by(|a, b| {
-                let d = |o: &Rect| away_from(o, [pbar[0], pbar[1]]).0;
-                d(a).total_cmp(&d(b))
-            });
-            if let Some(o) = nearest {
-                let (s, _) = self.guide.slot(tk, self.slot);
-                let (nrm, c) = facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
-                let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - c - g.obstacle_margin;
-                half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k, eo, rhs);
+            let (s, _) = self.guide.slot(tk, self.slot);
+            let side = |o: &Rect| facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
+            if g.hard_obstacles {
+                let (before, _, _) = self.plan.sample(tk - h);
+                let fk_1 = free_position(p0, v0, h, k - 1);
+                for o in self.obstacles.iter() {
+                    let (nrm, c) = segment_side(o, xy(before), xy(pbar), xy(s));
+                    let room = c + g.hard_margin + bulge;
+                    let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - room;
+                    half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k, None, rhs);
+                    // The step's first end, beyond the same side (p_0 is
+                    // the fixed start: nothing to constrain).
+                    if k > 1 {
+                        let rhs = nrm[0] * fk_1[0] + nrm[1] * fk_1[1] - room;
+                        half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k - 1, None, rhs);
+                    }
+                }
+            } else {
+                let nearest = self.obstacles.iter().min_by(|a, b| {
+                    let d = |o: &Rect| away_from(o, [pbar[0], pbar[1]]).0;
+                    d(a).total_cmp(&d(b))
+                });
+                if let Some(o) = nearest {
+                    let (nrm, c) = side(o);
+                    let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - c - g.obstacle_margin;
+                    half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k, Some(eo), rhs);
+                }
             }
         }
         let mut cones = vec![SupportedConeT::NonnegativeConeT(rows.b.len())];
@@ -635,6 +701,61 @@ mod tests {
             n_side,
             [-1.0, 0.0],
             "the side facing the drone, not the face ahead"
+        );
+    }
+
+    /// Between two walls 0.8 m apart, with a neighbour closing in from the
+    /// left to half of c_d: the hard variant gives up the neighbour's
+    /// (softened) separation and keeps both walls out by its margin at every
+    /// step; the soft variant, with the nearest wall only and a slack on
+    /// it, enters a wall.
+    #[test]
+    fn the_hard_variant_keeps_every_wall_out_where_the_soft_one_enters_one() {
+        let sc = corridor();
+        let d0 = drone(&sc, Vec::new());
+        let (p0, v0) = (d0.plan.p0, d0.plan.v0);
+        let left = Rect::new([p0[0] - 0.4 - 2.0, p0[1] + 10.0], [2.0, 12.0]);
+        let right = Rect::new([p0[0] + 0.4 + 2.0, p0[1] + 10.0], [2.0, 12.0]);
+        let flown = |hard: bool| {
+            let mut d = drone(&sc, vec![left, right]);
+            d.gains.hard_obstacles = hard;
+            let (h, n) = (d.gains.step_s, d.gains.horizon);
+            let q: Vec<[f64; 3]> = (0..=n)
+                .map(|i| {
+                    let (p, _) = d.guide.slot(i as f64 * h, d.slot);
+                    [p[0] - 1.0 + 0.5 * i as f64 / n as f64, p[1], p[2]]
+                })
+                .collect();
+            d.neighbours[0] = Some(Prediction { t0: 0.0, h, p: q });
+            let a = d.solve(0.0, p0, v0, [0.0; 3]).expect("Clarabel solves it");
+            let plan = Plan {
+                t0: 0.0,
+                p0,
+                v0,
+                a,
+                h,
+            };
+            let xs: Vec<f64> = (1..=n).map(|k| plan.sample(k as f64 * h).0[0]).collect();
+            (xs, d.gains)
+        };
+        let (hard, g) = flown(true);
+        for (k, x) in hard.iter().enumerate() {
+            assert!(
+                *x >= left.x_max + g.hard_margin - 1e-6 && *x <= right.x_min - g.hard_margin + 1e-6,
+                "hard, step {}: x {x} outside [{}, {}]",
+                k + 1,
+                left.x_max + g.hard_margin,
+                right.x_min - g.hard_margin
+            );
+        }
+        let (soft, _) = flown(false);
+        let worst = soft
+            .iter()
+            .map(|x| x - right.x_min)
+            .fold(f64::MIN, f64::max);
+        assert!(
+            worst > 0.0,
+            "the soft variant stays out too ({worst} m): the test shows nothing"
         );
     }
 

@@ -1,6 +1,6 @@
 //! `compare.html`: one self-contained page (inline SVG, a line of JS, no
 //! external resources) with the comparison table beside the paper's row,
-//! the four methods' flown paths over the obstacles, and each method's
+//! the methods' flown paths over the obstacles, and each method's
 //! cumulative formation error against time (the same
 //! [`crate::metrics::formation_error`] the table sums).
 
@@ -10,7 +10,7 @@ use super::file::{CompareFile, METHODS};
 use crate::flight::FlightFile;
 use crate::metrics::{formation_error, interpolate};
 
-const COLORS: [&str; 4] = ["#d62728", "#ff7f0e", "#1f77b4", "#2ca02c"];
+const COLORS: [&str; 5] = ["#d62728", "#ff7f0e", "#1f77b4", "#2ca02c", "#9467bd"];
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -216,7 +216,7 @@ td, th {{ border: 1px solid #ccc; padding: 3px 6px; text-align: right; }}
 td:first-child, th:first-child {{ text-align: left; }}
 tr.paper td {{ color: #555; font-style: italic; }}
 </style></head><body><h1>sitl compare: {name}</h1>
-<p>Four methods on the same scenario, flown by the same simulated autopilots over the same network (seed {seed}, loss {loss}, delay {delay} ms, {topo}), scored by the same code from each method's flight.json. Setpoints at {hz} Hz.</p>"#,
+<p>Five methods on the same scenario, flown by the same simulated autopilots over the same network (seed {seed}, loss {loss}, delay {delay} ms, {topo}), scored by the same code from each method's flight.json. Setpoints at {hz} Hz.</p>"#,
         name = esc(&c.scenario),
         seed = c.network.seed,
         loss = c.network.loss,
@@ -227,7 +227,11 @@ tr.paper td {{ color: #555; font-style: italic; }}
     h.push_str(&table(c));
     h.push_str("<h2>Flown paths over the obstacles</h2><p>grey: obstacles, orange: inflated by inflation + r_u; north to the right. ");
     for (i, m) in METHODS.iter().enumerate() {
-        let _ = write!(h, r#"<span style="color:{}">■ {m}</span> "#, COLORS[i]);
+        let _ = write!(
+            h,
+            r#"<span style="color:{}">■ {m}</span> "#,
+            COLORS[i % COLORS.len()]
+        );
     }
     h.push_str("</p>");
     h.push_str(&map(flights));

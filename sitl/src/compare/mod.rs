@@ -1,4 +1,4 @@
-//! `sitl compare`: four methods on one scenario, flown by the same
+//! `sitl compare`: five methods on one scenario, flown by the same
 //! simulated autopilots over the same network and scored by the same code.
 //!
 //! - `ours`: the full pipeline, [`crate::runner::run`] exactly as `sitl run`.
@@ -7,7 +7,11 @@
 //! - `vector-field`: the online potential-field controller of
 //!   [`vector_field`], per drone at the setpoint rate ([`online`]).
 //! - `dmpc`: the distributed MPC of [`dmpc`], a Clarabel QP per drone every
-//!   0.2 s, predictions exchanged over the simulated network.
+//!   0.2 s, predictions exchanged over the simulated network, every
+//!   inflated obstacle a hard constraint.
+//! - `dmpc-soft`: the same DMPC with the nearest obstacle only, softened by
+//!   a penalised slack (the variant compared before issue 30, which can
+//!   enter the inflation).
 //!
 //! The baselines follow the virtual leader of [`guide`]. Every method's
 //! `flight.json` is written as `sitl run` writes it; the comparison row of
@@ -36,7 +40,9 @@ use crate::options::RunOptions;
 use crate::plans;
 use crate::result::Outcome;
 use crate::runner;
-pub use file::{CompareFile, Comparison, ComputeTime, GainsInfo, MethodRow, PaperRow, METHODS};
+pub use file::{
+    CompareFile, Comparison, ComputeTime, GainsInfo, MethodRow, PaperRow, Winners, METHODS,
+};
 pub use output::{summary, write};
 
 use dmpc::{Dmpc, DmpcGains};
@@ -174,13 +180,17 @@ pub fn run_online(
         .map(|k| -> Box<dyn Controller> {
             let slot = sc.drones.slots[k];
             let start = (starts[k], v0);
-            if method == "dmpc" {
+            if method.starts_with("dmpc") {
+                let gains = DmpcGains {
+                    hard_obstacles: method == "dmpc",
+                    ..opts.dmpc
+                };
                 Box::new(Dmpc::new(
                     k,
                     k_count,
                     slot,
                     guide.clone(),
-                    opts.dmpc,
+                    gains,
                     obstacles.clone(),
                     (v_max, a_max, sc.drones.min_separation),
                     start,
@@ -278,6 +288,7 @@ pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32,
         flights.push(f);
     }
     let (vf, d) = (opts.vf, opts.dmpc);
+    let winners = Winners::of(&rows);
     let file = CompareFile {
         format: 1,
         scenario: sc.name.clone(),
@@ -301,9 +312,11 @@ pub fn compare(sc: &Scenario, opts: &CompareOptions) -> Result<Comparison, (i32,
                 d.w_jerk,
                 d.obstacle_margin,
                 d.slack_weight,
+                d.hard_margin,
             ],
             guide_speed: guide::cruise_speed(sc),
         },
+        winners,
     };
     Ok(Comparison { file, flights })
 }

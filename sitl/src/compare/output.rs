@@ -66,6 +66,20 @@ pub fn summary(c: &CompareFile) -> String {
         "paper (its corridor): vector field {:.3} m² ~{:.0} s · distributed MPC {:.3} m² {:.1} s · its method {:.3} m² {:.1} s\n",
         p.vector_field.0, p.vector_field.1, p.dmpc.0, p.dmpc.1, p.ours.0, p.ours.1
     ));
+    let w = &c.winners;
+    let names = |v: &[String]| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            v.join(", ")
+        }
+    };
+    s.push_str(&format!(
+        "lowest formation error: {} · among rows with 0 penetrations and 0 collisions: {} (earliest of those: {})\n",
+        names(&w.formation_error_m2),
+        names(&w.safe_formation_error_m2),
+        names(&w.safe_arrival_s)
+    ));
     s
 }
 
