@@ -116,12 +116,18 @@ fn finish(mut o: Onboard) -> NodeReportFile {
     report(&o.report).expect("a final report")
 }
 
-#[test]
-fn a_restarted_drone_refuses_a_replayed_plan_with_its_state_file_and_takes_a_fresh_one() {
-    let dir = std::env::temp_dir().join(format!("replay-restart-{}", std::process::id()));
+/// A fresh directory for this test with the key in `key.hex`.
+fn keyed_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let hex: String = KEY.iter().map(|b| format!("{b:02x}")).collect();
     std::fs::write(dir.join("key.hex"), hex).unwrap();
+    dir
+}
+
+#[test]
+fn a_restarted_drone_refuses_a_replayed_plan_with_its_state_file_and_takes_a_fresh_one() {
+    let dir = keyed_dir("replay-restart");
     let state = dir.join("drone0.state");
     let _ = std::fs::remove_file(&state);
 
@@ -193,10 +199,7 @@ fn a_restarted_drone_refuses_a_replayed_plan_with_its_state_file_and_takes_a_fre
 
 #[test]
 fn a_damaged_state_file_is_refused_with_exit_2_naming_it() {
-    let dir = std::env::temp_dir().join(format!("replay-damaged-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let hex: String = KEY.iter().map(|b| format!("{b:02x}")).collect();
-    std::fs::write(dir.join("key.hex"), hex).unwrap();
+    let dir = keyed_dir("replay-damaged");
     let state = dir.join("bad.state");
     std::fs::write(&state, "replay_floor_ticks = soon\n").unwrap();
     let out = Command::new(workspace_bin("onboard"))

@@ -110,27 +110,40 @@ impl Default for DmpcGains {
     }
 }
 
+/// A side of a rectangle as the half-plane n·p ≥ c outside it.
+type Side = ([f64; 2], f64);
+
+/// The four sides of `o`.
+fn sides(o: &Rect) -> [Side; 4] {
+    [
+        ([-1.0, 0.0], -o.x_min),
+        ([1.0, 0.0], o.x_max),
+        ([0.0, -1.0], -o.y_min),
+        ([0.0, 1.0], o.y_max),
+    ]
+}
+
+/// How far `p` is beyond side `s` (negative: on the obstacle's side).
+fn beyond(s: &Side, p: [f64; 2]) -> f64 {
+    s.0[0] * p[0] + s.0[1] * p[1] - s.1
+}
+
+/// Of `candidates`, the side both `at` and `slot` clear best (the larger
+/// of their smaller clearances).
+fn best_side(candidates: impl Iterator<Item = Side>, at: [f64; 2], slot: [f64; 2]) -> Option<Side> {
+    let m = |s: &Side| beyond(s, at).min(beyond(s, slot));
+    candidates.max_by(|a, b| m(a).total_cmp(&m(b)))
+}
+
 /// The side of rectangle `o` whose half-plane n·p ≥ c the drone keeps:
 /// of the four, the one both the linearisation point `at` and the slot
 /// reference `slot` clear best (the larger of their smaller clearances), so
 /// that an obstacle ahead is passed beside, where the slot goes, rather
 /// than stopped at (the nearest point of a face ahead would ask the drone
 /// to stop before it, which a_max does not allow at cruise speed).
-pub fn facing_side(o: &Rect, at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
-    let sides = [
-        ([-1.0, 0.0], -o.x_min),
-        ([1.0, 0.0], o.x_max),
-        ([0.0, -1.0], -o.y_min),
-        ([0.0, 1.0], o.y_max),
-    ];
-    let clear = |n: [f64; 2], c: f64, p: [f64; 2]| n[0] * p[0] + n[1] * p[1] - c;
-    sides
-        .into_iter()
-        .max_by(|a, b| {
-            let m = |s: &([f64; 2], f64)| clear(s.0, s.1, at).min(clear(s.0, s.1, slot));
-            m(a).total_cmp(&m(b))
-        })
-        .unwrap_or(sides[0])
+pub fn facing_side(o: &Rect, at: [f64; 2], slot: [f64; 2]) -> Side {
+    let all = sides(o);
+    best_side(all.into_iter(), at, slot).unwrap_or(all[0])
 }
 
 /// The side of rectangle `o` that the hard rows of step k keep, for both
@@ -143,22 +156,11 @@ pub fn facing_side(o: &Rect, at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
 /// clears never asks a drone to jump through an obstacle. When the
 /// previous segment clears no side (a plan that coasted through), every
 /// side competes.
-pub fn segment_side(o: &Rect, before: [f64; 2], at: [f64; 2], slot: [f64; 2]) -> ([f64; 2], f64) {
-    let sides = [
-        ([-1.0, 0.0], -o.x_min),
-        ([1.0, 0.0], o.x_max),
-        ([0.0, -1.0], -o.y_min),
-        ([0.0, 1.0], o.y_max),
-    ];
-    let clear = |n: [f64; 2], c: f64, p: [f64; 2]| n[0] * p[0] + n[1] * p[1] - c;
-    sides
+pub fn segment_side(o: &Rect, before: [f64; 2], at: [f64; 2], slot: [f64; 2]) -> Side {
+    let clear = sides(o)
         .into_iter()
-        .filter(|s| clear(s.0, s.1, before) >= 0.0 && clear(s.0, s.1, at) >= 0.0)
-        .max_by(|a, b| {
-            let m = |s: &([f64; 2], f64)| clear(s.0, s.1, at).min(clear(s.0, s.1, slot));
-            m(a).total_cmp(&m(b))
-        })
-        .unwrap_or_else(|| facing_side(o, at, slot))
+        .filter(|s| beyond(s, before) >= 0.0 && beyond(s, at) >= 0.0);
+    best_side(clear, at, slot).unwrap_or_else(|| facing_side(o, at, slot))
 }
 
 /// A plan: from (p0, v0) at t0, accelerations a_j over steps of h.
