@@ -172,6 +172,51 @@ fn a_small_windy_sweep_writes_its_rates_and_a_page_a_browser_draws() {
 
 /// Issue 17's target: 3 m/s wind, 5 m/s gusts, 5 cm noise, 100 runs: no
 /// collision in any, in under 60 s on two cores (a benchmark: ignored).
+/// `--crash random`: every run loses one companion computer, the drone and
+/// the time drawn from the run's seed, recorded per run, the same in a
+/// second sweep of the same seeds; a misspelt value is refused.
+#[test]
+fn a_random_crash_per_run_is_drawn_from_its_seed_and_recorded() {
+    let sc = ground::scenario::Scenario::load(Path::new(SCENARIO)).unwrap();
+    let horizon_s = sc.horizon.steps as f64 * sc.horizon.dt;
+    let args = [
+        "--runs", "4", "--model", "ideal", "--seed", "5", "--crash", "random",
+    ];
+    let first = sweep(&out_dir("random-crash"), &args);
+    let again = sweep(&out_dir("random-crash-again"), &args);
+    let runs = first["per_run"].as_array().unwrap();
+    assert_eq!(runs.len(), 4);
+    let mut times = Vec::new();
+    for (r, a) in runs.iter().zip(again["per_run"].as_array().unwrap()) {
+        let c = &r["crash"];
+        let k = c["drone"].as_u64().unwrap() as usize;
+        let t = c["t"].as_f64().unwrap();
+        assert!(k < sc.drones.slots.len(), "{c}");
+        assert!(t > 0.0 && t < horizon_s, "{c}");
+        assert_eq!(c, &a["crash"], "the same seed draws the same crash");
+        // The crashed drone is declared lost: the run ends so.
+        assert_eq!(r["outcome"], "lost", "{r}");
+        times.push(t);
+    }
+    times.dedup();
+    assert!(times.len() > 1, "every run drew the same time: {times:?}");
+    assert!(
+        first["world"]["random_crash"].is_string(),
+        "{}",
+        first["world"]
+    );
+
+    let bad = Command::new(env!("CARGO_BIN_EXE_sitl"))
+        .args([
+            "sweep", SCENARIO, "--runs", "1", "--crash", "randomly", "--out",
+        ])
+        .arg(out_dir("random-crash-bad"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--crash"));
+}
+
 #[test]
 #[ignore = "100 runs, about a minute: cargo test --release -p sitl --test sweep -- --ignored"]
 fn hundred_windy_runs_all_succeed_within_a_minute() {

@@ -29,7 +29,7 @@ use crate::plans;
 use crate::runner;
 use crate::sim::args::{finish, parse_model};
 use crate::sim::{Fault, SimConfig};
-use stats::{RunSummary, SweepReport};
+use stats::{DrawnCrash, RunSummary, SweepReport};
 
 /// `sitl sweep`'s command line.
 #[derive(Args, Clone, Debug)]
@@ -64,8 +64,10 @@ pub struct SweepArgs {
     #[arg(long, value_name = "DRONE:T")]
     pub radio_loss: Vec<String>,
     /// DRONE:T — that drone's companion computer dies in every run
-    /// (repeatable): radio and setpoints stop, its autopilot holds, then lands.
-    #[arg(long, value_name = "DRONE:T")]
+    /// (repeatable): radio and setpoints stop, its autopilot holds, then
+    /// lands. `random`: in each run one drone's, at a time drawn with the
+    /// drone from the run's seed (sweep.json's `per_run[i].crash`).
+    #[arg(long, value_name = "DRONE:T|random")]
     pub crash: Vec<String>,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
@@ -95,7 +97,7 @@ impl SweepArgs {
         for s in &self.radio_loss {
             c.faults.0.push(Fault::parse_radio_loss(s)?);
         }
-        for s in &self.crash {
+        for s in self.crash.iter().filter(|s| *s != RANDOM) {
             c.faults.0.push(Fault::parse_crash(s)?);
         }
         finish(c, scenario.drones.slots.len())
@@ -132,6 +134,7 @@ impl SweepArgs {
             runs: self.runs,
             seed: self.seed,
             jobs,
+            random_crash: self.crash.iter().any(|s| s == RANDOM),
         })
     }
 }
@@ -174,11 +177,35 @@ impl Sweep {
         let seed = self.seed.wrapping_add(i as u64);
         let mut opts = self.opts.clone();
         opts.sim.seed = seed;
-        match runner::run(self.ground.clone(), &opts) {
+        let crash = self
+            .random_crash
+            .then(|| random_crash(seed, self.ground.drone_plans.len(), self.ground.flight_s()));
+        if let Some(c) = crash {
+            opts.sim.faults.0.push(Fault::Crash {
+                drone: c.drone,
+                t: c.t,
+            });
+        }
+        let mut summary = match runner::run(self.ground.clone(), &opts) {
             Ok(result) => RunSummary::of(i, seed, &result),
             Err(e) => RunSummary::failed(i, seed, &e),
-        }
+        };
+        summary.crash = crash;
+        summary
     }
+}
+
+/// The `--crash` value that draws a crash per run.
+const RANDOM: &str = "random";
+
+/// The crash of a run of `--crash random`: a drone of `drones` and a time
+/// in the middle 90 % of the `flight_s` s trajectory, both from the run's
+/// seed (its own stream, so the world's draws do not move).
+pub fn random_crash(seed: u64, drones: usize, flight_s: f64) -> DrawnCrash {
+    let mut rng = ground::rng::SplitMix64::new(seed ^ 0xC4A5_11ED_D20E_0001);
+    let drone = rng.below(drones.max(1) as u64) as usize;
+    let t = rng.range(0.05 * flight_s, 0.95 * flight_s);
+    DrawnCrash { drone, t }
 }
 
 /// `sitl sweep`: exit 0 when it ran (the rates are the result), 2 for bad

@@ -16,4 +16,7 @@ pub struct Sweep {
     pub seed: u64,
     /// Worker threads.
     pub jobs: usize,
+    /// `--crash random`: every run crashes one companion computer, drone
+    /// and time drawn from the run's seed ([`crate::sweep::random_crash`]).
+    pub random_crash: bool,
 }

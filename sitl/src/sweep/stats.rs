@@ -62,6 +62,17 @@ pub struct RunSummary {
     pub paused_s: f64,
     /// The harness's error, if the run could not be flown.
     pub error: Option<String>,
+    /// With `--crash random`: whose companion computer died, and when.
+    pub crash: Option<DrawnCrash>,
+}
+
+/// A crash drawn for one run (`--crash random`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DrawnCrash {
+    /// The drone's index.
+    pub drone: usize,
+    /// When, s after the launch.
+    pub t: f64,
 }
 
 fn outcome_name(o: &Outcome) -> &'static str {
@@ -93,6 +104,7 @@ impl RunSummary {
             holds: 0,
             paused_s: 0.0,
             error: Some(why.to_string()),
+            crash: None,
         }
     }
 
@@ -149,6 +161,7 @@ impl RunSummary {
             holds,
             paused_s,
             error: None,
+            crash: None,
         }
     }
 }
@@ -320,7 +333,16 @@ impl SweepReport {
             scenario: sc.name.clone(),
             runs: runs.len(),
             seed: sweep.seed,
-            world: sweep.opts.sim.summary(),
+            world: {
+                let mut w = sweep.opts.sim.summary();
+                if sweep.random_crash {
+                    w.insert(
+                        "random_crash".into(),
+                        "one per run, drone and time from its seed (per_run[i].crash)".into(),
+                    );
+                }
+                w
+            },
             budget: sweep.ground.planned.budget.reserved.clone(),
             min_separation_m: sc.drones.min_separation,
             contact_distance_m: 2.0 * sc.drones.radius,
