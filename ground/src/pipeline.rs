@@ -408,13 +408,16 @@ impl Planned {
 
 /// Writes files into `dir` all or nothing: each is written to a temporary
 /// name first and renamed only when every one was written.
-pub fn write_outputs(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, PlanError> {
+pub fn write_outputs<C: AsRef<[u8]>>(
+    dir: &Path,
+    files: &[(&str, C)],
+) -> Result<Vec<PathBuf>, PlanError> {
     let out = |e: std::io::Error, p: &Path| PlanError::Output(format!("{}: {e}", p.display()));
     std::fs::create_dir_all(dir).map_err(|e| out(e, dir))?;
     let mut staged = Vec::new();
     for (name, content) in files {
         let tmp = dir.join(format!(".{name}.partial"));
-        if let Err(e) = std::fs::write(&tmp, content) {
+        if let Err(e) = std::fs::write(&tmp, content.as_ref()) {
             for (t, _) in &staged {
                 let _ = std::fs::remove_file(t);
             }

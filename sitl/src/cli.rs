@@ -284,6 +284,14 @@ fn run(
         .map_err(|e| (5, e.to_string()))?;
     files.push(("flight.json", json));
     files.push(("report.html", report::render(&f)));
+    let mut files: Vec<(&str, Vec<u8>)> = files
+        .into_iter()
+        .map(|(name, text)| (name, text.into_bytes()))
+        .collect();
+    files.push((
+        "flight.mcap",
+        crate::mcap_file::render(&f).map_err(|e| (5, e))?,
+    ));
     let written = ground::pipeline::write_outputs(out, &files).map_err(|e| (5, e.to_string()))?;
     if let Some(m) = &m {
         println!("{}", summary(&f, m));

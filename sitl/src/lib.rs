@@ -6,7 +6,8 @@
 //! ([`onboard_node`], [`drone`]), feeds each
 //! instance's MAVLink setpoints to a simulated autopilot ([`autopilot`]),
 //! records what every drone flew, measures it ([`metrics`]) and writes
-//! `flight.json` ([`flight`]) and `report.html` ([`report`]).
+//! `flight.json` ([`flight`]), `report.html` ([`report`]) and `flight.mcap`
+//! for Foxglove ([`mcap_file`]).
 //! [`runner`] ties it together: [`options`] say how to run, [`ground_station`]
 //! runs `ground::station`'s ground station and [`fleet`] the autopilots the
 //! same way in both modes, [`phases`] logs the progress and [`result`] is
@@ -27,6 +28,7 @@ pub mod fleet;
 pub mod flight;
 pub mod ground_station;
 pub mod mav;
+pub mod mcap_file;
 pub mod metrics;
 pub mod net;
 pub mod onboard_node;

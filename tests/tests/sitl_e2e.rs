@@ -646,20 +646,31 @@ while True:
 json.dump(res, open(out, "w"))
 "#;
 
-#[test]
-fn mavlink_stream_decodes_in_pymavlink() {
+/// The Python (`PYTHON`, else `python3`) if it imports `module`; else the
+/// test `test` is counted as skipped for `why` (failed under CI) and `None`.
+fn python_with(module: &str, test: &str, why: &str) -> Option<String> {
     let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let ok = std::process::Command::new(&python)
-        .args(["-c", "import pymavlink.dialects.v20.common"])
+        .args(["-c", &format!("import {module}")])
         .output()
         .is_ok_and(|o| o.status.success());
-    if !ok {
-        tests::skip(
-            "mavlink_stream_decodes_in_pymavlink",
-            "pymavlink not installed (pip install pymavlink)",
-        );
-        return;
+    if ok {
+        Some(python)
+    } else {
+        tests::skip(test, why);
+        None
     }
+}
+
+#[test]
+fn mavlink_stream_decodes_in_pymavlink() {
+    let Some(python) = python_with(
+        "pymavlink.dialects.v20.common",
+        "mavlink_stream_decodes_in_pymavlink",
+        "pymavlink not installed (pip install pymavlink)",
+    ) else {
+        return;
+    };
     let dir = out_dir("mavlink");
     std::fs::create_dir_all(&dir).unwrap();
     let script = dir.join("receiver.py");
@@ -1098,4 +1109,98 @@ fn a_pillar_field_flies_safely() {
     let plan: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("plan.json")).unwrap()).unwrap();
     assert_eq!(plan["milp"]["obstacle_form"], "passes");
+}
+
+/// Reads flight.mcap with the `mcap` package from PyPI (not our writer's
+/// crate) and prints what the test checks, as JSON.
+const MCAP_READER: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+topics, counts, increasing, first_last, positions = {}, {}, True, {}, {}
+with open(sys.argv[1], "rb") as f:
+    reader = make_reader(f)
+    last = {}
+    for schema, channel, message in reader.iter_messages(log_time_order=False):
+        t = channel.topic
+        topics[t] = schema.name if schema else ""
+        counts[t] = counts.get(t, 0) + 1
+        if t in last and message.log_time <= last[t]:
+            increasing = False
+        last[t] = message.log_time
+        lo, hi = first_last.get(t, (message.log_time, message.log_time))
+        first_last[t] = (min(lo, message.log_time), max(hi, message.log_time))
+        if t.endswith("/pose"):
+            p = json.loads(message.data)["pose"]["position"]
+            positions.setdefault(t, []).append([p["x"], p["y"], p["z"]])
+    metadata = [m.name for m in reader.iter_metadata()]
+json.dump({"topics": topics, "counts": counts, "increasing": increasing,
+           "span_ns": {t: hi - lo for t, (lo, hi) in first_last.items()},
+           "positions": positions, "metadata": metadata}, sys.stdout)
+"#;
+
+#[test]
+fn flight_mcap_reads_in_the_mcap_package_with_flight_json_positions() {
+    let Some(python) = python_with(
+        "mcap.reader",
+        "flight_mcap_reads_in_the_mcap_package_with_flight_json_positions",
+        "the mcap Python package is not installed (pip install mcap)",
+    ) else {
+        return;
+    };
+    let dir = default_run();
+    let out = std::process::Command::new(&python)
+        .args(["-c", MCAP_READER])
+        .arg(dir.join("flight.mcap"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = flight(dir);
+    assert_eq!(got["topics"]["/scene"], "foxglove.SceneUpdate");
+    assert_eq!(got["topics"]["/leader"], "foxglove.PoseInFrame");
+    assert_eq!(
+        got["increasing"], true,
+        "log times strictly increase per channel"
+    );
+    assert!(got["metadata"]
+        .as_array()
+        .unwrap()
+        .contains(&Value::from("scenario")));
+    for d in f["drones"].as_array().unwrap() {
+        let k = d["id"].as_u64().unwrap();
+        let topic = format!("/drone{k}/pose");
+        assert_eq!(got["topics"][&topic], "foxglove.PoseInFrame", "{topic}");
+        assert_eq!(
+            got["topics"][format!("/drone{k}/state")],
+            "swarm.DroneSample"
+        );
+        // At least 10 positions per flown second.
+        let n = got["counts"][&topic].as_f64().unwrap();
+        let span_s = got["span_ns"][&topic].as_f64().unwrap() / 1e9;
+        assert!(
+            span_s > 1.0 && n / span_s >= 10.0,
+            "{topic}: {n} in {span_s} s"
+        );
+        // Within 1 mm of flight.json's flown positions, sample by sample.
+        let flown = d["flown"]["p"].as_array().unwrap();
+        let read = got["positions"][&topic].as_array().unwrap();
+        assert_eq!(
+            read.len(),
+            flown.len(),
+            "{topic}: one message per flown sample"
+        );
+        let worst = flown
+            .iter()
+            .zip(read)
+            .map(|(a, b)| {
+                let (a, b) = (v3(a), v3(b));
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-3, "{topic}: {worst} m from flight.json");
+    }
 }
