@@ -67,6 +67,12 @@ fn the_table_is_what_each_flight_json_scores() {
         let m = row["method"].as_str().unwrap();
         assert_eq!(row["outcome"], "flown", "{m}: {}", row["message"]);
         let f = read(&out.join(m).join("flight.json"));
+        // Its flight.mcap beside it (read in full by the sitl_e2e test).
+        let mcap = std::fs::read(out.join(m).join("flight.mcap")).unwrap();
+        assert!(
+            mcap.starts_with(b"\x89MCAP0\r\n") && mcap.ends_with(b"\x89MCAP0\r\n"),
+            "{m}: flight.mcap is not an MCAP file"
+        );
         let drones = f["drones"].as_array().unwrap();
         assert_eq!(drones.len(), sc.drones.slots.len(), "{m}");
         let flown: Vec<Flown> = drones

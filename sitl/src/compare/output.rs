@@ -83,24 +83,29 @@ pub fn summary(c: &CompareFile) -> String {
     s
 }
 
-/// Writes compare.json, compare.html and `<method>/flight.json` into `out`:
-/// staged in a sibling temporary directory and renamed into place, so a
-/// failure leaves nothing half-written.
+/// Writes compare.json, compare.html, `<method>/flight.json` and
+/// `<method>/flight.mcap` into `out`: staged in a sibling temporary
+/// directory and renamed into place, so a failure leaves nothing
+/// half-written.
 pub fn write(out: &Path, c: &Comparison) -> Result<Vec<PathBuf>, String> {
-    let mut files: Vec<(String, String)> = Vec::new();
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     files.push((
         "compare.json".into(),
-        serde_json::to_string_pretty(&c.file).map_err(|e| e.to_string())?,
+        serde_json::to_vec_pretty(&c.file).map_err(|e| e.to_string())?,
     ));
     for (m, f) in METHODS.iter().zip(&c.flights) {
         if let Some(f) = f {
             files.push((
                 format!("{m}/flight.json"),
-                serde_json::to_string(f).map_err(|e| e.to_string())?,
+                serde_json::to_vec(f).map_err(|e| e.to_string())?,
             ));
+            files.push((format!("{m}/flight.mcap"), crate::mcap_file::render(f)?));
         }
     }
-    files.push(("compare.html".into(), html::render(&c.file, &c.flights)));
+    files.push((
+        "compare.html".into(),
+        html::render(&c.file, &c.flights).into_bytes(),
+    ));
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
