@@ -174,32 +174,59 @@ fn closest_other(f: &FlightFile, k: usize, i: usize) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The samples at `t` (s after the launch) that a channel logs: (index,
+/// log time), each time later than the one before (a sample that is not
+/// is left out).
+fn increasing(launch_s: f64, t: &[f64]) -> Vec<(usize, u64)> {
+    let mut last = None;
+    t.iter()
+        .enumerate()
+        .filter_map(|(i, &t)| {
+            let ns = log_time(launch_s, t);
+            let later = last.is_none_or(|l| ns > l);
+            later.then(|| {
+                last = Some(ns);
+                (i, ns)
+            })
+        })
+        .collect()
+}
+
+fn err(e: mcap::McapError) -> String {
+    format!("flight.mcap: {e}")
+}
+
+/// One message on `channel`, its `seq`-th, logged and published at `ns`.
+fn put<W: std::io::Write + std::io::Seek>(
+    w: &mut Writer<W>,
+    channel: u16,
+    seq: u32,
+    ns: u64,
+    v: &Value,
+) -> Result<(), String> {
+    let data = serde_json::to_vec(v).map_err(|e| format!("flight.mcap: {e}"))?;
+    let header = MessageHeader {
+        channel_id: channel,
+        sequence: seq,
+        log_time: ns,
+        publish_time: ns,
+    };
+    w.write_to_known_channel(&header, &data).map_err(err)
+}
+
 /// Writes `f` as MCAP.
 pub fn render(f: &FlightFile) -> Result<Vec<u8>, String> {
-    let err = |e: mcap::McapError| format!("flight.mcap: {e}");
     let mut w = Writer::new(Cursor::new(Vec::new())).map_err(err)?;
     let launch = f.launch_s.unwrap_or(0.0);
     let t0 = log_time(launch, 0.0);
     let none = BTreeMap::new();
-    let schema = |w: &mut Writer<_>, name: &str, data: &str| {
+    let mut schema = |name: &str, data: &str| {
         w.add_schema(name, "jsonschema", data.as_bytes())
+            .map_err(err)
     };
-    let pose_schema = schema(&mut w, "foxglove.PoseInFrame", POSE_IN_FRAME).map_err(err)?;
-    let scene_schema = schema(&mut w, "foxglove.SceneUpdate", SCENE_UPDATE).map_err(err)?;
-    let sample_schema = schema(&mut w, "swarm.DroneSample", DRONE_SAMPLE).map_err(err)?;
-    let mut put = |w: &mut Writer<_>, channel: u16, seq: u32, ns: u64, v: &Value| {
-        let data = serde_json::to_vec(v).map_err(|e| format!("flight.mcap: {e}"))?;
-        w.write_to_known_channel(
-            &MessageHeader {
-                channel_id: channel,
-                sequence: seq,
-                log_time: ns,
-                publish_time: ns,
-            },
-            &data,
-        )
-        .map_err(err)
-    };
+    let pose_schema = schema("foxglove.PoseInFrame", POSE_IN_FRAME)?;
+    let scene_schema = schema("foxglove.SceneUpdate", SCENE_UPDATE)?;
+    let sample_schema = schema("swarm.DroneSample", DRONE_SAMPLE)?;
     let scene_ch = w
         .add_channel(scene_schema, "/scene", "json", &none)
         .map_err(err)?;
@@ -207,14 +234,10 @@ pub fn render(f: &FlightFile) -> Result<Vec<u8>, String> {
     let leader_ch = w
         .add_channel(pose_schema, "/leader", "json", &none)
         .map_err(err)?;
-    write_poses(
-        &mut w,
-        leader_ch,
-        launch,
-        &f.leader.t,
-        &f.leader.p,
-        &mut put,
-    )?;
+    let n = f.leader.t.len().min(f.leader.p.len());
+    for (seq, (i, ns)) in increasing(launch, &f.leader.t[..n]).into_iter().enumerate() {
+        put(&mut w, leader_ch, seq as u32, ns, &pose(ns, f.leader.p[i]))?;
+    }
     for (k, d) in f.drones.iter().enumerate() {
         let pose_ch = w
             .add_channel(pose_schema, &format!("/drone{}/pose", d.id), "json", &none)
@@ -227,14 +250,10 @@ pub fn render(f: &FlightFile) -> Result<Vec<u8>, String> {
                 &none,
             )
             .map_err(err)?;
-        let (mut last, mut seq) = (None, 0u32);
-        for (i, (&t, &p)) in d.flown.t.iter().zip(&d.flown.p).enumerate() {
-            let ns = log_time(launch, t);
-            if last.is_some_and(|l| ns <= l) {
-                continue;
-            }
-            last = Some(ns);
-            put(&mut w, pose_ch, seq, ns, &pose(ns, p))?;
+        let n = d.flown.t.len().min(d.flown.p.len());
+        for (seq, (i, ns)) in increasing(launch, &d.flown.t[..n]).into_iter().enumerate() {
+            let seq = seq as u32;
+            put(&mut w, pose_ch, seq, ns, &pose(ns, d.flown.p[i]))?;
             let v = d.flown.v.get(i).copied().unwrap_or([f64::NAN; 3]);
             let sample = json!({
                 "timestamp": stamp(ns),
@@ -243,7 +262,6 @@ pub fn render(f: &FlightFile) -> Result<Vec<u8>, String> {
                 "closest_other_m": finite_or_null(closest_other(f, k, i)),
             });
             put(&mut w, state_ch, seq, ns, &sample)?;
-            seq = seq.wrapping_add(1);
         }
     }
     let mut meta = BTreeMap::new();
@@ -265,27 +283,4 @@ fn finite_or_null(x: f64) -> Value {
     } else {
         Value::Null
     }
-}
-
-type Put<'a, W> = dyn FnMut(&mut Writer<W>, u16, u32, u64, &Value) -> Result<(), String> + 'a;
-
-/// Poses at `t` s after the launch, strictly increasing times only.
-fn write_poses<W: std::io::Write + std::io::Seek>(
-    w: &mut Writer<W>,
-    channel: u16,
-    launch: f64,
-    t: &[f64],
-    p: &[[f64; 3]],
-    put: &mut Put<'_, W>,
-) -> Result<(), String> {
-    let mut last = None;
-    for (seq, (&t, &p)) in t.iter().zip(p).enumerate() {
-        let ns = log_time(launch, t);
-        if last.is_some_and(|l| ns <= l) {
-            continue;
-        }
-        last = Some(ns);
-        put(w, channel, seq as u32, ns, &pose(ns, p))?;
-    }
-    Ok(())
 }
