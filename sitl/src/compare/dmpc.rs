@@ -80,11 +80,12 @@ pub struct DmpcGains {
     /// Re-start from the measured state when it is this far from the plan, m.
     pub reset_m: f64,
     /// Obstacles as hard constraints (the `dmpc` row): every inflated
-    /// rectangle, not only the nearest, keeps its facing side's half-plane
-    /// at every step, with no slack, and the margin grows by a_max·h²/8
-    /// (how far a step's parabola can bulge beyond the chord between the
-    /// two constrained points). `false` is the soft variant (`dmpc-soft`):
-    /// the nearest rectangle only, its half-plane softened by ε_o.
+    /// rectangle, not only the nearest, keeps a side's half-plane
+    /// ([`segment_side`]) for both ends of every step, with no slack, and
+    /// the margin grows by a_max·h²/8 (how far a step's parabola can bulge
+    /// beyond the chord between the two constrained points). `false` is
+    /// the soft variant (`dmpc-soft`): the nearest rectangle only, its
+    /// [`facing_side`] softened by ε_o.
     pub hard_obstacles: bool,
 }
 
@@ -432,6 +433,8 @@ impl Dmpc {
             };
         let bulge = self.a_max * h * h / 8.0;
         let xy = |p: [f64; 3]| [p[0], p[1]];
+        // Each obstacle's side at the step before (hard rows).
+        let mut previous_sides: Vec<Option<Side>> = vec![None; self.obstacles.len()];
         for k in 1..=hn {
             let tk = t + k as f64 * h;
             let (pbar, _, _) = self.plan.sample(tk);
@@ -451,23 +454,25 @@ impl Dmpc {
                 half_plane(&mut rows, nrm, k, Some(ec), rhs);
             }
             let (s, _) = self.guide.slot(tk, self.slot);
-            let side = |o: &Rect| facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
             if g.hard_obstacles {
                 let (before, _, _) = self.plan.sample(tk - h);
                 let fk_1 = free_position(p0, v0, h, k - 1);
-                for o in self.obstacles.iter() {
+                for (o, last) in self.obstacles.iter().zip(previous_sides.iter_mut()) {
                     let (nrm, c) = segment_side(o, xy(before), xy(pbar), xy(s));
                     let room = c + g.hard_margin + bulge;
                     let rhs = nrm[0] * fk[0] + nrm[1] * fk[1] - room;
                     half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k, None, rhs);
-                    // The step's first end, beyond the same side (p_0 is
-                    // the fixed start: nothing to constrain).
-                    if k > 1 {
+                    // The step's first end, beyond the same side: p_0 is
+                    // the fixed start, and a side the previous step kept
+                    // has its row for p_{k−1} already.
+                    if k > 1 && *last != Some((nrm, c)) {
                         let rhs = nrm[0] * fk_1[0] + nrm[1] * fk_1[1] - room;
                         half_plane(&mut rows, [nrm[0], nrm[1], 0.0], k - 1, None, rhs);
                     }
+                    *last = Some((nrm, c));
                 }
             } else {
+                let side = |o: &Rect| facing_side(o, [pbar[0], pbar[1]], [s[0], s[1]]);
                 let nearest = self.obstacles.iter().min_by(|a, b| {
                     let d = |o: &Rect| away_from(o, [pbar[0], pbar[1]]).0;
                     d(a).total_cmp(&d(b))
