@@ -610,7 +610,10 @@ fn a_wall_of_overlapping_rectangles_is_proven_infeasible_and_named() {
                     "{likely_cause}"
                 );
             }
-            assert!(likely_cause.contains("wall the way off"), "{likely_cause}");
+            assert!(
+                likely_cause.contains("across the whole way"),
+                "{likely_cause}"
+            );
         }
         other => panic!("expected infeasible, got {other:?}"),
     }

@@ -265,19 +265,8 @@ pub fn bounds_capped(
             match walls::bound(obstacles, &tube, (d_lower, d_upper)) {
                 Separation::Bound(d) => d_upper = d_upper.min(d),
                 Separation::Walled(wall) => {
-                    let names: Vec<String> =
-                        wall.iter().map(|k| format!("obstacles[{k}]")).collect();
-                    return Err(MilpError::Infeasible {
-                        likely_cause: format!(
-                            "inflated {} wall the way off: grown by the least margin, \
-                             {d_lower:.3} m, they join from side to side of everything the \
-                             leader can reach within v_max = {} m/s and a_max = {} m/s²; widen \
-                             a gap between them or raise the limits",
-                            names.join(", "),
-                            lim.v_max,
-                            lim.a_max
-                        ),
-                    });
+                    let r = (d_lower - segment_slack).max(0.0);
+                    return Err(walled(scenario, obstacles, &wall, (d_lower, r)));
                 }
             }
         }
@@ -310,6 +299,45 @@ pub fn bounds_capped(
     Ok(last.expect("at least one round"))
 }
 
+/// Why `wall` (obstacle indices) blocks every path at the least margin
+/// `d_lower` (under which the segments keep `r` from the grown obstacles):
+/// the narrowest gap between two of them that the inflated drone cannot
+/// pass, or, when they overlap already as drawn, that they lie across the
+/// way.
+fn walled(
+    scenario: &Scenario,
+    obstacles: &[Rect],
+    wall: &[usize],
+    (d_lower, r): (f64, f64),
+) -> MilpError {
+    let lim = &scenario.limits;
+    let reach = format!(
+        "from side to side of everything the leader can reach within v_max = {} m/s and a_max \
+         = {} m/s² (and come back from in time for the goal)",
+        lim.v_max, lim.a_max
+    );
+    let raw: Vec<Rect> = scenario.obstacles.iter().map(|o| o.raw()).collect();
+    let gap = (raw.len() == obstacles.len())
+        .then(|| walls::narrowest_gap(&raw, obstacles, wall, r))
+        .flatten();
+    let names: Vec<String> = wall.iter().map(|k| format!("obstacles[{k}]")).collect();
+    let likely_cause = match gap {
+        Some(g) => format!(
+            "{}; with it, inflated {} wall the way off {reach}; widen the gap or raise the \
+             limits",
+            g.describe(r),
+            names.join(", "),
+        ),
+        None => format!(
+            "inflated {} {} across the whole way, {reach}, grown by the least margin \
+             {d_lower:.3} m; open a gap or raise the limits",
+            names.join(", "),
+            if names.len() == 1 { "lies" } else { "lie" }
+        ),
+    };
+    MilpError::Infeasible { likely_cause }
+}
+
 /// min over waypoints of the largest margin a point of its box can keep.
 fn box_margin_bound(
     scenario: &Scenario,
@@ -323,15 +351,29 @@ fn box_margin_bound(
         match cells::max_margin(obstacles, xy_box, (d_range.0, d_upper), 1e-6) {
             Some(d) => d_upper = d_upper.min(d),
             None => {
+                // The obstacles that share the box: between them they cover it.
+                let names: Vec<String> = obstacles
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, o)| {
+                        let g = o.grown(d_range.0);
+                        g.x_min < xy_box[0].1
+                            && xy_box[0].0 < g.x_max
+                            && g.y_min < xy_box[1].1
+                            && xy_box[1].0 < g.y_max
+                    })
+                    .map(|(k, _)| format!("obstacles[{k}]"))
+                    .collect();
                 return Err(MilpError::Infeasible {
                     likely_cause: format!(
-                        "waypoint {} cannot keep {:.3} m from the inflated obstacles anywhere \
-                         it can reach within the speed and acceleration limits ({})",
+                        "waypoint {} can only stand inside inflated {} (grown by {:.3} m) \
+                         anywhere it can reach within the speed and acceleration limits ({})",
                         i + 1,
+                        names.join(", "),
                         d_range.0,
                         likely_infeasibility_cause(scenario)
                     ),
-                })
+                });
             }
         }
     }

@@ -10,6 +10,7 @@
 pub mod bounds;
 mod ceiling;
 pub mod cells;
+mod excursion;
 pub mod guide;
 pub mod lattice;
 mod model;

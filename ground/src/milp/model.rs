@@ -473,33 +473,16 @@ impl Side {
 /// A human-readable guess at why the model is infeasible.
 pub fn likely_infeasibility_cause(scenario: &Scenario) -> String {
     let raw: Vec<Rect> = scenario.obstacles.iter().map(|o| o.raw()).collect();
-    let grown = scenario.inflated_obstacles();
-    for a in 0..raw.len() {
-        for b in a + 1..raw.len() {
-            let gap = rect_gap(&raw[a], &raw[b]);
-            if gap > 0.0 && rect_gap(&grown[a], &grown[b]) <= 0.0 {
-                let need = scenario.obstacles[a].inflation
-                    + scenario.obstacles[b].inflation
-                    + 2.0 * scenario.drones.radius;
-                return format!(
-                    "the gap between obstacles[{a}] and obstacles[{b}] is {gap:.3} m, narrower \
-                     than the drone plus inflation on both sides ({need:.3} m = inflations + 2 × \
-                     drones.radius)"
-                );
-            }
-        }
+    let all: Vec<usize> = (0..raw.len()).collect();
+    if let Some(gap) = super::walls::narrowest_gap(&raw, &scenario.inflated_obstacles(), &all, 0.0)
+    {
+        return gap.describe(0.0);
     }
     format!(
         "no path keeps clear of the inflated obstacles within v_max = {} m/s, a_max = {} m/s² \
          and {} waypoints of {} s; widen the passage, raise the limits or the horizon",
         scenario.limits.v_max, scenario.limits.a_max, scenario.horizon.steps, scenario.horizon.dt
     )
-}
-
-/// Euclidean gap between two rectangles (0 if they touch or overlap).
-fn rect_gap(a: &Rect, b: &Rect) -> f64 {
-    let [dx, dy] = a.gaps(b).map(|g| g.max(0.0));
-    dx.hypot(dy)
 }
 
 #[cfg(test)]

@@ -5,10 +5,14 @@
 //! most a_max·t_s per step and never exceeds v_max (both polytopes lie inside
 //! their balls), so interval arithmetic along the trapezoidal position update
 //! bounds every position and velocity component at every waypoint, forward
-//! from the start and forward/backward from the goal. The intersection is a
+//! from the start and forward/backward from the goal, and before arrival no
+//! axis strays farther than a turn that leaves the time to come back
+//! ([`super::excursion`]). The intersection is a
 //! valid box for *every* feasible trajectory: the big-M constants derived
 //! from it never cut off a feasible point, and obstacles a waypoint cannot
 //! reach need no binaries at all.
+
+use super::excursion;
 
 /// A closed interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -221,6 +225,20 @@ fn arrival_boxes(input: &ReachInput, j: usize, b: f64, dv: f64) -> Option<Vec<St
             let d = step(&boxes, i - 1, a);
             let prev = boxes[i - 1].p[a];
             boxes[i].p[a] = Interval::new(prev.lo + d.lo, prev.hi + d.hi);
+        }
+        // Up to arrival, no farther than a turn that leaves time to come
+        // back (the passes then carry that inwards).
+        let (lo, hi) = excursion::interval(
+            &excursion::Axis {
+                start: (p0[a], u0[a]),
+                goal: (pg[a], ug[a]),
+                v_max: input.v_max,
+                a_max: input.a_max,
+            },
+            j as f64 * input.dt,
+        );
+        for b in &mut boxes[..=j] {
+            b.p[a] = meet(b.p[a], Interval::new(lo, hi))?;
         }
         // Through the goal, then back from it.
         boxes[j].p[a] = meet(boxes[j].p[a], Interval::new(pg[a], pg[a]))?;

@@ -107,19 +107,25 @@ pub(super) fn bound(obstacles: &[Rect], tube: &Tube, (d_lo, d_hi): (f64, f64)) -
     // Under the step margin a segment keeps at least the inflated
     // obstacle itself clear (d_safe ≥ L/2), so r never drops below 0.
     let r = |d: f64| (d - tube.segment_slack).max(0.0);
-    // Only obstacles wholly between the start and the goal at every margin
-    // of the range can be part of a cut.
-    let r_hi = r(d_hi);
-    let eligible: Vec<usize> = (0..frames.len())
-        .filter(|&k| frames[k].prog.0 - r_hi > p_start && frames[k].prog.1 + r_hi < p_goal)
-        .collect();
+    // Only obstacles wholly between the start and the goal (grown by r) can
+    // be part of a cut. At the range's lower end that decides feasibility
+    // itself (every margin above it keeps that one too); for the bisection,
+    // the obstacles eligible at every margin of the range keep `walled`
+    // monotone.
+    let eligible_at = |r: f64| -> Vec<usize> {
+        (0..frames.len())
+            .filter(|&k| frames[k].prog.0 - r > p_start && frames[k].prog.1 + r < p_goal)
+            .collect()
+    };
+    let at_lo = eligible_at(r(d_lo));
+    if let Some(wall) = walled_at(obstacles, &frames, &at_lo, &pairs, r(d_lo)) {
+        return Separation::Walled(wall);
+    }
+    let eligible = eligible_at(r(d_hi));
     if eligible.is_empty() {
         return Separation::Bound(d_hi);
     }
     let walled = |d: f64| walled_at(obstacles, &frames, &eligible, &pairs, r(d));
-    if let Some(wall) = walled(d_lo) {
-        return Separation::Walled(wall);
-    }
     if walled(d_hi).is_none() {
         return Separation::Bound(d_hi);
     }
@@ -181,6 +187,98 @@ fn walled_at(
             .map(|i| eligible[i])
             .collect(),
     )
+}
+
+/// A gap of a wall that the inflated drone cannot pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct NarrowGap {
+    /// The two obstacles (indices), lower first.
+    pub between: (usize, usize),
+    /// Their raw gap, m.
+    pub width: f64,
+    /// What the leader's centre needs: the gap between the two grown
+    /// obstacles' raw boxes would have to exceed this, m.
+    pub need: f64,
+    /// The middle of the gap (horizontal).
+    pub at: [f64; 2],
+}
+
+impl NarrowGap {
+    /// "the gap between obstacles[a] and obstacles[b] at (x, y) is …",
+    /// with `r` the margin the need includes beyond the inflated drone.
+    pub fn describe(&self, r: f64) -> String {
+        format!(
+            "the gap between obstacles[{}] and obstacles[{}] at ({:.2}, {:.2}) is {:.3} m, \
+             narrower than the {:.3} m the leader needs there (both inflations + 2 × \
+             drones.radius{})",
+            self.between.0,
+            self.between.1,
+            self.at[0],
+            self.at[1],
+            self.width,
+            self.need,
+            if r > 0.0 {
+                format!(" + 2 × the least margin {r:.3} m")
+            } else {
+                String::new()
+            },
+        )
+    }
+}
+
+/// The narrowest gap between two members of `wall` whose raw boxes stay
+/// apart, with nothing drawn in its middle, but whose grown boxes
+/// (`grown[k]`, grown further by `r`) join: the place where a wider passage
+/// would open the wall. `None` when every
+/// member overlaps its neighbours already in the raw map (one drawn wall).
+pub(super) fn narrowest_gap(
+    raw: &[Rect],
+    grown: &[Rect],
+    wall: &[usize],
+    r: f64,
+) -> Option<NarrowGap> {
+    let mut best: Option<NarrowGap> = None;
+    for (n, &a) in wall.iter().enumerate() {
+        for &b in &wall[n + 1..] {
+            let [gx, gy] = raw[a].gaps(&raw[b]);
+            let width = gx.max(0.0).hypot(gy.max(0.0));
+            let joined = grown[a].gaps(&grown[b]).iter().all(|&g| g < 2.0 * r);
+            if width <= 0.0 || !joined || best.is_some_and(|g| g.width <= width) {
+                continue;
+            }
+            // Per axis the middle of the gap, or of the overlap where the
+            // two boxes share a span.
+            let mid = |lo_a: f64, hi_a: f64, lo_b: f64, hi_b: f64| {
+                if hi_a < lo_b {
+                    0.5 * (hi_a + lo_b)
+                } else if hi_b < lo_a {
+                    0.5 * (hi_b + lo_a)
+                } else {
+                    0.5 * (lo_a.max(lo_b) + hi_a.min(hi_b))
+                }
+            };
+            let (ra, rb) = (&raw[a], &raw[b]);
+            let at = [
+                mid(ra.x_min, ra.x_max, rb.x_min, rb.x_max),
+                mid(ra.y_min, ra.y_max, rb.y_min, rb.y_max),
+            ];
+            // A gap that a third obstacle fills as drawn is no passage.
+            let filled = raw.iter().any(|o| {
+                o.x_min <= at[0] && at[0] <= o.x_max && o.y_min <= at[1] && at[1] <= o.y_max
+            });
+            if filled {
+                continue;
+            }
+            let grow = |k: usize| grown[k].x_max - raw[k].x_max;
+            best = Some(NarrowGap {
+                between: (a.min(b), a.max(b)),
+                width,
+                need: grow(a) + grow(b) + 2.0 * r,
+                at,
+            });
+        }
+    }
+    best
 }
 
 /// Over the open progress range `span`: the largest left edge and the
