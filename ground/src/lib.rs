@@ -14,6 +14,7 @@ pub mod fly;
 pub mod formation;
 pub mod geometry;
 pub mod long_corridor;
+pub mod margin;
 pub mod milp;
 pub mod pillars;
 pub mod pipeline;

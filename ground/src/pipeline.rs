@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::budget::{self, Budget, BudgetError, Reserved};
 use crate::corridor::corridor_radii;
 use crate::formation::{self, FormationError, FormationInput, FormationPlan};
+use crate::margin::{self, FormationMargin, MarginError};
 use crate::milp::{self, LeaderTrajectory, MilpError, MilpOptions, MilpReport};
 use crate::plan::PlanFile;
 use crate::scenario::{Scenario, ScenarioError};
@@ -37,6 +38,8 @@ pub struct Planned {
     pub formation: FormationPlan,
     /// The tracking budget asked for and kept (plan.json's `robust`).
     pub budget: Budget,
+    /// The d_safe bound the formation asked the MILP for.
+    pub margin: FormationMargin,
 }
 
 /// Why `ground plan` failed; each maps to an exit code.
@@ -58,6 +61,8 @@ pub enum PlanError {
     /// `robust.tracking_m` does not fit, and the scenario does not trade
     /// it (exit 3).
     Budget(BudgetError),
+    /// No path keeps the margin the formation needs (exit 3).
+    Margin(MarginError),
 }
 
 impl PlanError {
@@ -70,7 +75,7 @@ impl PlanError {
             PlanError::Output(_) => 5,
             PlanError::Formation(e) if e.is_infeasible() => 3,
             PlanError::Formation(_) => 6,
-            PlanError::Budget(_) => 3,
+            PlanError::Budget(_) | PlanError::Margin(_) => 3,
         }
     }
 }
@@ -85,6 +90,7 @@ impl fmt::Display for PlanError {
             PlanError::Formation(e) => write!(f, "formation: {e}"),
             PlanError::Capacity(e) => write!(f, "{e}"),
             PlanError::Budget(e) => write!(f, "{e}"),
+            PlanError::Margin(e) => write!(f, "{e}"),
         }
     }
 }
@@ -152,6 +158,7 @@ struct Stages {
     corridor_radius: Vec<f64>,
     formation: FormationPlan,
     separation: f64,
+    margin: FormationMargin,
 }
 
 impl Stages {
@@ -187,26 +194,83 @@ impl Stages {
             corridor_radius: self.corridor_radius,
             formation: self.formation,
             budget,
+            margin: self.margin,
         }
     }
 }
 
 /// The MILP, its check, the corridor and the formation with the walls
-/// grown by `budget` (m) and pairs kept [`budget::separation`] apart.
+/// grown by `budget` (m) and pairs kept [`budget::separation`] apart. The
+/// MILP keeps the d_safe the formation needs ([`margin`]); a path the
+/// formation still refuses raises that bound, up to [`margin::MAX_RAISES`]
+/// times.
 fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<Stages, PlanError> {
     let grown = scenario.with_walls_grown(budget);
-    let (leader, report) = milp::solve(&grown, options).map_err(PlanError::Milp)?;
-    let verified = verify(&grown, &leader).map_err(PlanError::Verify)?;
-    let corridor_radius = corridor_radii(&leader.p, &grown.inflated_obstacles());
-    // The formation is squeezed into the corridor less a margin (see
-    // `drones.lateral_margin`); plan.json keeps the radii.
-    let margin = scenario.drones.lateral_margin;
-    let usable_radius: Vec<f64> = corridor_radius.iter().map(|r| r - margin).collect();
     let separation = budget::separation(
         scenario.drones.min_separation,
         budget,
         crate::geometry::closest_pair(&scenario.drones.slots).map_or(f64::INFINITY, |p| p.2),
     );
+    let needed = if options.basic {
+        0.0
+    } else {
+        margin::needed(scenario, separation)
+    };
+    let mut used = needed;
+    let mut raises = 0;
+    loop {
+        let bounded = MilpOptions {
+            d_safe_min: used,
+            ..options.clone()
+        };
+        let (leader, report) = match milp::solve(&grown, &bounded) {
+            Ok(solved) => solved,
+            Err(e @ (MilpError::Infeasible { .. } | MilpError::NoSolution { .. }))
+                if used > 0.0 =>
+            {
+                return Err(margin_refusal(
+                    scenario, &grown, options, used, separation, e,
+                ))
+            }
+            Err(e) => return Err(PlanError::Milp(e)),
+        };
+        let verified = verify(&grown, &leader).map_err(PlanError::Verify)?;
+        let corridor_radius = corridor_radii(&leader.p, &grown.inflated_obstacles());
+        match fit_formation(scenario, &leader, &corridor_radius, separation) {
+            Ok(formation) => {
+                return Ok(Stages {
+                    leader,
+                    report,
+                    verified,
+                    corridor_radius,
+                    formation,
+                    separation,
+                    margin: FormationMargin {
+                        needed_m: needed,
+                        used_m: used,
+                        raises,
+                    },
+                })
+            }
+            Err(e) if e.is_infeasible() && !options.basic && raises < margin::MAX_RAISES => {
+                used = margin::raised(used, leader.d_safe, scenario, separation);
+                raises += 1;
+            }
+            Err(e) => return Err(PlanError::Formation(e)),
+        }
+    }
+}
+
+/// The formation stage on the leader's path: squeezed into the corridor
+/// less a margin (see `drones.lateral_margin`); plan.json keeps the radii.
+fn fit_formation(
+    scenario: &Scenario,
+    leader: &LeaderTrajectory,
+    corridor_radius: &[f64],
+    separation: f64,
+) -> Result<FormationPlan, FormationError> {
+    let margin = scenario.drones.lateral_margin;
+    let usable_radius: Vec<f64> = corridor_radius.iter().map(|r| r - margin).collect();
     let input = FormationInput {
         leader_p: &leader.p,
         leader_v: &leader.v,
@@ -223,15 +287,45 @@ fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<St
         margin_steps: formation::schedule::DEFAULT_MARGIN_STEPS,
         method: scenario.formation.method,
     };
-    let formation = formation::plan(&input, &scenario.ga).map_err(PlanError::Formation)?;
-    Ok(Stages {
-        leader,
-        report,
-        verified,
-        corridor_radius,
-        formation,
-        separation,
-    })
+    formation::plan(&input, &scenario.ga)
+}
+
+/// No path was found that keeps `used`: a map that has no path at all says
+/// so as the MILP does; otherwise the refusal names the formation's need
+/// and the margin the best path without it keeps.
+fn margin_refusal(
+    scenario: &Scenario,
+    grown: &Scenario,
+    options: &MilpOptions,
+    used: f64,
+    separation: f64,
+    cause: MilpError,
+) -> PlanError {
+    let unbounded = MilpOptions {
+        d_safe_min: 0.0,
+        ..options.clone()
+    };
+    match milp::solve(grown, &unbounded) {
+        Err(e) => PlanError::Milp(e),
+        Ok((leader, _)) => {
+            let d = &scenario.drones;
+            let threshold = separation.max(2.0 * d.radius);
+            PlanError::Margin(MarginError {
+                needed_m: used,
+                drones: d.slots.len(),
+                threshold,
+                l_max: d.l_max(),
+                lateral_margin: d.lateral_margin,
+                cause: cause.to_string(),
+                unbounded_d_safe: leader.d_safe,
+                unbounded_fit: formation::problem::capacity_of(
+                    leader.d_safe - d.lateral_margin,
+                    d.l_max(),
+                    threshold,
+                ),
+            })
+        }
+    }
 }
 
 /// Loads `path` and plans.
@@ -262,6 +356,7 @@ impl Planned {
             "solve_s": self.formation.solve_s,
         }));
         file.robust = Some(self.budget.clone());
+        file.formation_margin = (!self.basic).then_some(self.margin);
         file
     }
 
@@ -347,6 +442,7 @@ impl Planned {
              mip gap       {:.2e}\n\
              binaries      {} ({}; textbook formulation: {})\n\
              bounds        d_safe ≤ {:.4} m ({} slices probed), {} arrival steps searched\n\
+             {}\
              nodes         {}\n\
              model         {} columns, {} rows, built in {:.3} s\n\
              solve time    {:.3} s\n\
@@ -364,6 +460,7 @@ impl Planned {
             r.d_safe_upper,
             r.d_safe_slices,
             r.arrival_steps,
+            self.margin_line(),
             r.nodes,
             r.cols,
             r.rows,
@@ -375,6 +472,26 @@ impl Planned {
             self.verified.min_segment_clearance,
             self.budget_line(),
             self.formation.summary(),
+        )
+    }
+
+    /// The summary's line on the d_safe the formation asked for.
+    fn margin_line(&self) -> String {
+        let m = &self.margin;
+        if self.basic {
+            return String::new();
+        }
+        let raised = if m.raises > 0 {
+            format!(
+                "; the formation refused {} path(s) and it rose to {:.4} m",
+                m.raises, m.used_m
+            )
+        } else {
+            String::new()
+        };
+        format!(
+            "margin        d_safe ≥ {:.4} m for the formation to fit{raised}\n",
+            m.needed_m
         )
     }
 

@@ -41,6 +41,10 @@ pub struct PlanFile {
     /// formation was planned.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robust: Option<crate::budget::Budget>,
+    /// The least d_safe the formation asked the MILP for, and how often it
+    /// rose (`ground plan`'s improved formulation only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub formation_margin: Option<crate::margin::FormationMargin>,
 }
 
 /// `leader`.
@@ -109,6 +113,7 @@ impl PlanFile {
             ga: None,
             formation_search: None,
             robust: None,
+            formation_margin: None,
         }
     }
 }

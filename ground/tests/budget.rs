@@ -260,8 +260,10 @@ fn a_budget_the_walls_take_but_the_pairs_cannot_is_not_called_kept() {
         err.contains("robust.tracking_m = 0.15 m does not fit"),
         "{err}"
     );
+    // The MILP is asked for the margin eight drones 1.3 m apart need,
+    // and says no path keeps it.
     assert!(
-        err.contains("1.3000 m"),
+        err.contains("1.300 m apart"),
         "the pair separation is named: {err}"
     );
     let fits = number_after(&err, "the largest budget that fits is ");

@@ -149,7 +149,10 @@ fn slots_closer_than_c_d_are_bad_input() {
 
 #[test]
 fn too_many_drones_for_the_box_exit_3_naming_how_many_fit() {
-    // 16 abreast into the 1.94 m × 2 m box: at most 10 fit 1 m apart.
+    // 16 abreast: the paper corridor's best path keeps d_safe = 1.07 m, a
+    // 1.94 m × 2 m box where at most 10 fit 1 m apart. Sixteen need a box
+    // 3.26 m wide (the strip and area bounds: 2·1.63 m), so the MILP is
+    // asked for d_safe ≥ 1.73 m, which no path through the 3 m gaps keeps.
     let slots: Vec<String> = (0..16)
         .map(|i| format!("[{}, 0.0]", i as f64 * 1.5 - 11.25))
         .collect();
@@ -157,7 +160,8 @@ fn too_many_drones_for_the_box_exit_3_naming_how_many_fit() {
     let (code, err, json) = plan("crowd", &text, &[]);
     assert_eq!(code, 3, "{err}");
     assert!(
-        err.contains("16 drones cannot fit") && err.contains("at most 10 fit"),
+        err.contains("the formation needs d_safe ≥ 1.730 m (16 drones 1.000 m apart")
+            && err.contains("keeps only d_safe = 1.070 m, where at most 10 fit"),
         "{err}"
     );
     assert!(json.is_none());

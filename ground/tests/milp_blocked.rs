@@ -24,6 +24,9 @@
 //! widened on the straight line are never refused (the map has a trajectory:
 //! the straight flight through the gap).
 
+mod common;
+
+use common::Limits;
 use ground::milp::{solve, MilpError, MilpOptions};
 use ground::rng::SplitMix64;
 use ground::scenario::Scenario;
@@ -74,11 +77,13 @@ fn case(seed: u64, kind: Kind, widen: bool) -> Case {
 
 fn draw(seed: u64, kind: Kind, widen: bool) -> Option<Case> {
     let mut r = SplitMix64::new(seed);
-    let v_max = r.range(1.0, 10.0);
-    let a_max = r.range(0.2, 4.0);
-    let dt = r.range(0.1, 1.0);
-    let steps = 10 + r.below(55) as usize;
-    let window = (steps / 2).max(1);
+    let Limits {
+        v_max,
+        a_max,
+        dt,
+        steps,
+        window,
+    } = Limits::draw(&mut r);
     let horizon = (steps - 1) as f64 * dt;
     let cruise = v_max * r.range(0.3, 0.95);
     let k = steps - 1 - r.below(window as u64) as usize;

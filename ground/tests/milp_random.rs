@@ -16,6 +16,9 @@
 //! end at the budget with no trajectory, or be proven infeasible (a jog too
 //! sharp for the limits); those are counted and printed, not hidden.
 
+mod common;
+
+use common::Limits;
 use ground::milp::{solve, MilpError, MilpOptions, MilpStatus};
 use ground::rng::SplitMix64;
 use ground::scenario::Scenario;
@@ -36,11 +39,13 @@ enum Kind {
 /// half the cases start (and end) at the speed limit.
 fn scenario(seed: u64, kind: Kind) -> (String, Scenario) {
     let mut r = SplitMix64::new(seed);
-    let v_max = r.range(1.0, 10.0);
-    let a_max = r.range(0.2, 4.0);
-    let dt = r.range(0.1, 1.0);
-    let steps = 10 + r.below(55) as usize;
-    let window = (steps / 2).max(1);
+    let Limits {
+        v_max,
+        a_max,
+        dt,
+        steps,
+        window,
+    } = Limits::draw(&mut r);
     let at_limit = r.unit() < 0.5;
     let cruise = if at_limit {
         v_max

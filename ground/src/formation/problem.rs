@@ -244,18 +244,48 @@ impl Problem {
     /// c/2) and, for a box narrower than c in one direction, the strip bound
     /// (consecutive points then advance at least √(c² − width²) along it).
     pub fn capacity(&self) -> usize {
-        let c = self.threshold();
-        let (w, h) = (2.0 * self.d_safe, self.l_max);
-        let disk = std::f64::consts::PI * c * c / 4.0;
-        let mut bound = ((w * h + (w + h) * c + disk) / disk + TOLERANCE).floor();
-        for (across, along) in [(w, h), (h, w)] {
-            if across < c {
-                let step = (c * c - across * across).sqrt();
-                bound = bound.min((along / step + TOLERANCE).floor() + 1.0);
-            }
-        }
-        bound as usize
+        capacity_of(self.d_safe, self.l_max, self.threshold())
     }
+}
+
+/// [`Problem::capacity`] of the box [−half_width, half_width] × [0, l_max]
+/// for points `threshold` apart (0 for a box of no width).
+pub fn capacity_of(half_width: f64, l_max: f64, threshold: f64) -> usize {
+    if half_width < 0.0 {
+        return 0;
+    }
+    let c = threshold;
+    let (w, h) = (2.0 * half_width, l_max);
+    let disk = std::f64::consts::PI * c * c / 4.0;
+    let mut bound = ((w * h + (w + h) * c + disk) / disk + TOLERANCE).floor();
+    for (across, along) in [(w, h), (h, w)] {
+        if across < c {
+            let step = (c * c - across * across).sqrt();
+            bound = bound.min((along / step + TOLERANCE).floor() + 1.0);
+        }
+    }
+    bound as usize
+}
+
+/// A half-width below which `drones` points `threshold` apart cannot fit in
+/// a box `l_max` long, by [`Problem::capacity`]'s bound: every lateral
+/// limit at or under it is refused, so a path must keep more than this
+/// (plus the lateral margin) for any formation to fit. 0 when one file fits.
+pub fn least_half_width(drones: usize, l_max: f64, threshold: f64) -> f64 {
+    if capacity_of(0.0, l_max, threshold) >= drones {
+        return 0.0;
+    }
+    // The capacity grows with the width; at K·c a row of K fits anyway.
+    let (mut lo, mut hi) = (0.0, drones as f64 * threshold);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if capacity_of(mid, l_max, threshold) >= drones {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    lo
 }
 
 #[cfg(test)]

@@ -532,6 +532,11 @@ fn solve_with_guard(
         SegmentGuard::StepMargin => lim.v_max * dt / 2.0,
         SegmentGuard::SharedSides => 0.0,
     };
+    let d_lower = if options.basic {
+        d_lower
+    } else {
+        d_lower.max(options.d_safe_min)
+    };
     let shared = guard == SegmentGuard::SharedSides;
     let final_form = if options.sides {
         Form::Sides

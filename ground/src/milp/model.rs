@@ -63,6 +63,12 @@ pub struct MilpOptions {
     /// its incumbent). It ends a run at the same point on an idle machine
     /// and on a loaded one; `milp.time_limit_s` still applies, as a guard.
     pub search_lp_iterations: Option<u32>,
+    /// The least d_safe a trajectory must keep, m (0: none beyond the
+    /// guard's own): the margin the formation needs to fit at the
+    /// narrowest point ([`crate::formation::problem::least_half_width`]
+    /// plus the lateral margin), which `pipeline::plan` sets. Ignored by the
+    /// basic MILP, which has no d_safe.
+    pub d_safe_min: f64,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and

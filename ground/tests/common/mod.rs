@@ -80,3 +80,34 @@ pub fn plan(name: &str, text: &str, extra: &[&str]) -> (i32, String, Option<serd
         json,
     )
 }
+
+/// The documented ranges of random scenarios (docs/method.md, item 11),
+/// drawn in one order so that a seed gives the same limits in every test.
+pub struct Limits {
+    /// m/s, 1–10.
+    pub v_max: f64,
+    /// m/s², 0.2–4.
+    pub a_max: f64,
+    /// t_s, s, 0.1–1.
+    pub dt: f64,
+    /// Waypoints, 10–64.
+    pub steps: usize,
+    /// The arrival window: half the waypoints.
+    pub window: usize,
+}
+
+impl Limits {
+    pub fn draw(r: &mut ground::rng::SplitMix64) -> Limits {
+        let v_max = r.range(1.0, 10.0);
+        let a_max = r.range(0.2, 4.0);
+        let dt = r.range(0.1, 1.0);
+        let steps = 10 + r.below(55) as usize;
+        Limits {
+            v_max,
+            a_max,
+            dt,
+            steps,
+            window: (steps / 2).max(1),
+        }
+    }
+}
