@@ -435,11 +435,19 @@ impl BenchSummary {
             ),
             None => String::new(),
         };
+        let n = self.times.len();
+        // Proven: optimal, or no trajectory at all (a blocker).
+        let proven: usize = ["optimal", "infeasible"]
+            .iter()
+            .filter_map(|k| self.outcomes.get(*k))
+            .sum();
         say!(
-            "{what}: median {:.3} s, max {:.3} s over {} {items}; {:?}{first}",
-            self.times[self.times.len() / 2],
-            self.times[self.times.len() - 1],
-            self.times.len(),
+            "{what}: median {:.3} s, p90 {:.3} s, max {:.3} s over {n} {items}; proven {:.0} %; \
+             {:?}{first}",
+            self.times[n / 2],
+            self.times[(n * 9).div_ceil(10).max(1) - 1],
+            self.times[n - 1],
+            100.0 * proven as f64 / n as f64,
             self.outcomes
         );
     }
