@@ -47,6 +47,12 @@ enum Command {
         /// Print HiGHS's own log.
         #[arg(long)]
         solver_log: bool,
+        /// Pass an extra option to HiGHS (repeatable), for experiments.
+        #[arg(long, value_name = "NAME=VALUE", value_parser = parse_highs_option)]
+        highs_option: Vec<(String, String)>,
+        /// Print one line per window of a long horizon on stderr.
+        #[arg(long)]
+        window_log: bool,
         /// Keep waypoints clear with the paper's encoding, binaries per
         /// obstacle side, instead of free-space cells (same optimum, slower).
         #[arg(long)]
@@ -173,6 +179,14 @@ enum Command {
     },
 }
 
+/// `--highs-option NAME=VALUE`.
+fn parse_highs_option(text: &str) -> Result<(String, String), String> {
+    match text.split_once('=') {
+        Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
+        _ => Err(format!("{text:?} is not NAME=VALUE")),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -182,6 +196,8 @@ fn main() -> ExitCode {
             basic,
             write_model,
             solver_log,
+            highs_option,
+            window_log,
             sides,
             formation,
             target,
@@ -194,6 +210,8 @@ fn main() -> ExitCode {
                 write_model,
                 solver_log,
                 sides,
+                highs_options: highs_option,
+                window_log,
                 ..MilpOptions::default()
             },
             formation.map(FormationArg::method),

@@ -397,3 +397,38 @@ fn plans_too_big_for_the_target_exit_2_naming_both_numbers() {
         &["horizon.steps", &host.waypoints.to_string()],
     );
 }
+
+/// HiGHS options come on the command line, not from the environment: a
+/// bad one is named and nothing is written; a malformed one is refused
+/// before anything runs (exit 2); a good one is passed on.
+#[test]
+fn highs_options_are_flags_and_bad_ones_are_named() {
+    let dir = scratch("highs_option");
+    let out = dir.join("out");
+    let reference = reference_scenario();
+    let run = |extra: &str| {
+        ground(&[
+            "plan",
+            reference.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--highs-option",
+            extra,
+        ])
+    };
+    let o = run("no_such_option=1");
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--highs-option no_such_option=1"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("plan.json").exists());
+    let o = run("mip_rel_gap");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is not NAME=VALUE"), "{}", stderr(&o));
+    // A looser gap still plans (the optimum is proven long before 1e-3).
+    let o = run("mip_rel_gap=1e-3");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("plan.json").exists());
+}

@@ -804,24 +804,20 @@ fn solve_with_guard(
         .try_optimise(Sense::Minimise)
         .map_err(|s| MilpError::Solver(format!("model rejected ({s:?})")))?;
     model.make_quiet();
-    // Developer hook for experiments: GROUND_HIGHS_OPTIONS="name=value,...".
-    if let Ok(extra) = std::env::var("GROUND_HIGHS_OPTIONS") {
-        for kv in extra.split(',').filter(|s| !s.is_empty()) {
-            let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
-            let ok = if let Ok(i) = v.parse::<i32>() {
-                model.try_set_option(k, i).is_ok()
-            } else if let Ok(f) = v.parse::<f64>() {
-                model.try_set_option(k, f).is_ok()
-            } else if let Ok(b) = v.parse::<bool>() {
-                model.try_set_option(k, b).is_ok()
-            } else {
-                model.try_set_option(k, v).is_ok()
-            };
-            if !ok {
-                return Err(MilpError::Solver(format!(
-                    "GROUND_HIGHS_OPTIONS: bad option {kv}"
-                )));
-            }
+    for (k, v) in &options.highs_options {
+        let ok = if let Ok(i) = v.parse::<i32>() {
+            model.try_set_option(k.as_str(), i).is_ok()
+        } else if let Ok(f) = v.parse::<f64>() {
+            model.try_set_option(k.as_str(), f).is_ok()
+        } else if let Ok(b) = v.parse::<bool>() {
+            model.try_set_option(k.as_str(), b).is_ok()
+        } else {
+            model.try_set_option(k.as_str(), v.as_str()).is_ok()
+        };
+        if !ok {
+            return Err(MilpError::Solver(format!(
+                "--highs-option {k}={v}: HiGHS has no such option, or not of that type"
+            )));
         }
     }
     if options.solver_log {

@@ -69,6 +69,13 @@ pub struct MilpOptions {
     /// plus the lateral margin), which `pipeline::plan` sets. Ignored by the
     /// basic MILP, which has no d_safe.
     pub d_safe_min: f64,
+    /// Extra HiGHS options, name and value as written (`ground plan
+    /// --highs-option NAME=VALUE`), for experiments; the value is tried as
+    /// an integer, a number, a boolean, then text.
+    pub highs_options: Vec<(String, String)>,
+    /// One line per window of a long horizon on stderr (`ground plan
+    /// --window-log`).
+    pub window_log: bool,
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and

@@ -75,7 +75,7 @@ pub(crate) fn solve_windowed(
     let deadline = started + Duration::from_secs_f64(scenario.milp.time_limit_s);
     let (reference, reference_report, d_cap) = reference(scenario, options, solve_hinted)?;
     let reference_s = started.elapsed().as_secs_f64();
-    if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
+    if options.window_log {
         eprintln!(
             "reference: arrival {}, d_safe {:.4}, J {:.4}, bound {d_cap:.4}, {:.3} s",
             reference.arrival_step,
@@ -147,7 +147,7 @@ pub(crate) fn solve_windowed(
             }
             Err(e) => return Err(window_error(e, solved.len() + 1, (s, end))),
         };
-        if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
+        if options.window_log {
             let k = solved.len() + 1;
             log_window(k, (s, end, last), &ws, &leader, &report, (d_run, budget));
         }
@@ -171,7 +171,7 @@ pub(crate) fn solve_windowed(
     let polish_at = Instant::now();
     if let Some(better) = polish(scenario, options, &leader, d_cap, deadline, solve_hinted) {
         let j = objective(scenario, &better);
-        if std::env::var_os("GROUND_WINDOW_LOG").is_some() {
+        if options.window_log {
             eprintln!(
                 "final LP: J {j:.4} (stitched {:.4}), d_safe {:.4}, {:.3} s",
                 report.objective,
@@ -222,7 +222,7 @@ fn polish(
         .map(|(leader, _)| leader)
 }
 
-/// `GROUND_WINDOW_LOG=1`: one line per window on stderr.
+/// `--window-log`: one line per window on stderr.
 fn log_window(
     k: usize,
     (s, end, last): (usize, usize, bool),
