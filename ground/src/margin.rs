@@ -70,10 +70,10 @@ pub struct MarginError {
     pub lateral_margin: f64,
     /// Why the MILP found no path with it.
     pub cause: String,
-    /// d_safe of the plan without the bound (m).
-    pub unbounded_d_safe: f64,
-    /// How many drones the capacity bound admits on that plan.
-    pub unbounded_fit: usize,
+    /// d_safe of the plan without the bound (m), and how many drones the
+    /// capacity bound admits on it; `None` where that was not solved (a
+    /// probe of the tracking budget's search).
+    pub unbounded: Option<(f64, usize)>,
 }
 
 impl fmt::Display for MarginError {
@@ -84,13 +84,15 @@ impl fmt::Display for MarginError {
              the path, plus drones.lateral_margin {:.3} m), and no path keeping it was found: {}",
             self.needed_m, self.drones, self.threshold, self.l_max, self.lateral_margin, self.cause
         )?;
-        write!(
-            f,
-            "; without that bound the leader's best path keeps only d_safe = {:.3} m, where at \
-             most {} fit; widen the passage, use fewer drones, lengthen max_longitudinal or lower \
-             min_separation",
-            self.unbounded_d_safe, self.unbounded_fit
-        )
+        match self.unbounded {
+            Some((d_safe, fit)) => write!(
+                f,
+                "; without that bound the leader's best path keeps only d_safe = {d_safe:.3} m, \
+                 where at most {fit} fit; widen the passage, use fewer drones, lengthen \
+                 max_longitudinal or lower min_separation"
+            ),
+            None => Ok(()),
+        }
     }
 }
 

@@ -120,15 +120,18 @@ pub fn plan_budgeted(
     source: &str,
 ) -> Result<Planned, PlanError> {
     let asked = scenario.robust.tracking_m.unwrap_or(0.0);
-    let refused = match attempt(&scenario, asked, options) {
+    // Only a refusal that reaches the user pays for the solve that says
+    // what the best path without the formation's bound keeps.
+    let refused = match attempt(&scenario, asked, options, asked == 0.0) {
         Ok(stages) => return Ok(stages.finish(scenario, options, asked, asked, false, source)),
         Err(e) if asked > 0.0 && e.exit_code() == 3 => e,
         Err(e) => return Err(e),
     };
     // Not a budget problem if nothing fits without one either.
-    let at_zero = attempt(&scenario, 0.0, options)?;
-    let (fits, stages) =
-        budget::largest_fitting(asked, at_zero, |b| attempt(&scenario, b, options).ok());
+    let at_zero = attempt(&scenario, 0.0, options, true)?;
+    let (fits, stages) = budget::largest_fitting(asked, at_zero, |b| {
+        attempt(&scenario, b, options, false).ok()
+    });
     if scenario.robust.trade {
         return Ok(stages.finish(scenario, options, asked, fits, true, source));
     }
@@ -203,8 +206,14 @@ impl Stages {
 /// grown by `budget` (m) and pairs kept [`budget::separation`] apart. The
 /// MILP keeps the d_safe the formation needs ([`margin`]); a path the
 /// formation still refuses raises that bound, up to [`margin::MAX_RAISES`]
-/// times.
-fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<Stages, PlanError> {
+/// times. With `explain`, a refusal for the bound also solves without it,
+/// to say what the best path keeps.
+fn attempt(
+    scenario: &Scenario,
+    budget: f64,
+    options: &MilpOptions,
+    explain: bool,
+) -> Result<Stages, PlanError> {
     let grown = scenario.with_walls_grown(budget);
     let separation = budget::separation(
         scenario.drones.min_separation,
@@ -228,9 +237,8 @@ fn attempt(scenario: &Scenario, budget: f64, options: &MilpOptions) -> Result<St
             Err(e @ (MilpError::Infeasible { .. } | MilpError::NoSolution { .. }))
                 if used > 0.0 =>
             {
-                return Err(margin_refusal(
-                    scenario, &grown, options, used, separation, e,
-                ))
+                let why = (scenario, &grown, options);
+                return Err(margin_refusal(why, used, separation, e, explain));
             }
             Err(e) => return Err(PlanError::Milp(e)),
         };
@@ -294,38 +302,42 @@ fn fit_formation(
 /// so as the MILP does; otherwise the refusal names the formation's need
 /// and the margin the best path without it keeps.
 fn margin_refusal(
-    scenario: &Scenario,
-    grown: &Scenario,
-    options: &MilpOptions,
+    (scenario, grown, options): (&Scenario, &Scenario, &MilpOptions),
     used: f64,
     separation: f64,
     cause: MilpError,
+    explain: bool,
 ) -> PlanError {
-    let unbounded = MilpOptions {
-        d_safe_min: 0.0,
-        ..options.clone()
-    };
-    match milp::solve(grown, &unbounded) {
-        Err(e) => PlanError::Milp(e),
-        Ok((leader, _)) => {
-            let d = &scenario.drones;
-            let threshold = separation.max(2.0 * d.radius);
-            PlanError::Margin(MarginError {
-                needed_m: used,
-                drones: d.slots.len(),
-                threshold,
-                l_max: d.l_max(),
-                lateral_margin: d.lateral_margin,
-                cause: cause.to_string(),
-                unbounded_d_safe: leader.d_safe,
-                unbounded_fit: formation::problem::capacity_of(
+    let d = &scenario.drones;
+    let threshold = separation.max(2.0 * d.radius);
+    let unbounded = if explain {
+        let free = MilpOptions {
+            d_safe_min: 0.0,
+            ..options.clone()
+        };
+        match milp::solve(grown, &free) {
+            Err(e) => return PlanError::Milp(e),
+            Ok((leader, _)) => Some((
+                leader.d_safe,
+                formation::problem::capacity_of(
                     leader.d_safe - d.lateral_margin,
                     d.l_max(),
                     threshold,
                 ),
-            })
+            )),
         }
-    }
+    } else {
+        None
+    };
+    PlanError::Margin(MarginError {
+        needed_m: used,
+        drones: d.slots.len(),
+        threshold,
+        l_max: d.l_max(),
+        lateral_margin: d.lateral_margin,
+        cause: cause.to_string(),
+        unbounded,
+    })
 }
 
 /// Loads `path` and plans.

@@ -82,7 +82,10 @@ fn a_field_with_no_path_wide_enough_says_so_with_the_margin() {
                 unreachable!()
             };
             assert!((m.needed_m - need).abs() < 1e-6, "{e}");
-            assert!(m.unbounded_d_safe < need, "{e}");
+            assert!(
+                m.unbounded.is_some_and(|(d, fit)| d < need && fit < 4),
+                "{e}"
+            );
             assert!(m.cause.contains("infeasible"), "{e}");
             let text = e.to_string();
             assert!(
