@@ -508,7 +508,7 @@ fn bench_generated(
             line["d_safe_upper"] = r.d_safe_upper.into();
             line["d_safe_slices"] = r.d_safe_slices.into();
             line["binaries"] = r.binaries.into();
-            line["obstacle_form"] = r.obstacle_form.into();
+            line["obstacle_form"] = r.obstacle_form.as_str().into();
             line["guard"] = r.guard.as_str().into();
             match ground::verify::verify(scenario, leader) {
                 Ok(_) => r.status.as_str().to_string(),

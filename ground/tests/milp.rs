@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use ground::milp::{solve, MilpOptions, MilpStatus, SegmentGuard};
+use ground::milp::{solve, MilpOptions, MilpStatus, ObstacleForm, SegmentGuard};
 use ground::scenario::Scenario;
 
 /// These tests are about the formulations and their optimum, not the default
@@ -236,7 +236,7 @@ fn cells_and_tightened_bounds_keep_the_optimum() {
     let s = reference();
     let (fast, rf) = solve(&s, &MilpOptions::default()).expect("default solves");
     assert_eq!(rf.status, MilpStatus::Optimal);
-    assert_eq!(rf.obstacle_form, "cells");
+    assert_eq!(rf.obstacle_form, ObstacleForm::Cells);
     assert!(
         rf.arrival_steps < s.horizon.arrival_window,
         "the incumbent drops late arrival steps"
@@ -249,7 +249,14 @@ fn cells_and_tightened_bounds_keep_the_optimum() {
         };
         let (slow, rs) = solve(&s, &opts).expect("variant solves");
         assert_eq!(rs.status, MilpStatus::Optimal);
-        assert_eq!(rs.obstacle_form, if sides { "sides" } else { "cells" });
+        assert_eq!(
+            rs.obstacle_form,
+            if sides {
+                ObstacleForm::Sides
+            } else {
+                ObstacleForm::Cells
+            }
+        );
         let name = format!("sides {sides}, no cutoff {no_cutoff}");
         assert_within_gap(&s, rs.objective, rf.objective, &name);
         assert_eq!(fast.arrival_step, slow.arrival_step);
@@ -344,7 +351,10 @@ fn other_corridors_reach_the_same_optimum_either_way() {
         ([-5.0, 18.0], [4.0, 1.5]),
         ([7.0, 15.0], [4.0, 5.0]),
     ]);
-    for (name, s, form) in [("narrow", narrow, "cells"), ("stacked", stacked, "passes")] {
+    for (name, s, form) in [
+        ("narrow", narrow, ObstacleForm::Cells),
+        ("stacked", stacked, ObstacleForm::Passes),
+    ] {
         let (a, ra, _) = same_optimum_as_sides(&s, name, SegmentGuard::StepMargin);
         assert_eq!(ra.obstacle_form, form, "{name}");
         assert!(a.d_safe <= ra.d_safe_upper + 1e-9, "{name}");
@@ -398,7 +408,7 @@ fn same_optimum_as_sides(
     assert_eq!(rb.status, MilpStatus::Optimal, "{name}");
     assert_within_gap(s, rb.objective, ra.objective, name);
     assert_eq!(a.arrival_step, b.arrival_step, "{name}");
-    assert_eq!(rb.obstacle_form, "sides", "{name}");
+    assert_eq!(rb.obstacle_form, ObstacleForm::Sides, "{name}");
     let (min_wp, min_seg) = check_leader(s, &a.p, &a.v, a.arrival_step);
     assert!(min_wp >= a.d_safe - 1e-6 && min_seg > 0.0, "{name}");
     (a, ra, rb)
@@ -489,7 +499,7 @@ fn pillar_fields_reach_the_sides_optimum_with_passes() {
         let name = format!("{count} pillars, seed {seed}");
         let (_, ra, rb) = same_optimum_as_sides(&s, &name, SegmentGuard::StepMargin);
         assert_eq!((ra.guard, rb.guard), (guard, guard), "{name}");
-        assert_eq!(ra.obstacle_form, "passes", "{name}");
+        assert_eq!(ra.obstacle_form, ObstacleForm::Passes, "{name}");
         assert!(
             ra.binaries < rb.binaries,
             "{name}: {} against {}",
@@ -582,7 +592,7 @@ fn pillar_pairs_under_shared_sides_keep_the_sides_optimum() {
             .concat(),
     );
     let (a, ra, _) = same_optimum_as_sides(&s, "pillar pairs", SegmentGuard::SharedSides);
-    assert_eq!(ra.obstacle_form, "passes");
+    assert_eq!(ra.obstacle_form, ObstacleForm::Passes);
     let (min_wp, min_seg) = check_leader(&s, &a.p, &a.v, a.arrival_step);
     assert!(
         min_wp >= a.d_safe - 1e-6 && min_seg >= a.d_safe - 1e-6,

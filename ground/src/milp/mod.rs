@@ -37,7 +37,7 @@ use model::{
 };
 pub use model::{
     likely_infeasibility_cause, LeaderTrajectory, MilpError, MilpOptions, MilpReport, MilpStatus,
-    SegmentGuard, D_SAFE_CAP,
+    ObstacleForm, SegmentGuard, D_SAFE_CAP,
 };
 use polytope::{inscribed_facets, Facet};
 use reach::StateBox;
@@ -974,7 +974,7 @@ fn first_trajectory(
         nodes: 0,
         cols: w.x.len(),
         rows: 0,
-        obstacle_form: "sides",
+        obstacle_form: ObstacleForm::Sides,
         d_safe_upper: b.d_range.1,
         arrival_steps: b.arrival_steps.len(),
         windows: 1,
@@ -1321,7 +1321,7 @@ fn add_clearance(
     (shared, pair_rows): (bool, bool),
     form: Form,
     guide: Option<&Guide>,
-) -> Result<(usize, &'static str), MilpError> {
+) -> Result<(usize, ObstacleForm), MilpError> {
     let blocked = |o: usize, i: usize| MilpError::Infeasible {
         likely_cause: format!(
             "between waypoints {} and {} no side of inflated obstacles[{o}] is reachable \
@@ -1333,7 +1333,7 @@ fn add_clearance(
     };
     let sides_only = |pb: &mut RowProblem| {
         add_obstacles(pb, cols, obstacles, &b.boxes, b.d_range.1, shared, guide)
-            .map(|z| (z, "sides"))
+            .map(|z| (z, ObstacleForm::Sides))
             .map_err(|(o, i)| blocked(o, i))
     };
     // An elastic guide softens sides; the other forms have none to soften.
@@ -1360,7 +1360,7 @@ fn add_clearance(
                 likely_infeasibility_cause(scenario)
             ),
         })?;
-        return Ok((z, "cells"));
+        return Ok((z, ObstacleForm::Cells));
     }
     let force = form == Form::Restricted;
     let (mut binaries, mut passed, mut sided) = (0, 0, 0);
@@ -1388,9 +1388,9 @@ fn add_clearance(
         passes::add_pair_rows(pb, cols, obstacles, &passing, &b.boxes, b.d_range.1);
     }
     let used = match (passed, sided) {
-        (_, 0) => "passes",
-        (0, _) => "sides",
-        _ => "passes+sides",
+        (_, 0) => ObstacleForm::Passes,
+        (0, _) => ObstacleForm::Sides,
+        _ => ObstacleForm::PassesAndSides,
     };
     Ok((binaries, used))
 }

@@ -98,7 +98,7 @@ pub(super) struct Guide {
 
 /// A built model: the problem, its columns, the number of obstacle
 /// binaries, and the obstacle form it used ([`MilpReport::obstacle_form`]).
-pub(super) type Built = (RowProblem, Columns, usize, &'static str);
+pub(super) type Built = (RowProblem, Columns, usize, ObstacleForm);
 
 /// A first feasible trajectory: its arrival step (0-based) and horizontal
 /// waypoints.
@@ -137,6 +137,46 @@ impl SegmentGuard {
             SegmentGuard::StepMargin => "step_margin",
             SegmentGuard::SharedSides => "shared_sides",
         }
+    }
+}
+
+/// How a solve kept its waypoints out of the obstacles (plan.json's
+/// `milp.obstacle_form`, serialised as [`ObstacleForm::as_str`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ObstacleForm {
+    /// One binary per reachable cell of the free space.
+    #[serde(rename = "cells")]
+    Cells,
+    /// Per obstacle, the side it is passed on.
+    #[serde(rename = "passes")]
+    Passes,
+    /// Per obstacle side, as the paper does.
+    #[serde(rename = "sides")]
+    Sides,
+    /// Passes where they apply, sides for the other obstacles.
+    #[serde(rename = "passes+sides")]
+    PassesAndSides,
+    /// Windows of a long horizon that did not all use one form.
+    #[serde(rename = "mixed")]
+    Mixed,
+}
+
+impl ObstacleForm {
+    /// Name used in output.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ObstacleForm::Cells => "cells",
+            ObstacleForm::Passes => "passes",
+            ObstacleForm::Sides => "sides",
+            ObstacleForm::PassesAndSides => "passes+sides",
+            ObstacleForm::Mixed => "mixed",
+        }
+    }
+}
+
+impl std::fmt::Display for ObstacleForm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 
@@ -235,10 +275,8 @@ pub struct MilpReport {
     /// How segments were kept clear in the returned solution.
     #[serde(rename = "segment_guard")]
     pub guard: SegmentGuard,
-    /// How waypoints were kept out of the obstacles: "cells" (one binary per
-    /// reachable cell of the free space), "passes" (per obstacle the side it
-    /// is passed on), "sides" (per obstacle side), or "passes+sides".
-    pub obstacle_form: &'static str,
+    /// How waypoints were kept out of the obstacles.
+    pub obstacle_form: ObstacleForm,
     /// The upper bound on d_safe the model was built with, m.
     pub d_safe_upper: f64,
     /// Slices of d_safe's range tried before the search (`ceiling`);
@@ -515,6 +553,15 @@ mod tests {
         }
         for g in [SegmentGuard::StepMargin, SegmentGuard::SharedSides] {
             assert_eq!(serde_json::to_value(g).unwrap(), g.as_str());
+        }
+        for f in [
+            ObstacleForm::Cells,
+            ObstacleForm::Passes,
+            ObstacleForm::Sides,
+            ObstacleForm::PassesAndSides,
+            ObstacleForm::Mixed,
+        ] {
+            assert_eq!(serde_json::to_value(f).unwrap(), f.as_str());
         }
     }
 }

@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use super::model::{
     integrate, min_clearance, xy, Hints, LeaderTrajectory, MilpError, MilpOptions, MilpReport,
-    MilpStatus, SegmentGuard,
+    MilpStatus, ObstacleForm, SegmentGuard,
 };
 use super::reach::{reach, ReachInput, StateBox};
 use crate::geometry::Rect;
@@ -504,7 +504,7 @@ fn stitch(
         // One form when every window used it, else the mixture's name.
         obstacle_form: match reports.first().map(|r| r.obstacle_form) {
             Some(f) if reports.iter().all(|r| r.obstacle_form == f) => f,
-            _ => "mixed",
+            _ => ObstacleForm::Mixed,
         },
         d_safe_upper: d_cap,
         arrival_steps: last.report.arrival_steps,
