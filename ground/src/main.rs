@@ -271,7 +271,7 @@ fn main() -> ExitCode {
             blocker,
             write.as_deref(),
             &MilpOptions {
-                no_ceiling,
+                ceiling: !no_ceiling,
                 ..MilpOptions::default()
             },
         ),
@@ -541,8 +541,8 @@ fn bench_generated(
 fn run_bench(scenario: &std::path::Path, runs: usize, variant: Variant) -> Result<(), PlanError> {
     let options = MilpOptions {
         sides: matches!(variant, Variant::Sides | Variant::SidesNoCutoff),
-        no_cutoff: matches!(variant, Variant::NoCutoff | Variant::SidesNoCutoff),
-        no_ceiling: variant == Variant::NoCeiling,
+        cutoff: !matches!(variant, Variant::NoCutoff | Variant::SidesNoCutoff),
+        ceiling: variant != Variant::NoCeiling,
         ..MilpOptions::default()
     };
     let mut times = Vec::new();

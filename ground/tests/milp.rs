@@ -244,7 +244,7 @@ fn cells_and_tightened_bounds_keep_the_optimum() {
     for (sides, no_cutoff) in [(true, true), (true, false), (false, true)] {
         let opts = MilpOptions {
             sides,
-            no_cutoff,
+            cutoff: !no_cutoff,
             ..MilpOptions::default()
         };
         let (slow, rs) = solve(&s, &opts).expect("variant solves");
@@ -271,7 +271,7 @@ fn tightened_bounds_contain_an_independent_optimum() {
     let s = reference();
     let opts = MilpOptions {
         sides: true,
-        no_cutoff: true,
+        cutoff: false,
         ..MilpOptions::default()
     };
     let (leader, report) = solve(&s, &opts).expect("solves");
@@ -396,11 +396,11 @@ fn same_optimum_as_sides(
     let old = MilpOptions {
         guard,
         sides: true,
-        no_cutoff: true,
-        no_walls: true,
+        cutoff: false,
+        walls: false,
         accel_facets: true,
-        no_coast: true,
-        no_ceiling: true,
+        coast: false,
+        ceiling: false,
         ..MilpOptions::default()
     };
     let (b, rb) = solve(s, &old).expect("old formulation solves");
@@ -523,7 +523,7 @@ fn slices_proven_empty_lower_d_safe_and_keep_the_optimum() {
         let name = format!("{count} pillars, seed {seed}");
         let (a, ra) = solve(&s, &MilpOptions::default()).expect("solves with the slices");
         let without = MilpOptions {
-            no_ceiling: true,
+            ceiling: false,
             ..MilpOptions::default()
         };
         let (_, rb) = solve(&s, &without).expect("solves without the slices");

@@ -543,7 +543,9 @@ fn solve_with_guard(
     } else {
         Form::Exact
     };
-    let walls_slack = (!options.no_walls).then(|| bounds::segment_slack(scenario, guard));
+    let walls_slack = options
+        .walls
+        .then(|| bounds::segment_slack(scenario, guard));
     let b0 = bounds::bounds_capped(
         scenario,
         &obstacles,
@@ -560,7 +562,7 @@ fn solve_with_guard(
                  form: Form|
      -> Result<Built, MilpError> {
         let mut pb = RowProblem::default();
-        let coast = coast_after(scenario, &obstacles, b, options.basic || options.no_coast);
+        let coast = coast_after(scenario, &obstacles, b, options.basic || !options.coast);
         let mut cols = add_columns(&mut pb, costs, b, coast, options.basic, guide);
         add_kinematics(&mut pb, &cols, dt);
         let accel_form = if options.accel_facets {
@@ -589,7 +591,7 @@ fn solve_with_guard(
             scenario,
             &obstacles,
             b,
-            (shared, !options.no_walls),
+            (shared, options.walls),
             form,
             guide,
         )?;
@@ -616,7 +618,7 @@ fn solve_with_guard(
         lp_limit: (!shared && hints.guide_budget_s.is_none()).then_some(STEP_MARGIN_GUIDE_LPS),
         solved: std::cell::Cell::new(0),
     };
-    let warm0 = if options.basic || options.no_warm_start {
+    let warm0 = if options.basic || !options.warm_start {
         None
     } else {
         let known = hints.reference.as_ref().and_then(|(arrival, path)| {
@@ -661,7 +663,7 @@ fn solve_with_guard(
     // found nothing on any of the 9 bundled scenarios and pillar fields
     // where the guides failed.
     let warm0 = match warm0 {
-        None if !options.basic && !options.no_warm_start && shared => {
+        None if !options.basic && options.warm_start && shared => {
             let budget = FEASIBILITY_BUDGET_S.min(left() / 2.0);
             let feasible = |form: Form, budget_s: f64| {
                 feasible_trajectory(
@@ -692,7 +694,7 @@ fn solve_with_guard(
         w => w,
     };
     let first_s = warm0.as_ref().map(|_| begun.elapsed().as_secs_f64());
-    if warm0.is_none() && guard == SegmentGuard::StepMargin && !options.no_warm_start {
+    if warm0.is_none() && guard == SegmentGuard::StepMargin && options.warm_start {
         return Err(MilpError::NoSolution {
             status: "no first trajectory with the step-margin guard".into(),
         });
@@ -737,12 +739,13 @@ fn solve_with_guard(
                 }
                 .solve(w.follow())
             };
-            let tightened = (!options.no_cutoff)
+            let tightened = options
+                .cutoff
                 .then(|| cutoff_bounds(w.objective))
                 .and_then(Result::ok)
                 .and_then(|b1| Some((follow(&b1)?, b1)));
             match tightened {
-                Some((w1, b1)) if options.no_ceiling => (b1, Some(w1)),
+                Some((w1, b1)) if !options.ceiling => (b1, Some(w1)),
                 // Slices of d_safe's range above the incumbent's margin that
                 // are proven empty lower d_max (item 5f of docs/method.md).
                 Some((w1, b1)) => {

@@ -24,8 +24,9 @@ use crate::scenario::Scenario;
 /// decimal).
 pub(super) const FEASIBILITY_TOL: f64 = 1e-7;
 
-/// Which formulation to build.
-#[derive(Debug, Clone, Default)]
+/// Which formulation to build. The default is what `ground plan` runs:
+/// every presolve pass and incumbent source on.
+#[derive(Debug, Clone)]
 pub struct MilpOptions {
     /// The seed's "basic MILP": no d_safe term, arrival at the last waypoint.
     pub basic: bool,
@@ -35,29 +36,30 @@ pub struct MilpOptions {
     pub solver_log: bool,
     /// How segments between waypoints are kept clear.
     pub guard: SegmentGuard,
-    /// Skip the heuristic incumbent (for benchmarking its effect).
-    pub no_warm_start: bool,
-    /// Do not tighten the bounds from the incumbent's objective (for
-    /// benchmarking its effect).
-    pub no_cutoff: bool,
+    /// Look for a first trajectory before the search (guides, lattice,
+    /// repair; on by default; off to measure what it brings).
+    pub warm_start: bool,
+    /// Tighten the bounds from the incumbent's objective (on by default;
+    /// off to measure what it brings).
+    pub cutoff: bool,
     /// Per-obstacle side binaries instead of free-space cells (for
     /// benchmarking, and as a cross-check of the two formulations).
     pub sides: bool,
-    /// Do not bound d_safe by where grown obstacles wall the way off, nor
-    /// tie it to the sides two obstacles are passed on (a cross-check of
-    /// both).
-    pub no_walls: bool,
+    /// Bound d_safe by where grown obstacles wall the way off, and tie it
+    /// to the sides two obstacles are passed on (on by default; off as a
+    /// cross-check of both).
+    pub walls: bool,
     /// The acceleration limit as facet rows with |a| rows for the
     /// smoothness (at the vertex form's margin, so both describe the same
     /// polytope): a cross-check of the vertex form.
     pub accel_facets: bool,
-    /// Keep every velocity after the last arrival step a variable, as the
-    /// paper does (`coast_after` otherwise fixes them where that loses no
-    /// optimum): a cross-check.
-    pub no_coast: bool,
-    /// Do not lower d_safe's upper bound by slices of its range proven
-    /// empty before the search (`ceiling`): a cross-check.
-    pub no_ceiling: bool,
+    /// Fix the velocities after the last arrival step where that loses no
+    /// optimum (`coast_after`; on by default; off keeps every one a
+    /// variable, as the paper does: a cross-check).
+    pub coast: bool,
+    /// Lower d_safe's upper bound by slices of its range proven empty
+    /// before the search (`ceiling`; on by default; off: a cross-check).
+    pub ceiling: bool,
     /// A work budget for the search: HiGHS stops once its branch and bound
     /// has spent this many LP iterations ([`MilpStatus::WorkLimit`] with
     /// its incumbent). It ends a run at the same point on an idle machine
@@ -76,6 +78,28 @@ pub struct MilpOptions {
     /// One line per window of a long horizon on stderr (`ground plan
     /// --window-log`).
     pub window_log: bool,
+}
+
+impl Default for MilpOptions {
+    fn default() -> Self {
+        MilpOptions {
+            basic: false,
+            write_model: None,
+            solver_log: false,
+            guard: SegmentGuard::default(),
+            warm_start: true,
+            cutoff: true,
+            sides: false,
+            walls: true,
+            accel_facets: false,
+            coast: true,
+            ceiling: true,
+            search_lp_iterations: None,
+            d_safe_min: 0.0,
+            highs_options: Vec::new(),
+            window_log: false,
+        }
+    }
 }
 
 /// A fixed choice of every binary, from a guide path: the arrival step, and
