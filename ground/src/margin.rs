@@ -41,18 +41,25 @@ pub struct FormationMargin {
     pub raises: usize,
 }
 
+/// The distance the formation stage keeps between drones planned
+/// `separation` apart: max(c, 2·r_u), as [`Problem::threshold`].
+///
+/// [`Problem::threshold`]: crate::formation::problem::Problem::threshold
+pub fn threshold(scenario: &Scenario, separation: f64) -> f64 {
+    separation.max(2.0 * scenario.drones.radius)
+}
+
 /// The least d_safe (m) at which a formation of the scenario's drones,
 /// `separation` apart, can fit at the narrowest point.
 pub fn needed(scenario: &Scenario, separation: f64) -> f64 {
     let d = &scenario.drones;
-    let threshold = separation.max(2.0 * d.radius);
-    d.lateral_margin + least_half_width(d.slots.len(), d.l_max(), threshold).max(MIN_ROOM)
+    let c = threshold(scenario, separation);
+    d.lateral_margin + least_half_width(d.slots.len(), d.l_max(), c).max(MIN_ROOM)
 }
 
 /// The next bound after the formation refused a path that kept `d_safe`.
 pub fn raised(used: f64, d_safe: f64, scenario: &Scenario, separation: f64) -> f64 {
-    let threshold = separation.max(2.0 * scenario.drones.radius);
-    used.max(d_safe) + RAISE_FRACTION * threshold
+    used.max(d_safe) + RAISE_FRACTION * threshold(scenario, separation)
 }
 
 /// No path keeps the margin the formation needs.

@@ -309,7 +309,7 @@ fn margin_refusal(
     explain: bool,
 ) -> PlanError {
     let d = &scenario.drones;
-    let threshold = separation.max(2.0 * d.radius);
+    let threshold = margin::threshold(scenario, separation);
     let unbounded = if explain {
         let free = MilpOptions {
             d_safe_min: 0.0,
@@ -408,7 +408,7 @@ impl Planned {
 
     /// The plan.svg content.
     pub fn svg(&self) -> String {
-        let raw: Vec<_> = self.scenario.obstacles.iter().map(|o| o.raw()).collect();
+        let raw = self.scenario.raw_obstacles();
         let inflated = self.scenario.inflated_obstacles();
         render(&TopView {
             title: format!(

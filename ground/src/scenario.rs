@@ -603,6 +603,11 @@ impl Scenario {
         Ok(())
     }
 
+    /// Every obstacle as drawn, one per obstacle.
+    pub fn raw_obstacles(&self) -> Vec<Rect> {
+        self.obstacles.iter().map(|o| o.raw()).collect()
+    }
+
     /// Every obstacle grown by its inflation and the drone radius.
     pub fn inflated_obstacles(&self) -> Vec<Rect> {
         self.obstacles

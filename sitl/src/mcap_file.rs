@@ -53,12 +53,13 @@ fn xyz(p: [f64; 3]) -> Value {
     json!({ "x": p[0], "y": p[1], "z": p[2] })
 }
 
+/// An upright pose at `p` (identity orientation).
+fn at(p: [f64; 3]) -> Value {
+    json!({ "position": xyz(p), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } })
+}
+
 fn pose(ns: u64, p: [f64; 3]) -> Value {
-    json!({
-        "timestamp": stamp(ns),
-        "frame_id": FRAME,
-        "pose": { "position": xyz(p), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
-    })
+    json!({ "timestamp": stamp(ns), "frame_id": FRAME, "pose": at(p) })
 }
 
 fn colour(r: f64, g: f64, b: f64, a: f64) -> Value {
@@ -68,8 +69,7 @@ fn colour(r: f64, g: f64, b: f64, a: f64) -> Value {
 /// A box [x_min, y_min, x_max, y_max] from the ground to `height` m.
 fn cube(r: [f64; 4], height: f64, c: Value) -> Value {
     json!({
-        "pose": { "position": xyz([(r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0, height / 2.0]),
-                  "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
+        "pose": at([(r[0] + r[2]) / 2.0, (r[1] + r[3]) / 2.0, height / 2.0]),
         "size": xyz([r[2] - r[0], r[3] - r[1], height]),
         "color": c,
     })
@@ -78,7 +78,7 @@ fn cube(r: [f64; 4], height: f64, c: Value) -> Value {
 fn line_strip(points: &[[f64; 3]], c: Value) -> Value {
     json!({
         "type": 0,
-        "pose": { "position": xyz([0.0; 3]), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
+        "pose": at([0.0; 3]),
         "thickness": 0.05,
         "scale_invariant": false,
         "points": points.iter().map(|&p| xyz(p)).collect::<Vec<_>>(),
@@ -134,7 +134,7 @@ fn scene(f: &FlightFile, ns: u64) -> Value {
         .zip(&f.leader.corridor_radius)
         .map(|(&p, &r)| {
             json!({
-                "pose": { "position": xyz(p), "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 } },
+                "pose": at(p),
                 "size": xyz([2.0 * r, 2.0 * r, 0.02]),
                 "bottom_scale": 1.0, "top_scale": 1.0,
                 "color": colour(0.2, 0.6, 1.0, 0.15),
@@ -192,7 +192,7 @@ fn increasing(launch_s: f64, t: &[f64]) -> Vec<(usize, u64)> {
         .collect()
 }
 
-fn err(e: mcap::McapError) -> String {
+fn err(e: impl std::fmt::Display) -> String {
     format!("flight.mcap: {e}")
 }
 
@@ -204,7 +204,7 @@ fn put<W: std::io::Write + std::io::Seek>(
     ns: u64,
     v: &Value,
 ) -> Result<(), String> {
-    let data = serde_json::to_vec(v).map_err(|e| format!("flight.mcap: {e}"))?;
+    let data = serde_json::to_vec(v).map_err(err)?;
     let header = MessageHeader {
         channel_id: channel,
         sequence: seq,

@@ -233,7 +233,7 @@ pub fn flown_figures(
     let (formation_error_m2, formation_error_samples) =
         formation_error(k_count, dt, until, flown_at);
     let inflated = sc.inflated_obstacles();
-    let raw: Vec<_> = sc.obstacles.iter().map(|o| o.raw()).collect();
+    let raw = sc.raw_obstacles();
     let mut min_inf = f64::INFINITY;
     let mut min_raw = f64::INFINITY;
     let mut per_drone = Vec::new();

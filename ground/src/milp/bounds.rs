@@ -316,7 +316,7 @@ fn walled(
          = {} m/s² (and come back from in time for the goal)",
         lim.v_max, lim.a_max
     );
-    let raw: Vec<Rect> = scenario.obstacles.iter().map(|o| o.raw()).collect();
+    let raw = scenario.raw_obstacles();
     let gap = (raw.len() == obstacles.len())
         .then(|| walls::narrowest_gap(&raw, obstacles, wall, r))
         .flatten();

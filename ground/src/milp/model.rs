@@ -547,7 +547,7 @@ impl Side {
 
 /// A human-readable guess at why the model is infeasible.
 pub fn likely_infeasibility_cause(scenario: &Scenario) -> String {
-    let raw: Vec<Rect> = scenario.obstacles.iter().map(|o| o.raw()).collect();
+    let raw = scenario.raw_obstacles();
     let all: Vec<usize> = (0..raw.len()).collect();
     if let Some(gap) = super::walls::narrowest_gap(&raw, &scenario.inflated_obstacles(), &all, 0.0)
     {

@@ -161,11 +161,7 @@ fn walled_at(
     }
     for i in 0..m {
         for j in i + 1..m {
-            // Signed gaps, negative where the two overlap, so that
-            // overlapping obstacles join even at r = 0 (touching ones do
-            // not: a path may pass through the point they share).
-            let gaps = obstacles[eligible[i]].gaps(&obstacles[eligible[j]]);
-            if gaps.iter().all(|&g| g < 2.0 * r) {
+            if joins(&obstacles[eligible[i]], &obstacles[eligible[j]], r) {
                 let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
                 parent[ri] = rj;
             }
@@ -242,8 +238,10 @@ pub(super) fn narrowest_gap(
         for &b in &wall[n + 1..] {
             let [gx, gy] = raw[a].gaps(&raw[b]);
             let width = gx.max(0.0).hypot(gy.max(0.0));
-            let joined = grown[a].gaps(&grown[b]).iter().all(|&g| g < 2.0 * r);
-            if width <= 0.0 || !joined || best.is_some_and(|g| g.width <= width) {
+            if width <= 0.0
+                || !joins(&grown[a], &grown[b], r)
+                || best.is_some_and(|g| g.width <= width)
+            {
                 continue;
             }
             // Per axis the middle of the gap, or of the overlap where the
@@ -263,10 +261,7 @@ pub(super) fn narrowest_gap(
                 mid(ra.y_min, ra.y_max, rb.y_min, rb.y_max),
             ];
             // A gap that a third obstacle fills as drawn is no passage.
-            let filled = raw.iter().any(|o| {
-                o.x_min <= at[0] && at[0] <= o.x_max && o.y_min <= at[1] && at[1] <= o.y_max
-            });
-            if filled {
+            if raw.iter().any(|o| o.distance(at) == 0.0) {
                 continue;
             }
             let grow = |k: usize| grown[k].x_max - raw[k].x_max;
@@ -279,6 +274,14 @@ pub(super) fn narrowest_gap(
         }
     }
     best
+}
+
+/// Whether `a` and `b`, each grown by `r`, form one blob. Signed gaps,
+/// negative where the two overlap, so that overlapping obstacles join even
+/// at r = 0 (touching ones do not: a path may pass through the point they
+/// share).
+fn joins(a: &Rect, b: &Rect, r: f64) -> bool {
+    a.gaps(b).iter().all(|&g| g < 2.0 * r)
 }
 
 /// Over the open progress range `span`: the largest left edge and the
