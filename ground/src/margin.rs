@@ -65,8 +65,12 @@ pub fn raised(used: f64, d_safe: f64, scenario: &Scenario, separation: f64) -> f
 /// No path keeps the margin the formation needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarginError {
-    /// The bound asked for (m).
+    /// The bound asked for (m): what the capacity needs, or higher after
+    /// raises.
     pub needed_m: f64,
+    /// What the capacity alone needs (m), and how many paths the formation
+    /// refused before the bound rose to `needed_m`.
+    pub capacity: (f64, usize),
     /// Drones, separation threshold and l_max behind it.
     pub drones: usize,
     /// Separation threshold (m).
@@ -85,12 +89,25 @@ pub struct MarginError {
 
 impl fmt::Display for MarginError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "the formation needs d_safe ≥ {:.3} m ({} drones {:.3} m apart within {:.3} m along \
-             the path, plus drones.lateral_margin {:.3} m), and no path keeping it was found: {}",
-            self.needed_m, self.drones, self.threshold, self.l_max, self.lateral_margin, self.cause
-        )?;
+        let why = format!(
+            "{} drones {:.3} m apart within {:.3} m along the path, plus drones.lateral_margin \
+             {:.3} m",
+            self.drones, self.threshold, self.l_max, self.lateral_margin
+        );
+        match self.capacity {
+            (_, 0) => write!(
+                f,
+                "the formation needs d_safe ≥ {:.3} m ({why}), and no path keeping it was found: {}",
+                self.needed_m, self.cause
+            )?,
+            (least, raises) => write!(
+                f,
+                "the formation refused {raises} path(s) that kept the d_safe ≥ {least:.3} m its \
+                 capacity needs ({why}), so the MILP was asked for d_safe ≥ {:.3} m, and no path \
+                 keeping it was found: {}",
+                self.needed_m, self.cause
+            )?,
+        }
         match self.unbounded {
             Some((d_safe, fit)) => write!(
                 f,
@@ -124,5 +141,32 @@ mod tests {
         assert!(Problem::new(slots, w + 1e-6, 2.0, 1.0, 0.16).is_ok());
         // Three fit in single file within 2 m.
         assert_eq!(least_half_width(3, 2.0, 1.0), 0.0);
+    }
+
+    /// A bound raised past what the capacity needs is not called the
+    /// formation's need: the message says both, and why it rose.
+    #[test]
+    fn a_raised_bound_says_what_the_capacity_needs_and_why_it_rose() {
+        let mut e = MarginError {
+            needed_m: 0.473,
+            capacity: (0.473, 0),
+            drones: 4,
+            threshold: 1.0,
+            l_max: 2.0,
+            lateral_margin: 0.1,
+            cause: "the MILP is infeasible".into(),
+            unbounded: None,
+        };
+        assert!(e
+            .to_string()
+            .starts_with("the formation needs d_safe ≥ 0.473 m (4 drones"));
+        e.needed_m = 0.857;
+        e.capacity.1 = 2;
+        let text = e.to_string();
+        assert!(
+            text.starts_with("the formation refused 2 path(s) that kept the d_safe ≥ 0.473 m")
+                && text.contains("so the MILP was asked for d_safe ≥ 0.857 m"),
+            "{text}"
+        );
     }
 }

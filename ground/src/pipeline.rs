@@ -238,7 +238,12 @@ fn attempt(
                 if used > 0.0 =>
             {
                 let why = (scenario, &grown, options);
-                return Err(margin_refusal(why, used, separation, e, explain));
+                let bound = FormationMargin {
+                    needed_m: needed,
+                    used_m: used,
+                    raises,
+                };
+                return Err(margin_refusal(why, bound, separation, e, explain));
             }
             Err(e) => return Err(PlanError::Milp(e)),
         };
@@ -298,12 +303,13 @@ fn fit_formation(
     formation::plan(&input, &scenario.ga)
 }
 
-/// No path was found that keeps `used`: a map that has no path at all says
-/// so as the MILP does; otherwise the refusal names the formation's need
-/// and the margin the best path without it keeps.
+/// No path was found that keeps `bound.used_m`: a map that has no path at
+/// all says so as the MILP does; otherwise the refusal names the
+/// formation's need (and the raises behind the bound) and the margin the
+/// best path without it keeps.
 fn margin_refusal(
     (scenario, grown, options): (&Scenario, &Scenario, &MilpOptions),
-    used: f64,
+    bound: FormationMargin,
     separation: f64,
     cause: MilpError,
     explain: bool,
@@ -330,7 +336,8 @@ fn margin_refusal(
         None
     };
     PlanError::Margin(MarginError {
-        needed_m: used,
+        needed_m: bound.used_m,
+        capacity: (bound.needed_m, bound.raises),
         drones: d.slots.len(),
         threshold,
         l_max: d.l_max(),
